@@ -1,0 +1,241 @@
+"""The composite collision CBF h1 of the paper, eqs. (13)-(17), derived from the chain.
+
+With ``d_i = x - x_i`` and ``a = g e3 - (T/m) R e3`` (eq. 9b), the chain (13)-(14) is
+
+    nu0 = |d|^2 - eps^2
+    nu1 = 2 d.v - p0 nu0
+    nu2 = 2|v|^2 + 2 d.a - 2 p0 d.v - p1 nu1
+    Lf nu2 = 6 v.a - 2 p0 (|v|^2 + d.a) - p1 (2|v|^2 + 2 d.a - 2 p0 d.v)
+    Lg nu2 = (2/m) d^T R [T [e3]x, -e3]          (a' = (1/m) R (T [e3]x Omega - e3 tau))
+
+and the composition (15) with ``s_i = tanh(nu2_i / gamma)`` is
+
+    h1 = -(gamma/kappa) log sum_i exp(-kappa s_i)
+    w_i = softmax(-kappa s)_i * sech^2(nu2_i / gamma),   Lf h1 = sum w_i Lf nu2_i,
+    Lg h1 = sum w_i Lg nu2_i = (2/m) (sum w_i d_i)^T R [T [e3]x, -e3].
+
+The printed right-hand side of (16) is not used: it has slips (a factor T on the tau column,
+weights that do not sum as written). Lg h1 is written with the virtual obstacle (17),
+``x_hat = sum w_i x_i / sum w_i``, as ``(2 W/m) (x - x_hat)^T R [T [e3]x, -e3]``, W = sum w_i.
+
+All of nu0, nu1, nu2 are affine in ``|d|^2, d.v, d.a``, which are affine in
+``[xi; |xi|^2; 1]`` (prepared once per obstacle set), so one (3 x 5) @ (5 x N) product gives
+the three chains for every obstacle at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .obstacles import ObstacleSet
+from .params import CBFParams
+
+# cosh overflows float64 past |y| ~ 710; sech^2 is 0 to float64 precision long before 350.
+_SECH_ARG_CLIP = 350.0
+
+
+@dataclass(frozen=True)
+class CompositeCBFValue:
+    """h1 of (15) and its Lie derivatives along model (9) at one state.
+
+    ``Lg_h`` has shape (4,) for ``u = [Omega_x, Omega_y, Omega_z, tau]``; its yaw-rate entry is
+    exactly 0. For an empty obstacle set ``h`` is +inf and both derivatives are zero.
+    """
+
+    h: float
+    Lf_h: float
+    Lg_h: np.ndarray
+    nu0_min: float
+    nu1_min: float
+    nu2_min: float
+    weight_sum: float
+    virtual_obstacle_ned: np.ndarray | None
+    n_obstacles: int
+    dropped_non_finite: int
+
+
+class CBFWorkspace:
+    """Scratch buffers for :func:`composite_cbf`, reused between ticks of one caller.
+
+    Large temporaries would otherwise be fresh ``mmap`` allocations on every call (a page-fault
+    storm at 65,536 points). A workspace belongs to one thread.
+    """
+
+    def __init__(self) -> None:
+        self._n = -1
+        self.chains = np.empty((3, 0))
+        self.s = np.empty(0)
+        self.e = np.empty(0)
+        self.c = np.empty(0)
+
+    def buffers(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        if n != self._n:
+            self._n = n
+            self.chains = np.empty((3, n))
+            self.s = np.empty(n)
+            self.e = np.empty(n)
+            self.c = np.empty(n)
+        return self.chains, self.s, self.e, self.c
+
+
+def _empty_value(obstacles: ObstacleSet) -> CompositeCBFValue:
+    inf = math.inf
+    return CompositeCBFValue(
+        h=inf,
+        Lf_h=0.0,
+        Lg_h=np.zeros(4),
+        nu0_min=inf,
+        nu1_min=inf,
+        nu2_min=inf,
+        weight_sum=0.0,
+        virtual_obstacle_ned=None,
+        n_obstacles=0,
+        dropped_non_finite=obstacles.dropped_non_finite,
+    )
+
+
+def composite_cbf(
+    x: np.ndarray,
+    v: np.ndarray,
+    R: np.ndarray,
+    T: float,
+    obstacles: ObstacleSet | np.ndarray,
+    params: CBFParams,
+    workspace: CBFWorkspace | None = None,
+) -> CompositeCBFValue:
+    """Evaluate h1 (15), Lf h1, Lg h1 (16, re-derived) and the virtual obstacle (17).
+
+    ``x, v`` NED [m, m/s], ``R`` body-to-NED, ``T`` thrust [N], ``obstacles`` an (N, 3) NED
+    array or a prepared :class:`ObstacleSet` (non-finite rows are dropped and counted). The
+    state is not validated here; :class:`~companion.core.filter.SafetyFilter` does that.
+    """
+    obs = obstacles if isinstance(obstacles, ObstacleSet) else ObstacleSet.from_points(obstacles)
+    n = obs.count
+    if n == 0:
+        return _empty_value(obs)
+    ws = workspace if workspace is not None else CBFWorkspace()
+    chains, s, e, c = ws.buffers(n)
+
+    m, g, eps = params.mass, params.g, params.eps
+    p0, p1, gamma, kappa = params.p0, params.p1, params.gamma, params.kappa
+    cx, cy, cz = obs.center_ned.tolist()
+    x0, x1, x2 = x.tolist()
+    xr0, xr1, xr2 = x0 - cx, x1 - cy, x2 - cz
+    v0, v1, v2 = v.tolist()
+    t_m = float(T) / m
+    r02, r12, r22 = float(R[0, 2]), float(R[1, 2]), float(R[2, 2])
+    a0, a1, a2 = -t_m * r02, -t_m * r12, g - t_m * r22
+    xx = xr0 * xr0 + xr1 * xr1 + xr2 * xr2
+    xv = xr0 * v0 + xr1 * v1 + xr2 * v2
+    xa = xr0 * a0 + xr1 * a1 + xr2 * a2
+    vv = v0 * v0 + v1 * v1 + v2 * v2
+    va = v0 * a0 + v1 * a1 + v2 * a2
+
+    # Coefficients over [xi_0, xi_1, xi_2, |xi|^2, 1] of |d|^2, d.v and d.a.
+    dd = (-2.0 * xr0, -2.0 * xr1, -2.0 * xr2, 1.0, xx)
+    dv = (-v0, -v1, -v2, 0.0, xv)
+    da = (-a0, -a1, -a2, 0.0, xa)
+    eps2 = eps * eps
+    k_nu0 = (dd[0], dd[1], dd[2], dd[3], dd[4] - eps2)
+    k_nu1 = tuple(2.0 * dv[j] - p0 * k_nu0[j] for j in range(5))
+    # nu2 = 2|v|^2 + 2 d.a - 2 p0 d.v - p1 nu1, pre-divided by gamma for the tanh of (15).
+    k_nu2 = tuple(
+        (2.0 * da[j] - 2.0 * p0 * dv[j] - p1 * k_nu1[j] + (2.0 * vv if j == 4 else 0.0)) / gamma
+        for j in range(5)
+    )
+    # Lf nu2 = 6 v.a - 2 p0 (|v|^2 + d.a) - p1 (2|v|^2 + 2 d.a - 2 p0 d.v)
+    k_lf = tuple(
+        -2.0 * p0 * da[j] - p1 * (2.0 * da[j] - 2.0 * p0 * dv[j])
+        + ((6.0 * va - 2.0 * p0 * vv - 2.0 * p1 * vv) if j == 4 else 0.0)
+        for j in range(5)
+    )
+
+    np.matmul(np.array((k_nu0, k_nu1, k_nu2)), obs.augmented_rows, out=chains)
+    nu0_min, nu1_min, y_min = chains.min(axis=1).tolist()
+    y = chains[2]  # nu2 / gamma
+    np.tanh(y, out=s)
+    s_min = math.tanh(y_min)
+    # Shifted log-sum-exp: every exponent is <= 0 (up to rounding), exact for any kappa, N.
+    np.subtract(s_min, s, out=e)
+    e *= kappa
+    np.exp(e, out=e)
+    total = float(e.sum())
+    np.abs(y, out=c)
+    np.minimum(c, _SECH_ARG_CLIP, out=c)
+    np.cosh(c, out=c)
+    c *= c
+    np.divide(e, c, out=e)  # e_i sech^2_i, the unnormalised weights
+    # Normalised sums [sum w xi, sum w |xi|^2, sum w]: everything per-obstacle left in h1's
+    # derivatives is affine in [xi; |xi|^2; 1], so these five numbers carry all of it.
+    wn = ((obs.augmented_rows @ e) / total).tolist()
+    w_xi0, w_xi1, w_xi2, _, w_total = wn
+
+    h = gamma * s_min - (gamma / kappa) * math.log(total)
+    lf_h = sum(k_lf[j] * wn[j] for j in range(5))
+    # sum_i w_i d_i = W (x - c) - sum_i w_i xi_i, expressed in the body frame.
+    sd0 = w_total * xr0 - w_xi0
+    sd1 = w_total * xr1 - w_xi1
+    sd2 = w_total * xr2 - w_xi2
+    scale = 2.0 / m
+    rb0 = scale * (float(R[0, 0]) * sd0 + float(R[1, 0]) * sd1 + float(R[2, 0]) * sd2)
+    rb1 = scale * (float(R[0, 1]) * sd0 + float(R[1, 1]) * sd1 + float(R[2, 1]) * sd2)
+    rb2 = scale * (r02 * sd0 + r12 * sd1 + r22 * sd2)
+    # r^T [e3]x Omega = Omega . (r x e3) = r_y Omega_x - r_x Omega_y.
+    lg_h = np.array((float(T) * rb1, -float(T) * rb0, 0.0, -rb2))
+
+    virtual = None
+    if w_total > 0.0:
+        virtual = np.array(
+            (cx + w_xi0 / w_total, cy + w_xi1 / w_total, cz + w_xi2 / w_total)
+        )
+    return CompositeCBFValue(
+        h=h,
+        Lf_h=lf_h,
+        Lg_h=lg_h,
+        nu0_min=nu0_min,
+        nu1_min=nu1_min,
+        nu2_min=gamma * y_min,
+        weight_sum=w_total,
+        virtual_obstacle_ned=virtual,
+        n_obstacles=n,
+        dropped_non_finite=obs.dropped_non_finite,
+    )
+
+
+@dataclass(frozen=True)
+class NuChain:
+    """Per-obstacle chain (13)-(14) and the Lie derivatives of nu2, computed directly."""
+
+    nu0: np.ndarray
+    nu1: np.ndarray
+    nu2: np.ndarray
+    Lf_nu2: np.ndarray
+    Lg_nu2: np.ndarray  # (N, 4)
+
+
+def nu_chain(
+    x: np.ndarray, v: np.ndarray, R: np.ndarray, T: float, points_ned: np.ndarray,
+    params: CBFParams,
+) -> NuChain:
+    """Eqs. (13)-(14) obstacle by obstacle from ``d_i = x - x_i`` (the plain, slow reference)."""
+    m, g, p0, p1 = params.mass, params.g, params.p0, params.p1
+    a = np.array([0.0, 0.0, g]) - (T / m) * R[:, 2]
+    d = x[None, :] - np.asarray(points_ned, dtype=np.float64)
+    dd = np.einsum("ij,ij->i", d, d)
+    dv = d @ v
+    da = d @ a
+    vv = float(v @ v)
+    va = float(v @ a)
+    nu0 = dd - params.eps**2
+    nu1 = 2.0 * dv - p0 * nu0
+    nu2 = 2.0 * vv + 2.0 * da - 2.0 * p0 * dv - p1 * nu1
+    lf_nu2 = 6.0 * va - 2.0 * p0 * (vv + da) - p1 * (2.0 * vv + 2.0 * da - 2.0 * p0 * dv)
+    body = d @ R  # rows: (R^T d_i)^T
+    scale = 2.0 / m
+    lg = np.column_stack(
+        (scale * T * body[:, 1], -scale * T * body[:, 0], np.zeros(len(d)), -scale * body[:, 2])
+    )
+    return NuChain(nu0, nu1, nu2, lf_nu2, lg)

@@ -1,0 +1,350 @@
+"""The safety filter QP (23), solved with OSQP, with an explicit relaxation order.
+
+    u_safe = argmin (u - u_ref)^T P (u - u_ref)
+      s.t.  Lg h1 u >= -Lf h1 - alpha1 h1          (16)  collision barrier
+            tau     >= -alpha2 h2                    (19)  thrust barrier
+            |Omega_i| <= rate_limit_i                      optional rate bounds
+            T_min <= T + tau dt <= T_max                   optional thrust bounds
+
+The OSQP problem is built once (4 variables, 6 rows, fixed sparsity) and only its data change
+per tick; a row that is not in force has infinite bounds. The returned input is verified
+against every kept row and, if OSQP's answer misses one by more than the tolerance, repaired by
+P-metric projection. When the rows cannot all hold (the singular set of Prop. 1, or bounds in
+conflict), the filter gives up, in this order, the rate bounds, the thrust bounds, the thrust
+barrier, and the collision barrier last, and says so in ``relaxed``. It never returns NaN and
+never raises for a valid state; a non-finite state or reference raises (the caller must see it).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from .cbf import CBFWorkspace, composite_cbf
+from .model import InvalidStateError, VehicleState, validate_state
+from .obstacles import ObstacleSet
+from .osqp_handle import OSQPHandle
+from .params import CBFParams, FilterParams
+from .thrust_barrier import thrust_barrier
+
+ROW_COLLISION = 0
+ROW_THRUST_BARRIER = 1
+ROWS_RATE = (2, 3, 4)
+ROW_THRUST_BOUNDS = 5
+N_ROWS = 6
+
+COLLISION = "collision_barrier"
+THRUST_BARRIER = "thrust_barrier"
+RATE_BOUNDS = "rate_bounds"
+THRUST_BOUNDS = "thrust_bounds"
+
+# Constraint groups in the order they are given up when the QP is infeasible.
+RELAXATION_ORDER = (RATE_BOUNDS, THRUST_BOUNDS, THRUST_BARRIER, COLLISION)
+_GROUP_ROWS = {
+    COLLISION: (ROW_COLLISION,),
+    THRUST_BARRIER: (ROW_THRUST_BARRIER,),
+    RATE_BOUNDS: ROWS_RATE,
+    THRUST_BOUNDS: (ROW_THRUST_BOUNDS,),
+}
+_SOLVED = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+_INFEASIBLE = (
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE,
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE,
+)
+
+
+class InvalidInputError(ValueError):
+    """``u_ref`` or ``dt`` handed to the filter is non-finite or malformed."""
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    """One step of the safety filter with the diagnostics a flight engineer needs."""
+
+    u_safe: np.ndarray
+    u_ref: np.ndarray
+    intervention: np.ndarray  # u_safe - u_ref
+    qp_cost: float  # (u_safe - u_ref)^T P (u_safe - u_ref)
+    h1: float
+    h2: float
+    Lf_h1: float
+    Lg_h1: np.ndarray
+    nu0_min: float
+    nu1_min: float
+    nu2_min: float
+    virtual_obstacle_ned: np.ndarray | None
+    active: tuple[str, ...]
+    relaxed: tuple[str, ...]
+    solver_status: str
+    qp_iterations: int
+    max_violation: float  # of the kept constraints, after repair
+    n_obstacles: int
+    dropped_obstacles: int
+    compute_time_s: float
+
+
+class SafetyFilter:
+    """The QP (23) with its OSQP problem built once; ``step`` updates the data and solves.
+
+    ``timer`` is only used to report the compute time (injected so that the core stays free of
+    clocks in tests). One instance belongs to one control loop (it keeps buffers).
+    """
+
+    def __init__(
+        self,
+        cbf_params: CBFParams,
+        filter_params: FilterParams,
+        timer: Callable[[], float] = time.perf_counter,
+        use_osqp_extension: bool = True,
+    ) -> None:
+        self.cbf_params = cbf_params
+        self.params = filter_params
+        self._timer = timer
+        self._workspace = CBFWorkspace()
+        self._weights = np.array(filter_params.weights, dtype=np.float64)
+        self._inv_weights = 1.0 / self._weights
+        # Constant rows of A; row 0 (Lg h1) is written every tick.
+        self._A_rows = np.zeros((N_ROWS, 4))
+        self._A_rows[ROW_THRUST_BARRIER, 3] = 1.0
+        for k, row in enumerate(ROWS_RATE):
+            self._A_rows[row, k] = 1.0
+        self._A_rows[ROW_THRUST_BOUNDS, 3] = 1.0
+        # Sparsity of A: row 0 holds Omega_x, Omega_y and tau (its yaw column is always 0).
+        pattern = self._A_rows != 0.0
+        pattern[ROW_COLLISION, [0, 1, 3]] = True
+        rows, cols = np.nonzero(pattern)
+        A = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(N_ROWS, 4))
+        A.sort_indices()
+        self._ax = np.array([self._A_rows[r, c] for r, c in self._csc_entries(A)])
+        entries = self._csc_entries(A)
+        self._ax_collision = np.array([entries.index((ROW_COLLISION, c)) for c in (0, 1, 3)])
+        self._qp = OSQPHandle(
+            sp.csc_matrix(np.diag(2.0 * self._weights)),
+            np.zeros(4),
+            A,
+            np.full(N_ROWS, -np.inf),
+            np.full(N_ROWS, np.inf),
+            use_extension=use_osqp_extension,
+            verbose=False,
+            eps_abs=1e-9,
+            eps_rel=1e-9,
+            eps_prim_inf=1e-7,
+            eps_dual_inf=1e-7,
+            max_iter=filter_params.max_qp_iterations,
+            polishing=True,
+            polish_refine_iter=5,
+            warm_starting=True,
+            adaptive_rho=True,
+        )
+
+    @staticmethod
+    def _csc_entries(A: sp.csc_matrix) -> list[tuple[int, int]]:
+        return [
+            (int(A.indices[k]), col)
+            for col in range(A.shape[1])
+            for k in range(A.indptr[col], A.indptr[col + 1])
+        ]
+
+    def step(
+        self,
+        state: VehicleState,
+        u_ref: np.ndarray,
+        obstacles: ObstacleSet,
+        dt_s: float,
+    ) -> FilterResult:
+        """Filter ``u_ref`` for ``state`` among ``obstacles``; ``dt_s`` is the control period."""
+        t_start = self._timer()
+        x, v, R, T = state.position_ned, state.velocity_ned, state.R_body_to_ned, state.thrust_n
+        validate_state(x, v, R, T)
+        u_ref = np.asarray(u_ref, dtype=np.float64)
+        if u_ref.shape != (4,) or not math.isfinite(float(u_ref @ u_ref)):
+            raise InvalidInputError(f"u_ref must be 4 finite numbers, got {u_ref!r}")
+        if not (math.isfinite(dt_s) and dt_s > 0.0):
+            raise InvalidInputError(f"dt_s must be a positive finite period, got {dt_s!r}")
+
+        fp = self.params
+        cbf = composite_cbf(x, v, R, T, obstacles, self.cbf_params, self._workspace)
+        h2 = thrust_barrier(T, fp.eps_T_n, fp.alpha2)
+
+        lower = np.full(N_ROWS, -np.inf)
+        upper = np.full(N_ROWS, np.inf)
+        A_rows = self._A_rows
+        A_rows[ROW_COLLISION] = cbf.Lg_h
+        in_force: list[str] = []
+        if cbf.n_obstacles > 0:
+            b1 = -cbf.Lf_h - fp.alpha1 * cbf.h
+            if not (math.isfinite(b1) and math.isfinite(float(cbf.Lg_h @ cbf.Lg_h))):
+                raise InvalidStateError(
+                    f"collision barrier is not finite at this state (h1={cbf.h}, "
+                    f"Lf_h1={cbf.Lf_h}, Lg_h1={cbf.Lg_h.tolist()})"
+                )
+            lower[ROW_COLLISION] = b1
+            in_force.append(COLLISION)
+        lower[ROW_THRUST_BARRIER] = h2.lower_bound_tau
+        in_force.append(THRUST_BARRIER)
+        if fp.rate_limit_rad_s is not None:
+            lower[2:5] = [-limit for limit in fp.rate_limit_rad_s]
+            upper[2:5] = fp.rate_limit_rad_s
+            in_force.append(RATE_BOUNDS)
+        if fp.thrust_limits_n is not None:
+            t_min, t_max = fp.thrust_limits_n
+            lower[ROW_THRUST_BOUNDS] = (t_min - T) / dt_s
+            upper[ROW_THRUST_BOUNDS] = (t_max - T) / dt_s
+            in_force.append(THRUST_BOUNDS)
+        kept_all = tuple(in_force)
+
+        if self._max_violation(u_ref, A_rows, lower, upper, kept_all) <= 0.0:
+            # u_ref is feasible, hence the unique minimiser of (23): no QP to solve.
+            u_safe, status, iterations, relaxed, kept = u_ref.copy(), "inactive", 0, (), kept_all
+        else:
+            self._ax[self._ax_collision] = A_rows[ROW_COLLISION, [0, 1, 3]]
+            self._qp.update(q=-2.0 * self._weights * u_ref, A_values=self._ax)
+            u_safe, status, iterations, relaxed, kept = self._solve_with_relaxation(
+                u_ref, A_rows, lower, upper, kept_all
+            )
+        violation = self._max_violation(u_safe, A_rows, lower, upper, kept)
+        active = tuple(
+            name
+            for name in kept
+            if any(
+                self._is_active(u_safe, A_rows[row], lower[row], upper[row])
+                for row in _GROUP_ROWS[name]
+            )
+        )
+        delta = u_safe - u_ref
+        return FilterResult(
+            u_safe=u_safe,
+            u_ref=u_ref,
+            intervention=delta,
+            qp_cost=float(delta @ (self._weights * delta)),
+            h1=cbf.h,
+            h2=h2.h,
+            Lf_h1=cbf.Lf_h,
+            Lg_h1=cbf.Lg_h,
+            nu0_min=cbf.nu0_min,
+            nu1_min=cbf.nu1_min,
+            nu2_min=cbf.nu2_min,
+            virtual_obstacle_ned=cbf.virtual_obstacle_ned,
+            active=active,
+            relaxed=relaxed,
+            solver_status=status,
+            qp_iterations=iterations,
+            max_violation=violation,
+            n_obstacles=cbf.n_obstacles,
+            dropped_obstacles=cbf.dropped_non_finite,
+            compute_time_s=self._timer() - t_start,
+        )
+
+    def _solve_with_relaxation(
+        self,
+        u_ref: np.ndarray,
+        A_rows: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        in_force: tuple[str, ...],
+    ) -> tuple[np.ndarray, str, int, tuple[str, ...], tuple[str, ...]]:
+        """Solve with every group in force, then give groups up per :func:`relaxation_sequence`."""
+        iterations = 0
+        for relaxed in relaxation_sequence(in_force):
+            kept = tuple(n for n in in_force if n not in relaxed)
+            lo, hi = self._bounds_for(kept, lower, upper)
+            if self._max_violation(u_ref, A_rows, lo, hi, kept) <= 0.0:
+                return u_ref.copy(), "inactive", iterations, relaxed, kept
+            self._qp.update(lower=lo, upper=hi)
+            solution = self._qp.solve()
+            iterations += solution.iterations
+            if solution.status in _INFEASIBLE:
+                continue
+            u = solution.x
+            if solution.status not in _SOLVED or not np.isfinite(u).all():
+                u = u_ref.copy()
+            u = self._repair(u, A_rows, lo, hi)
+            if self._max_violation(u, A_rows, lo, hi, kept) <= self.params.constraint_tolerance:
+                return u, _status_name(solution.status), iterations, relaxed, kept
+        # The last attempt keeps nothing and returns above; this line is never reached.
+        raise AssertionError("relaxation sequence exhausted")
+
+    @staticmethod
+    def _bounds_for(
+        kept: tuple[str, ...], lower: np.ndarray, upper: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.full(N_ROWS, -np.inf)
+        hi = np.full(N_ROWS, np.inf)
+        for name in kept:
+            for row in _GROUP_ROWS[name]:
+                lo[row], hi[row] = lower[row], upper[row]
+        return lo, hi
+
+    def _repair(
+        self, u: np.ndarray, A_rows: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    ) -> np.ndarray:
+        """Project ``u`` (P-metric) onto the kept rows it misses by more than a hair.
+
+        OSQP's polished answers are exact to ~1e-12; this only acts after an inaccurate solve.
+        """
+        target = 0.01 * self.params.constraint_tolerance
+        u = u.copy()
+        for _ in range(20):
+            worst = 0.0
+            for row in range(N_ROWS):
+                a = A_rows[row]
+                value = float(a @ u)
+                if value < lo[row] - target:
+                    goal = lo[row] + target
+                elif value > hi[row] + target:
+                    goal = hi[row] - target
+                else:
+                    continue
+                metric = float(a @ (self._inv_weights * a))
+                if metric <= 0.0:
+                    continue
+                u += ((goal - value) / metric) * (self._inv_weights * a)
+                worst = max(worst, abs(goal - value))
+            if worst == 0.0:
+                break
+        return u
+
+    @staticmethod
+    def _max_violation(
+        u: np.ndarray,
+        A_rows: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        kept: tuple[str, ...],
+    ) -> float:
+        worst = 0.0
+        for name in kept:
+            for row in _GROUP_ROWS[name]:
+                value = float(A_rows[row] @ u)
+                worst = max(worst, lower[row] - value, value - upper[row])
+        return worst
+
+    def _is_active(self, u: np.ndarray, a: np.ndarray, lo: float, hi: float) -> bool:
+        value = float(a @ u)
+        tol = 10.0 * self.params.constraint_tolerance * (1.0 + abs(value))
+        return abs(value - lo) <= tol or abs(value - hi) <= tol
+
+
+def relaxation_sequence(in_force: tuple[str, ...]) -> list[tuple[str, ...]]:
+    """The sets of constraint groups to give up, tried in this order until the QP is feasible.
+
+    First nothing, then the groups of RELAXATION_ORDER cumulatively (rate bounds, thrust bounds,
+    thrust barrier). If even the collision barrier alone cannot hold (the singular set), it is
+    given up by itself and the lower-priority groups are brought back, then dropped again in order.
+    """
+    present = [name for name in RELAXATION_ORDER if name in in_force and name != COLLISION]
+    sequence: list[tuple[str, ...]] = [tuple(present[:k]) for k in range(len(present) + 1)]
+    if COLLISION in in_force:
+        sequence += [(COLLISION, *present[:k]) for k in range(len(present) + 1)]
+    return sequence
+
+
+def _status_name(status: osqp.SolverStatus) -> str:
+    return status.name.removeprefix("OSQP_").lower()
+

@@ -1,0 +1,146 @@
+"""Typed, validated parameters of the safety core (SI units throughout).
+
+Defaults are the paper's Table II and its vehicle (2.58 kg). Every dataclass checks its own
+invariants on construction and raises :class:`ParameterError`, which names the field and the
+value, so that the config layer can point at the offending YAML key.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+
+class ParameterError(ValueError):
+    """A parameter has an impossible value. ``field`` is the dataclass field name."""
+
+    def __init__(self, field_name: str, value: Any, reason: str) -> None:
+        super().__init__(f"{field_name} = {value!r}: {reason}")
+        self.field = field_name
+        self.value = value
+        self.reason = reason
+
+
+def _finite(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ParameterError(name, value, "must be a finite number")
+
+
+def _positive(name: str, value: float) -> None:
+    _finite(name, value)
+    if value <= 0.0:
+        raise ParameterError(name, value, "must be > 0")
+
+
+def _negative(name: str, value: float) -> None:
+    _finite(name, value)
+    if value >= 0.0:
+        raise ParameterError(name, value, "must be < 0 (a pole of the exponential CBF chain)")
+
+
+def _vector(name: str, value: tuple[float, ...], length: int, positive: bool) -> None:
+    if not isinstance(value, tuple) or len(value) != length:
+        raise ParameterError(name, value, f"must be a sequence of {length} numbers")
+    for i, item in enumerate(value):
+        (_positive if positive else _finite)(f"{name}[{i}]", item)
+
+
+@dataclass(frozen=True)
+class CBFParams:
+    """Parameters of the composite collision CBF h1, eqs. (13)-(15).
+
+    mass [kg], g [m/s^2], eps [m] (safety radius of (11)/(13)), p0, p1 < 0 (poles of (14)),
+    gamma > 0 (tanh saturation of (15)), kappa > 0 (softmin sharpness of (15)).
+    """
+
+    mass: float = 2.58
+    g: float = 9.81
+    eps: float = 0.5
+    p0: float = -3.0
+    p1: float = -2.0
+    gamma: float = 40.0
+    kappa: float = 20.0
+
+    def __post_init__(self) -> None:
+        _positive("mass", self.mass)
+        _positive("g", self.g)
+        _positive("eps", self.eps)
+        _negative("p0", self.p0)
+        _negative("p1", self.p1)
+        _positive("gamma", self.gamma)
+        _positive("kappa", self.kappa)
+
+
+@dataclass(frozen=True)
+class FilterParams:
+    """Parameters of the safety-filter QP (23) beyond the CBF itself.
+
+    alpha1 > 0: class-K gain of the collision condition (16).
+    alpha2 > 0, eps_T_n >= 0: thrust barrier h2 = T - eps_T of (18)-(19).
+    weights: diagonal of P in (23) for u = [Omega_x, Omega_y, Omega_z, tau]; a weight of 1 on a
+        body rate of 1 rad/s costs as much as sqrt(1/w_tau) N/s of thrust rate.
+    rate_limit_rad_s: optional symmetric box |Omega_i| <= limit_i (beyond the paper).
+    thrust_limits_n: optional (T_min, T_max) on the next commanded thrust T + tau*dt.
+    constraint_tolerance: the returned input satisfies every kept constraint to this margin.
+    """
+
+    alpha1: float = 1.0
+    alpha2: float = 5.0
+    eps_T_n: float = 7.5
+    weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 0.0025)
+    rate_limit_rad_s: tuple[float, float, float] | None = None
+    thrust_limits_n: tuple[float, float] | None = None
+    constraint_tolerance: float = 1e-6
+    max_qp_iterations: int = 4000
+
+    def __post_init__(self) -> None:
+        _positive("alpha1", self.alpha1)
+        _positive("alpha2", self.alpha2)
+        _finite("eps_T_n", self.eps_T_n)
+        if self.eps_T_n < 0.0:
+            raise ParameterError("eps_T_n", self.eps_T_n, "must be >= 0 (thrust cannot be < 0)")
+        _vector("weights", self.weights, 4, positive=True)
+        if self.rate_limit_rad_s is not None:
+            _vector("rate_limit_rad_s", self.rate_limit_rad_s, 3, positive=True)
+        if self.thrust_limits_n is not None:
+            _vector("thrust_limits_n", self.thrust_limits_n, 2, positive=False)
+            t_min, t_max = self.thrust_limits_n
+            if t_min < 0.0 or t_max <= t_min:
+                raise ParameterError(
+                    "thrust_limits_n", self.thrust_limits_n, "must satisfy 0 <= T_min < T_max"
+                )
+        _positive("constraint_tolerance", self.constraint_tolerance)
+        if self.constraint_tolerance > 1e-3:
+            raise ParameterError(
+                "constraint_tolerance", self.constraint_tolerance, "must be <= 1e-3"
+            )
+        if isinstance(self.max_qp_iterations, bool) or not isinstance(self.max_qp_iterations, int):
+            raise ParameterError("max_qp_iterations", self.max_qp_iterations, "must be an int")
+        if self.max_qp_iterations < 25:
+            raise ParameterError("max_qp_iterations", self.max_qp_iterations, "must be >= 25")
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Gains of the geometric reference controller (10a)-(10c).
+
+    K_x [N/m] and K_v [N s/m] per NED axis, k_R [1/s] attitude gain, k_T [1/s] thrust gain.
+    """
+
+    K_x: tuple[float, float, float] = (7.0, 7.0, 10.0)
+    K_v: tuple[float, float, float] = (7.5, 7.5, 9.0)
+    k_R: float = 6.0
+    k_T: float = 15.0
+    min_thrust_direction_n: float = field(default=1e-3)
+
+    def __post_init__(self) -> None:
+        _vector("K_x", self.K_x, 3, positive=False)
+        _vector("K_v", self.K_v, 3, positive=False)
+        for name, gains in (("K_x", self.K_x), ("K_v", self.K_v)):
+            for i, gain in enumerate(gains):
+                if gain < 0.0:
+                    raise ParameterError(f"{name}[{i}]", gain, "must be >= 0")
+        _positive("k_R", self.k_R)
+        _positive("k_T", self.k_T)
+        _positive("min_thrust_direction_n", self.min_thrust_direction_n)
