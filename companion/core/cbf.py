@@ -134,26 +134,32 @@ def composite_cbf(
     vv = v0 * v0 + v1 * v1 + v2 * v2
     va = v0 * a0 + v1 * a1 + v2 * a2
 
-    # Coefficients over [xi_0, xi_1, xi_2, |xi|^2, 1] of |d|^2, d.v and d.a.
-    dd = (-2.0 * xr0, -2.0 * xr1, -2.0 * xr2, 1.0, xx)
-    dv = (-v0, -v1, -v2, 0.0, xv)
-    da = (-a0, -a1, -a2, 0.0, xa)
-    eps2 = eps * eps
-    k_nu0 = (dd[0], dd[1], dd[2], dd[3], dd[4] - eps2)
-    k_nu1 = tuple(2.0 * dv[j] - p0 * k_nu0[j] for j in range(5))
-    # nu2 = 2|v|^2 + 2 d.a - 2 p0 d.v - p1 nu1, pre-divided by gamma for the tanh of (15).
-    k_nu2 = tuple(
-        (2.0 * da[j] - 2.0 * p0 * dv[j] - p1 * k_nu1[j] + (2.0 * vv if j == 4 else 0.0)) / gamma
-        for j in range(5)
+    # Rows of coefficients over [xi_0, xi_1, xi_2, |xi|^2, 1], from d = (x - c) - xi:
+    #   |d|^2 = [-2 xr, 1, |xr|^2],  d.v = [-v, 0, xr.v],  d.a = [-a, 0, xr.a]
+    # pushed through nu0 = |d|^2 - eps^2, nu1 = 2 d.v - p0 nu0,
+    # nu2 = 2|v|^2 + 2 d.a - 2 p0 d.v - p1 nu1 (divided by gamma),
+    # Lf nu2 = 6 v.a - 2 p0 (|v|^2 + d.a) - p1 (2|v|^2 + 2 d.a - 2 p0 d.v).
+    nu0_c = xx - eps * eps
+    nu1_c = 2.0 * xv - p0 * nu0_c
+    inv_g = 1.0 / gamma
+    k_nu1 = [2.0 * (p0 * xr0 - v0), 2.0 * (p0 * xr1 - v1), 2.0 * (p0 * xr2 - v2), -p0, nu1_c]
+    k_nu2 = [
+        inv_g * (-2.0 * a0 + 2.0 * p0 * v0 - p1 * k_nu1[0]),
+        inv_g * (-2.0 * a1 + 2.0 * p0 * v1 - p1 * k_nu1[1]),
+        inv_g * (-2.0 * a2 + 2.0 * p0 * v2 - p1 * k_nu1[2]),
+        inv_g * p0 * p1,
+        inv_g * (2.0 * vv + 2.0 * xa - 2.0 * p0 * xv - p1 * nu1_c),
+    ]
+    lf_a, lf_v = 2.0 * (p0 + p1), -2.0 * p0 * p1
+    k_lf = (
+        lf_a * a0 + lf_v * v0,
+        lf_a * a1 + lf_v * v1,
+        lf_a * a2 + lf_v * v2,
+        0.0,
+        6.0 * va - 2.0 * (p0 + p1) * vv - lf_a * xa - lf_v * xv,
     )
-    # Lf nu2 = 6 v.a - 2 p0 (|v|^2 + d.a) - p1 (2|v|^2 + 2 d.a - 2 p0 d.v)
-    k_lf = tuple(
-        -2.0 * p0 * da[j] - p1 * (2.0 * da[j] - 2.0 * p0 * dv[j])
-        + ((6.0 * va - 2.0 * p0 * vv - 2.0 * p1 * vv) if j == 4 else 0.0)
-        for j in range(5)
-    )
-
-    np.matmul(np.array((k_nu0, k_nu1, k_nu2)), obs.augmented_rows, out=chains)
+    K = np.array(((-2.0 * xr0, -2.0 * xr1, -2.0 * xr2, 1.0, nu0_c), k_nu1, k_nu2))
+    np.matmul(K, obs.augmented_rows, out=chains)
     nu0_min, nu1_min, y_min = chains.min(axis=1).tolist()
     y = chains[2]  # nu2 / gamma
     np.tanh(y, out=s)
@@ -188,9 +194,7 @@ def composite_cbf(
 
     virtual = None
     if w_total > 0.0:
-        virtual = np.array(
-            (cx + w_xi0 / w_total, cy + w_xi1 / w_total, cz + w_xi2 / w_total)
-        )
+        virtual = np.array((cx + w_xi0 / w_total, cy + w_xi1 / w_total, cz + w_xi2 / w_total))
     return CompositeCBFValue(
         h=h,
         Lf_h=lf_h,
@@ -217,7 +221,11 @@ class NuChain:
 
 
 def nu_chain(
-    x: np.ndarray, v: np.ndarray, R: np.ndarray, T: float, points_ned: np.ndarray,
+    x: np.ndarray,
+    v: np.ndarray,
+    R: np.ndarray,
+    T: float,
+    points_ned: np.ndarray,
     params: CBFParams,
 ) -> NuChain:
     """Eqs. (13)-(14) obstacle by obstacle from ``d_i = x - x_i`` (the plain, slow reference)."""

@@ -68,78 +68,111 @@ class ControlReference:
     attitude_error: np.ndarray  # e_R of (10a)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # np.cross costs ~10x this for 3-vectors.
-    return np.array(
-        (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-    )
+Vec3 = tuple[float, float, float]
 
 
-_ZERO3 = np.zeros(3)
-_E3 = np.array([0.0, 0.0, 1.0])
+# Plain-float 3-vector helpers: numpy spends ~1 us of call overhead per op on 3-vectors, which
+# would make this law cost more than the whole composite CBF.
+def _cross(a: Vec3, b: Vec3) -> Vec3:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _dot(a: Vec3, b: Vec3) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _axpy(alpha: float, a: Vec3, b: Vec3) -> Vec3:
+    """alpha * a + b"""
+    return (alpha * a[0] + b[0], alpha * a[1] + b[1], alpha * a[2] + b[2])
+
+
+def _scale(alpha: float, a: Vec3) -> Vec3:
+    return (alpha * a[0], alpha * a[1], alpha * a[2])
+
+
+def _vec(value: np.ndarray | None) -> Vec3:
+    if value is None:
+        return (0.0, 0.0, 0.0)
+    x, y, z = value.tolist()
+    return (x, y, z)
 
 
 def reference_control(
     state: VehicleState, ref: Reference, gains: ControllerGains, mass: float, g: float
 ) -> ControlReference:
     """``u_ref`` of (22) for model (9) tracking ``ref`` (state and reference must be valid)."""
-    x, v, R, T = state.position_ned, state.velocity_ned, state.R_body_to_ned, state.thrust_n
-    K_x = np.asarray(gains.K_x)
-    K_v = np.asarray(gains.K_v)
-    re3 = R[:, 2]
-    a = g * _E3 - (T / mass) * re3
-    a_d = ref.acceleration_ned if ref.acceleration_ned is not None else _ZERO3
-    j_d = ref.jerk_ned if ref.jerk_ned is not None else _ZERO3
-    v_d = ref.velocity_ned if ref.velocity_ned is not None else _ZERO3
-    e_v = v - v_d
-    e_v_dot = a - a_d
+    x, v = _vec(state.position_ned), _vec(state.velocity_ned)
+    R = state.R_body_to_ned.tolist()
+    T = state.thrust_n
+    kx, kv = gains.K_x, gains.K_v
+    re3 = (R[0][2], R[1][2], R[2][2])
+    t_m = T / mass
+    a = (-t_m * re3[0], -t_m * re3[1], g - t_m * re3[2])
+    a_d, j_d, v_d = _vec(ref.acceleration_ned), _vec(ref.jerk_ned), _vec(ref.velocity_ned)
+    e_v = (v[0] - v_d[0], v[1] - v_d[1], v[2] - v_d[2])
+    e_v_dot = (a[0] - a_d[0], a[1] - a_d[1], a[2] - a_d[2])
     if ref.position_ned is not None:
-        e_x = x - ref.position_ned
+        x_d = _vec(ref.position_ned)
+        e_x = (x[0] - x_d[0], x[1] - x_d[1], x[2] - x_d[2])
         e_x_dot = e_v
     else:
-        e_x = e_x_dot = _ZERO3
+        e_x = e_x_dot = (0.0, 0.0, 0.0)
 
-    f_d = K_x * e_x + K_v * e_v + (mass * g) * _E3 - mass * a_d
-    f_d_dot = K_x * e_x_dot + K_v * e_v_dot - mass * j_d
-    thrust_desired = float(f_d @ re3)
+    mg = mass * g
+    f_d = tuple(
+        kx[i] * e_x[i] + kv[i] * e_v[i] + (mg if i == 2 else 0.0) - mass * a_d[i] for i in range(3)
+    )
+    f_d_dot = tuple(kx[i] * e_x_dot[i] + kv[i] * e_v_dot[i] - mass * j_d[i] for i in range(3))
+    thrust_desired = _dot(f_d, re3)
 
-    f_norm = math.sqrt(float(f_d @ f_d))
+    f_norm = math.sqrt(_dot(f_d, f_d))
     if f_norm < gains.min_thrust_direction_n:
         # Free fall commanded: no direction to align with; keep the current one.
-        b3 = re3.copy()
-        b3_dot = _ZERO3
+        b3: Vec3 = re3
+        b3_dot: Vec3 = (0.0, 0.0, 0.0)
     else:
-        b3 = f_d / f_norm
-        b3_dot = (f_d_dot - b3 * float(b3 @ f_d_dot)) / f_norm
+        b3 = _scale(1.0 / f_norm, f_d)
+        b3_dot = _scale(1.0 / f_norm, _axpy(-_dot(b3, f_d_dot), b3, f_d_dot))
 
-    yaw = ref.yaw_rad if ref.yaw_rad is not None else yaw_of(R)
+    R_np = state.R_body_to_ned
+    yaw = ref.yaw_rad if ref.yaw_rad is not None else yaw_of(R_np)
     yaw_rate = ref.yaw_rate_rad_s if ref.yaw_rad is not None else 0.0
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
-    b1c = np.array((cyaw, syaw, 0.0))
-    b1c_dot = yaw_rate * np.array((-syaw, cyaw, 0.0))
+    b1c = (cyaw, syaw, 0.0)
+    b1c_dot = (-yaw_rate * syaw, yaw_rate * cyaw, 0.0)
     c = _cross(b3, b1c)
-    c_norm = math.sqrt(float(c @ c))
+    c_norm = math.sqrt(_dot(c, c))
     if c_norm < 1e-6:
-        # Thrust axis horizontal along the heading: take the heading from the current body y.
-        c = _cross(b3, R[:, 0])
-        c_norm = max(math.sqrt(float(c @ c)), 1e-12)
-    b2 = c / c_norm
-    c_dot = _cross(b3_dot, b1c) + _cross(b3, b1c_dot)
-    b2_dot = (c_dot - b2 * float(b2 @ c_dot)) / c_norm
+        # Thrust axis horizontal along the heading: take the heading from the current body x.
+        c = _cross(b3, (R[0][0], R[1][0], R[2][0]))
+        c_norm = max(math.sqrt(_dot(c, c)), 1e-12)
+    b2 = _scale(1.0 / c_norm, c)
+    c_dot = _axpy(1.0, _cross(b3_dot, b1c), _cross(b3, b1c_dot))
+    b2_dot = _scale(1.0 / c_norm, _axpy(-_dot(b2, c_dot), b2, c_dot))
     b1 = _cross(b2, b3)
-    b1_dot = _cross(b2_dot, b3) + _cross(b2, b3_dot)
-    R_d = np.column_stack((b1, b2, b3))
+    b1_dot = _axpy(1.0, _cross(b2_dot, b3), _cross(b2, b3_dot))
     # R_d' = R_d [Omega_d]x  =>  b3' = Om_y b1 - Om_x b2,  b1' = Om_z b2 - Om_y b3.
-    omega_d = np.array((-float(b2 @ b3_dot), float(b1 @ b3_dot), float(b2 @ b1_dot)))
+    omega_d = (-_dot(b2, b3_dot), _dot(b1, b3_dot), _dot(b2, b1_dot))
 
-    RdT_R = R_d.T @ R
-    E = RdT_R - RdT_R.T
-    e_R = 0.5 * np.array((E[2, 1], E[0, 2], E[1, 0]))
-    omega = -gains.k_R * e_R + RdT_R.T @ omega_d
+    # M = R_d^T R (rows of R_d^T are b1, b2, b3); e_R = (1/2)(M - M^T)^v.
+    cols = ((R[0][0], R[1][0], R[2][0]), (R[0][1], R[1][1], R[2][1]), re3)
+    bd = (b1, b2, b3)
+    M = [[_dot(bd[i], cols[j]) for j in range(3)] for i in range(3)]
+    e_R = (0.5 * (M[2][1] - M[1][2]), 0.5 * (M[0][2] - M[2][0]), 0.5 * (M[1][0] - M[0][1]))
+    # R^T R_d = M^T, so (R^T R_d Omega_d)_i = sum_k M[k][i] Omega_d[k].
+    k_R = gains.k_R
+    omega = tuple(
+        -k_R * e_R[i] + M[0][i] * omega_d[0] + M[1][i] * omega_d[1] + M[2][i] * omega_d[2]
+        for i in range(3)
+    )
 
     # T_d' = f_d' . R e3 + f_d . R (Omega x e3), with Omega x e3 = (Om_y, -Om_x, 0).
-    re3_dot = R @ np.array((omega[1], -omega[0], 0.0))
-    thrust_desired_dot = float(f_d_dot @ re3) + float(f_d @ re3_dot)
+    re3_dot = tuple(R[i][0] * omega[1] - R[i][1] * omega[0] for i in range(3))
+    thrust_desired_dot = _dot(f_d_dot, re3) + _dot(f_d, re3_dot)
     tau = gains.k_T * (thrust_desired - T) + thrust_desired_dot
-    u_ref = np.array((omega[0], omega[1], omega[2], tau))
-    return ControlReference(u_ref, thrust_desired, R_d, e_R)
+    return ControlReference(
+        u_ref=np.array((omega[0], omega[1], omega[2], tau)),
+        thrust_desired_n=thrust_desired,
+        R_desired=np.array((b1, b2, b3)).T,
+        attitude_error=np.array(e_R),
+    )

@@ -172,8 +172,9 @@ class SafetyFilter:
         cbf = composite_cbf(x, v, R, T, obstacles, self.cbf_params, self._workspace)
         h2 = thrust_barrier(T, fp.eps_T_n, fp.alpha2)
 
-        lower = np.full(N_ROWS, -np.inf)
-        upper = np.full(N_ROWS, np.inf)
+        inf = math.inf
+        lower = [-inf] * N_ROWS
+        upper = [inf] * N_ROWS
         A_rows = self._A_rows
         A_rows[ROW_COLLISION] = cbf.Lg_h
         in_force: list[str] = []
@@ -189,8 +190,8 @@ class SafetyFilter:
         lower[ROW_THRUST_BARRIER] = h2.lower_bound_tau
         in_force.append(THRUST_BARRIER)
         if fp.rate_limit_rad_s is not None:
-            lower[2:5] = [-limit for limit in fp.rate_limit_rad_s]
-            upper[2:5] = fp.rate_limit_rad_s
+            for row, limit in zip(ROWS_RATE, fp.rate_limit_rad_s, strict=True):
+                lower[row], upper[row] = -limit, limit
             in_force.append(RATE_BOUNDS)
         if fp.thrust_limits_n is not None:
             t_min, t_max = fp.thrust_limits_n
@@ -199,7 +200,7 @@ class SafetyFilter:
             in_force.append(THRUST_BOUNDS)
         kept_all = tuple(in_force)
 
-        if self._max_violation(u_ref, A_rows, lower, upper, kept_all) <= 0.0:
+        if _max_violation(u_ref, A_rows, lower, upper) <= 0.0:
             # u_ref is feasible, hence the unique minimiser of (23): no QP to solve.
             u_safe, status, iterations, relaxed, kept = u_ref.copy(), "inactive", 0, (), kept_all
         else:
@@ -208,15 +209,9 @@ class SafetyFilter:
             u_safe, status, iterations, relaxed, kept = self._solve_with_relaxation(
                 u_ref, A_rows, lower, upper, kept_all
             )
-        violation = self._max_violation(u_safe, A_rows, lower, upper, kept)
-        active = tuple(
-            name
-            for name in kept
-            if any(
-                self._is_active(u_safe, A_rows[row], lower[row], upper[row])
-                for row in _GROUP_ROWS[name]
-            )
-        )
+        lo_kept, hi_kept = _bounds_for(kept, lower, upper)
+        violation = _max_violation(u_safe, A_rows, lo_kept, hi_kept)
+        active = self._active_groups(u_safe, A_rows, lo_kept, hi_kept, kept)
         delta = u_safe - u_ref
         return FilterResult(
             u_safe=u_safe,
@@ -245,18 +240,18 @@ class SafetyFilter:
         self,
         u_ref: np.ndarray,
         A_rows: np.ndarray,
-        lower: np.ndarray,
-        upper: np.ndarray,
+        lower: Bounds,
+        upper: Bounds,
         in_force: tuple[str, ...],
     ) -> tuple[np.ndarray, str, int, tuple[str, ...], tuple[str, ...]]:
         """Solve with every group in force, then give groups up per :func:`relaxation_sequence`."""
         iterations = 0
         for relaxed in relaxation_sequence(in_force):
             kept = tuple(n for n in in_force if n not in relaxed)
-            lo, hi = self._bounds_for(kept, lower, upper)
-            if self._max_violation(u_ref, A_rows, lo, hi, kept) <= 0.0:
+            lo, hi = _bounds_for(kept, lower, upper)
+            if _max_violation(u_ref, A_rows, lo, hi) <= 0.0:
                 return u_ref.copy(), "inactive", iterations, relaxed, kept
-            self._qp.update(lower=lo, upper=hi)
+            self._qp.update(lower=np.array(lo), upper=np.array(hi))
             solution = self._qp.solve()
             iterations += solution.iterations
             if solution.status in _INFEASIBLE:
@@ -265,30 +260,19 @@ class SafetyFilter:
             if solution.status not in _SOLVED or not np.isfinite(u).all():
                 u = u_ref.copy()
             u = self._repair(u, A_rows, lo, hi)
-            if self._max_violation(u, A_rows, lo, hi, kept) <= self.params.constraint_tolerance:
+            if _max_violation(u, A_rows, lo, hi) <= self.params.constraint_tolerance:
                 return u, _status_name(solution.status), iterations, relaxed, kept
         # The last attempt keeps nothing and returns above; this line is never reached.
         raise AssertionError("relaxation sequence exhausted")
 
-    @staticmethod
-    def _bounds_for(
-        kept: tuple[str, ...], lower: np.ndarray, upper: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        lo = np.full(N_ROWS, -np.inf)
-        hi = np.full(N_ROWS, np.inf)
-        for name in kept:
-            for row in _GROUP_ROWS[name]:
-                lo[row], hi[row] = lower[row], upper[row]
-        return lo, hi
-
-    def _repair(
-        self, u: np.ndarray, A_rows: np.ndarray, lo: np.ndarray, hi: np.ndarray
-    ) -> np.ndarray:
+    def _repair(self, u: np.ndarray, A_rows: np.ndarray, lo: Bounds, hi: Bounds) -> np.ndarray:
         """Project ``u`` (P-metric) onto the kept rows it misses by more than a hair.
 
         OSQP's polished answers are exact to ~1e-12; this only acts after an inaccurate solve.
         """
         target = 0.01 * self.params.constraint_tolerance
+        if _max_violation(u, A_rows, lo, hi) <= target:
+            return u
         u = u.copy()
         for _ in range(20):
             worst = 0.0
@@ -310,25 +294,44 @@ class SafetyFilter:
                 break
         return u
 
-    @staticmethod
-    def _max_violation(
+    def _active_groups(
+        self,
         u: np.ndarray,
         A_rows: np.ndarray,
-        lower: np.ndarray,
-        upper: np.ndarray,
+        lo: list[float],
+        hi: list[float],
         kept: tuple[str, ...],
-    ) -> float:
-        worst = 0.0
-        for name in kept:
-            for row in _GROUP_ROWS[name]:
-                value = float(A_rows[row] @ u)
-                worst = max(worst, lower[row] - value, value - upper[row])
-        return worst
+    ) -> tuple[str, ...]:
+        Au = (A_rows @ u).tolist()
+        tol = 10.0 * self.params.constraint_tolerance
+        at_bound = [
+            abs(value - lo[k]) <= tol * (1.0 + abs(value))
+            or abs(value - hi[k]) <= tol * (1.0 + abs(value))
+            for k, value in enumerate(Au)
+        ]
+        return tuple(name for name in kept if any(at_bound[r] for r in _GROUP_ROWS[name]))
 
-    def _is_active(self, u: np.ndarray, a: np.ndarray, lo: float, hi: float) -> bool:
-        value = float(a @ u)
-        tol = 10.0 * self.params.constraint_tolerance * (1.0 + abs(value))
-        return abs(value - lo) <= tol or abs(value - hi) <= tol
+
+Bounds = list[float]
+
+
+def _bounds_for(kept: tuple[str, ...], lower: Bounds, upper: Bounds) -> tuple[Bounds, Bounds]:
+    """The row bounds with every group not in ``kept`` opened to (-inf, inf)."""
+    lo = [-math.inf] * N_ROWS
+    hi = [math.inf] * N_ROWS
+    for name in kept:
+        for row in _GROUP_ROWS[name]:
+            lo[row] = lower[row]
+            hi[row] = upper[row]
+    return lo, hi
+
+
+def _max_violation(u: np.ndarray, A_rows: np.ndarray, lo: Bounds, hi: Bounds) -> float:
+    """Largest amount by which ``u`` misses a row bound (0 when all hold)."""
+    worst = 0.0
+    for value, low, high in zip((A_rows @ u).tolist(), lo, hi, strict=True):
+        worst = max(worst, low - value, value - high)
+    return worst
 
 
 def relaxation_sequence(in_force: tuple[str, ...]) -> list[tuple[str, ...]]:
@@ -347,4 +350,3 @@ def relaxation_sequence(in_force: tuple[str, ...]) -> list[tuple[str, ...]]:
 
 def _status_name(status: osqp.SolverStatus) -> str:
     return status.name.removeprefix("OSQP_").lower()
-

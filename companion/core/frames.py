@@ -14,9 +14,7 @@ E3 = np.array([0.0, 0.0, 1.0])
 
 def hat(w: np.ndarray) -> np.ndarray:
     """The skew-symmetric matrix ``[w]x`` with ``hat(w) @ b == cross(w, b)``."""
-    return np.array(
-        [[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]], dtype=np.float64
-    )
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]], dtype=np.float64)
 
 
 def vee(S: np.ndarray) -> np.ndarray:

@@ -1,0 +1,218 @@
+"""Loading and validating the YAML configuration into the core's typed parameters.
+
+The schema (key names, types, unknown keys) is checked with pydantic; the physical rules
+(p0 < 0, kappa > 0, ...) live in one place, the core dataclasses of ``core/params.py``, and
+their errors are reported here under the YAML key they came from. Every error names the file,
+the key and the value, and the program refuses to start on any of them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError
+
+from .core.params import CBFParams, ControllerGains, FilterParams, ParameterError
+
+Num = StrictFloat
+Vec3 = tuple[Num, Num, Num]
+
+DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "default.yaml"
+
+
+class ConfigError(ValueError):
+    """The configuration cannot be used; the message lists every problem found."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class VehicleSection(_Section):
+    mass_kg: Num = 2.58
+    gravity_m_s2: Num = 9.81
+
+
+class CBFSection(_Section):
+    """Composite collision CBF, Table II."""
+
+    eps_m: Num = 0.5
+    p0: Num = -3.0
+    p1: Num = -2.0
+    alpha1: Num = 1.0
+    gamma: Num = 40.0
+    kappa: Num = 20.0
+
+
+class ThrustBarrierSection(_Section):
+    alpha2: Num = 5.0
+    eps_T_n: Num = 7.5
+
+
+class FilterSection(_Section):
+    weights: tuple[Num, Num, Num, Num] = (1.0, 1.0, 1.0, 0.0025)
+    rate_limit_rad_s: Vec3 | None = None
+    thrust_limits_n: tuple[Num, Num] | None = None
+    constraint_tolerance: Num = 1e-6
+    max_qp_iterations: StrictInt = 4000
+
+
+class ControllerSection(_Section):
+    K_x: Vec3 = (7.0, 7.0, 10.0)
+    K_v: Vec3 = (7.5, 7.5, 9.0)
+    k_R: Num = 6.0
+    k_T: Num = 15.0
+
+
+class LoopSection(_Section):
+    rate_hz: Annotated[Num, Field(gt=0.0, le=1000.0)] = 100.0
+
+
+class Settings(_Section):
+    vehicle: VehicleSection = VehicleSection()
+    cbf: CBFSection = CBFSection()
+    thrust_barrier: ThrustBarrierSection = ThrustBarrierSection()
+    filter: FilterSection = FilterSection()
+    controller: ControllerSection = ControllerSection()
+    loop: LoopSection = LoopSection()
+
+
+class CoreParams(BaseModel):
+    """The validated core parameters a program runs with."""
+
+    model_config = ConfigDict(frozen=True, arbitrary_types_allowed=True)
+
+    settings: Settings
+    cbf: CBFParams
+    filter: FilterParams
+    controller: ControllerGains
+
+    @property
+    def control_period_s(self) -> float:
+        return 1.0 / self.settings.loop.rate_hz
+
+
+T = TypeVar("T")
+
+
+def _build(
+    factory: Callable[..., T], keys: dict[str, str], values: dict[str, Any], errors: list[str]
+) -> T | None:
+    """Construct a core dataclass; report a ParameterError under the YAML key it came from."""
+    try:
+        return factory(**values)
+    except ParameterError as exc:
+        base, _, index = exc.field.partition("[")
+        key = keys.get(base, base) + (f"[{index}" if index else "")
+        errors.append(f"{key} = {exc.value!r}: {exc.reason}")
+        return None
+
+
+def core_params(settings: Settings) -> CoreParams:
+    """Turn schema-valid settings into core parameters, raising ConfigError on bad values."""
+    errors: list[str] = []
+    s = settings
+    cbf = _build(
+        CBFParams,
+        {
+            "mass": "vehicle.mass_kg",
+            "g": "vehicle.gravity_m_s2",
+            "eps": "cbf.eps_m",
+            "p0": "cbf.p0",
+            "p1": "cbf.p1",
+            "gamma": "cbf.gamma",
+            "kappa": "cbf.kappa",
+        },
+        {
+            "mass": s.vehicle.mass_kg,
+            "g": s.vehicle.gravity_m_s2,
+            "eps": s.cbf.eps_m,
+            "p0": s.cbf.p0,
+            "p1": s.cbf.p1,
+            "gamma": s.cbf.gamma,
+            "kappa": s.cbf.kappa,
+        },
+        errors,
+    )
+    filt = _build(
+        FilterParams,
+        {
+            "alpha1": "cbf.alpha1",
+            "alpha2": "thrust_barrier.alpha2",
+            "eps_T_n": "thrust_barrier.eps_T_n",
+            "weights": "filter.weights",
+            "rate_limit_rad_s": "filter.rate_limit_rad_s",
+            "thrust_limits_n": "filter.thrust_limits_n",
+            "constraint_tolerance": "filter.constraint_tolerance",
+            "max_qp_iterations": "filter.max_qp_iterations",
+        },
+        {
+            "alpha1": s.cbf.alpha1,
+            "alpha2": s.thrust_barrier.alpha2,
+            "eps_T_n": s.thrust_barrier.eps_T_n,
+            "weights": tuple(s.filter.weights),
+            "rate_limit_rad_s": s.filter.rate_limit_rad_s,
+            "thrust_limits_n": s.filter.thrust_limits_n,
+            "constraint_tolerance": s.filter.constraint_tolerance,
+            "max_qp_iterations": s.filter.max_qp_iterations,
+        },
+        errors,
+    )
+    gains = _build(
+        ControllerGains,
+        {name: f"controller.{name}" for name in ("K_x", "K_v", "k_R", "k_T")},
+        {
+            "K_x": tuple(s.controller.K_x),
+            "K_v": tuple(s.controller.K_v),
+            "k_R": s.controller.k_R,
+            "k_T": s.controller.k_T,
+        },
+        errors,
+    )
+    if errors or cbf is None or filt is None or gains is None:
+        raise ConfigError("\n".join(errors))
+    return CoreParams(settings=settings, cbf=cbf, filter=filt, controller=gains)
+
+
+def _format_validation_error(exc: ValidationError) -> list[str]:
+    lines = []
+    for err in exc.errors():
+        key = ".".join(str(part) for part in err["loc"]) or "(top level)"
+        lines.append(f"{key}: {err['msg']} (got {err.get('input')!r})")
+    return lines
+
+
+def parse_settings(data: object, source: str = "<config>") -> CoreParams:
+    """Validate a parsed YAML document (a mapping) into core parameters."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: the top level must be a mapping, got {type(data).__name__}")
+    try:
+        settings = Settings.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(
+            f"{source}: invalid configuration:\n  " + "\n  ".join(_format_validation_error(exc))
+        ) from None
+    try:
+        return core_params(settings)
+    except ConfigError as exc:
+        lines = str(exc).splitlines()
+        raise ConfigError(f"{source}: invalid configuration:\n  " + "\n  ".join(lines)) from None
+
+
+def load_settings(path: str | Path | None = None) -> CoreParams:
+    """Read and validate a YAML configuration file (the default one when ``path`` is None)."""
+    file = Path(path) if path is not None else DEFAULT_CONFIG_PATH
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{file}: cannot read configuration: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{file}: not valid YAML: {exc}") from None
+    return parse_settings(data, str(file))
