@@ -38,6 +38,9 @@ ROW_THRUST_BARRIER = 1
 ROWS_RATE = (2, 3, 4)
 ROW_THRUST_BOUNDS = 5
 N_ROWS = 6
+# A correction of u_ref larger than this (P-norm, ~rad/s) means Lg h1 is numerically zero.
+MAX_CORRECTION_NORM = 1.0e6
+LG_NOISE_RELATIVE = 1.0e-9
 
 COLLISION = "collision_barrier"
 THRUST_BARRIER = "thrust_barrier"
@@ -177,6 +180,11 @@ class SafetyFilter:
         upper = [inf] * N_ROWS
         A_rows = self._A_rows
         A_rows[ROW_COLLISION] = cbf.Lg_h
+        # Entries below 1e-9 of the row's norm are rounding noise of a symmetric sum (e.g. the
+        # tau column in front of a wall centred on the vehicle); left in, they would let the QP
+        # "meet" (16) with a thrust rate of 1e15 N/s instead of reporting the conflict.
+        row_scale = float(np.abs(cbf.Lg_h).max())
+        A_rows[ROW_COLLISION, np.abs(cbf.Lg_h) < LG_NOISE_RELATIVE * row_scale] = 0.0
         in_force: list[str] = []
         if cbf.n_obstacles > 0:
             b1 = -cbf.Lf_h - fp.alpha1 * cbf.h
@@ -207,7 +215,7 @@ class SafetyFilter:
             self._ax[self._ax_collision] = A_rows[ROW_COLLISION, [0, 1, 3]]
             self._qp.update(q=-2.0 * self._weights * u_ref, A_values=self._ax)
             u_safe, status, iterations, relaxed, kept = self._solve_with_relaxation(
-                u_ref, A_rows, lower, upper, kept_all
+                u_ref, A_rows, lower, upper, kept_all, self._collision_is_singular(u_ref, lower)
             )
         lo_kept, hi_kept = _bounds_for(kept, lower, upper)
         violation = _max_violation(u_safe, A_rows, lo_kept, hi_kept)
@@ -221,7 +229,7 @@ class SafetyFilter:
             h1=cbf.h,
             h2=h2.h,
             Lf_h1=cbf.Lf_h,
-            Lg_h1=cbf.Lg_h,
+            Lg_h1=A_rows[ROW_COLLISION].copy(),
             nu0_min=cbf.nu0_min,
             nu1_min=cbf.nu1_min,
             nu2_min=cbf.nu2_min,
@@ -243,11 +251,14 @@ class SafetyFilter:
         lower: Bounds,
         upper: Bounds,
         in_force: tuple[str, ...],
+        collision_singular: bool,
     ) -> tuple[np.ndarray, str, int, tuple[str, ...], tuple[str, ...]]:
         """Solve with every group in force, then give groups up per :func:`relaxation_sequence`."""
         iterations = 0
         for relaxed in relaxation_sequence(in_force):
             kept = tuple(n for n in in_force if n not in relaxed)
+            if collision_singular and COLLISION in kept:
+                continue
             lo, hi = _bounds_for(kept, lower, upper)
             if _max_violation(u_ref, A_rows, lo, hi) <= 0.0:
                 return u_ref.copy(), "inactive", iterations, relaxed, kept
@@ -264,6 +275,18 @@ class SafetyFilter:
                 return u, _status_name(solution.status), iterations, relaxed, kept
         # The last attempt keeps nothing and returns above; this line is never reached.
         raise AssertionError("relaxation sequence exhausted")
+
+    def _collision_is_singular(self, u_ref: np.ndarray, lower: Bounds) -> bool:
+        """True on (or numerically at) the singular set of Prop. 1: Lg h1 ~ 0 while u_ref
+        violates (16), so meeting it would take a correction no airframe can fly."""
+        if lower[ROW_COLLISION] == -math.inf:
+            return False
+        a = self._A_rows[ROW_COLLISION]
+        shortfall = lower[ROW_COLLISION] - float(a @ u_ref)
+        if shortfall <= 0.0:
+            return False
+        metric = float(a @ (self._inv_weights * a))
+        return metric <= 0.0 or shortfall / math.sqrt(metric) > MAX_CORRECTION_NORM
 
     def _repair(self, u: np.ndarray, A_rows: np.ndarray, lo: Bounds, hi: Bounds) -> np.ndarray:
         """Project ``u`` (P-metric) onto the kept rows it misses by more than a hair.
