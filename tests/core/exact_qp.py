@@ -14,7 +14,11 @@ import numpy as np
 
 
 def solve_exact(
-    W: np.ndarray, u_ref: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+    W: np.ndarray,
+    u_ref: np.ndarray,
+    A: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
     tol: float = 1e-9,
 ) -> np.ndarray | None:
     """The optimiser, or None when the constraints are infeasible."""

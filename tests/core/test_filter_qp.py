@@ -214,7 +214,12 @@ def test_invalid_state_is_an_error_the_caller_sees(bad):
 
 @pytest.mark.parametrize(
     ("u_ref", "dt"),
-    [(np.array([np.nan, 0, 0, 0]), DT), (np.zeros(3), DT), (np.zeros(4), 0.0), (np.zeros(4), math.nan)],
+    [
+        (np.array([np.nan, 0, 0, 0]), DT),
+        (np.zeros(3), DT),
+        (np.zeros(4), 0.0),
+        (np.zeros(4), math.nan),
+    ],
 )
 def test_invalid_input_is_an_error(u_ref, dt):
     filt = SafetyFilter(CBF, FilterParams())

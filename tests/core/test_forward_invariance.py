@@ -1,0 +1,91 @@
+"""Forward invariance in closed loop: with the filter nu0 >= 0 (distance >= eps to every
+point) and h2 >= 0 hold at every 1 ms step; without it the same runs collide."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from companion.core.controller import Reference
+from companion.core.model import VehicleState
+from companion.core.params import CBFParams
+
+from . import scenes
+from .closed_loop import fly
+
+CBF = CBFParams()
+HOVER_T = CBF.mass * CBF.g
+START_DISTANCE_M = 4.0
+
+
+def hover_at(position_ned) -> VehicleState:
+    return VehicleState(np.array(position_ned, dtype=float), np.zeros(3), np.eye(3), HOVER_T)
+
+
+def scenario(name: str, speed: float):
+    """(points, start state, velocity reference) pushing at `speed` into the obstacle."""
+    if name == "wall":
+        return scenes.wall_north(START_DISTANCE_M), hover_at([0, 0, -1.5]), [speed, 0, 0]
+    if name == "pillar":
+        return scenes.pillar(START_DISTANCE_M, 0.05), hover_at([0, 0, -1.5]), [speed, 0, 0]
+    if name == "corner":
+        s = speed / math.sqrt(2.0)
+        return scenes.corner(START_DISTANCE_M), hover_at([0, 0, -1.5]), [s, s, 0]
+    if name == "floor":
+        return scenes.horizontal_plane(0.0), hover_at([0, 0, -START_DISTANCE_M]), [0, 0, speed]
+    if name == "ceiling":
+        points = scenes.horizontal_plane(-1.5 - START_DISTANCE_M)
+        return points, hover_at([0, 0, -1.5]), [0, 0, -speed]
+    raise ValueError(name)
+
+
+SCENES = ["wall", "pillar", "corner", "floor", "ceiling"]
+SPEEDS = [1.0, 2.0, 3.0]
+
+
+def duration_for(name: str, speed: float) -> float:
+    # Long enough for the unfiltered run to reach and pass the obstacle.
+    travel = START_DISTANCE_M * (math.sqrt(2.0) if name == "corner" else 1.0)
+    return travel / speed + 2.5
+
+
+@pytest.mark.parametrize("speed", SPEEDS)
+@pytest.mark.parametrize("name", SCENES)
+def test_filter_keeps_distance_and_thrust(name, speed):
+    points, start, velocity = scenario(name, speed)
+    outcome = fly(
+        points,
+        start,
+        Reference(velocity_ned=np.array(velocity, float)),
+        duration_for(name, speed),
+        with_filter=True,
+    )
+    assert outcome.min_nu0 >= 0.0, f"distance {outcome.min_distance_m:.3f} m < eps"
+    assert outcome.min_h2 >= 0.0
+    assert outcome.interventions > 0
+
+
+@pytest.mark.parametrize("speed", SPEEDS)
+@pytest.mark.parametrize("name", SCENES)
+def test_without_filter_the_same_run_collides(name, speed):
+    points, start, velocity = scenario(name, speed)
+    outcome = fly(
+        points,
+        start,
+        Reference(velocity_ned=np.array(velocity, float)),
+        duration_for(name, speed),
+        with_filter=False,
+    )
+    assert outcome.min_distance_m < CBF.eps
+
+
+def test_dead_end_ends_in_a_hover_in_front_of_the_wall():
+    points, start, velocity = scenario("wall", 1.0)
+    outcome = fly(
+        points, start, Reference(velocity_ned=np.array(velocity, float)), 12.0, with_filter=True
+    )
+    assert outcome.min_nu0 >= 0.0
+    assert np.linalg.norm(outcome.final_state.velocity_ned) < 0.2
+    assert outcome.final_state.position_ned[0] < START_DISTANCE_M - CBF.eps
