@@ -264,7 +264,8 @@ def test_public_and_extension_osqp_paths_agree():
     fp = FilterParams(rate_limit_rad_s=(1.0, 1.0, 1.0))
     fast = SafetyFilter(CBF, fp, use_osqp_extension=True)
     slow = SafetyFilter(CBF, fp, use_osqp_extension=False)
-    assert fast._qp.uses_extension and not slow._qp.uses_extension
+    assert fast._qp.uses_extension
+    assert not slow._qp.uses_extension
     for distance in (1.6, 2.0, 3.0):
         a = fast.step(state, np.zeros(4), wall_ahead(distance), DT)
         b = slow.step(state, np.zeros(4), wall_ahead(distance), DT)
