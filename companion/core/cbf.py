@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,12 +38,12 @@ from .params import CBFParams
 _SECH_ARG_CLIP = 350.0
 
 
-@dataclass(frozen=True)
-class CompositeCBFValue:
+class CompositeCBFValue(NamedTuple):
     """h1 of (15) and its Lie derivatives along model (9) at one state.
 
     ``Lg_h`` has shape (4,) for ``u = [Omega_x, Omega_y, Omega_z, tau]``; its yaw-rate entry is
     exactly 0. For an empty obstacle set ``h`` is +inf and both derivatives are zero.
+    (A NamedTuple: immutable, and a third of the cost of a frozen dataclass at 100 Hz.)
     """
 
     h: float
@@ -126,7 +127,7 @@ def composite_cbf(
     xr0, xr1, xr2 = x0 - cx, x1 - cy, x2 - cz
     v0, v1, v2 = v.tolist()
     t_m = float(T) / m
-    r02, r12, r22 = float(R[0, 2]), float(R[1, 2]), float(R[2, 2])
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
     a0, a1, a2 = -t_m * r02, -t_m * r12, g - t_m * r22
     xx = xr0 * xr0 + xr1 * xr1 + xr2 * xr2
     xv = xr0 * v0 + xr1 * v1 + xr2 * v2
@@ -186,8 +187,8 @@ def composite_cbf(
     sd1 = w_total * xr1 - w_xi1
     sd2 = w_total * xr2 - w_xi2
     scale = 2.0 / m
-    rb0 = scale * (float(R[0, 0]) * sd0 + float(R[1, 0]) * sd1 + float(R[2, 0]) * sd2)
-    rb1 = scale * (float(R[0, 1]) * sd0 + float(R[1, 1]) * sd1 + float(R[2, 1]) * sd2)
+    rb0 = scale * (r00 * sd0 + r10 * sd1 + r20 * sd2)
+    rb1 = scale * (r01 * sd0 + r11 * sd1 + r21 * sd2)
     rb2 = scale * (r02 * sd0 + r12 * sd1 + r22 * sd2)
     # r^T [e3]x Omega = Omega . (r x e3) = r_y Omega_x - r_x Omega_y.
     lg_h = np.array((float(T) * rb1, -float(T) * rb0, 0.0, -rb2))

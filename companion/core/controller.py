@@ -63,8 +63,10 @@ class ControlReference:
     """Output of the reference controller: ``u_ref`` of (22) and what it aimed at."""
 
     u_ref: np.ndarray  # [Omega_x, Omega_y, Omega_z] rad/s (FRD), tau N/s
-    thrust_desired_n: float
+    thrust_desired_n: float  # T_d of (10b)
+    thrust_desired_rate_n_s: float  # T_d' in (10c)
     R_desired: np.ndarray
+    omega_desired_rad_s: np.ndarray  # Omega_d: R_d' = R_d [Omega_d]x
     attitude_error: np.ndarray  # e_R of (10a)
 
 
@@ -173,6 +175,8 @@ def reference_control(
     return ControlReference(
         u_ref=np.array((omega[0], omega[1], omega[2], tau)),
         thrust_desired_n=thrust_desired,
+        thrust_desired_rate_n_s=thrust_desired_dot,
         R_desired=np.array((b1, b2, b3)).T,
+        omega_desired_rad_s=np.array(omega_d),
         attitude_error=np.array(e_R),
     )

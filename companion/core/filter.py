@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import osqp
@@ -66,8 +66,7 @@ class InvalidInputError(ValueError):
     """``u_ref`` or ``dt`` handed to the filter is non-finite or malformed."""
 
 
-@dataclass(frozen=True)
-class FilterResult:
+class FilterResult(NamedTuple):
     """One step of the safety filter with the diagnostics a flight engineer needs."""
 
     u_safe: np.ndarray
@@ -183,8 +182,9 @@ class SafetyFilter:
         # Entries below 1e-9 of the row's norm are rounding noise of a symmetric sum (e.g. the
         # tau column in front of a wall centred on the vehicle); left in, they would let the QP
         # "meet" (16) with a thrust rate of 1e15 N/s instead of reporting the conflict.
-        row_scale = float(np.abs(cbf.Lg_h).max())
-        A_rows[ROW_COLLISION, np.abs(cbf.Lg_h) < LG_NOISE_RELATIVE * row_scale] = 0.0
+        lg = cbf.Lg_h.tolist()
+        noise = LG_NOISE_RELATIVE * max(abs(value) for value in lg)
+        A_rows[ROW_COLLISION] = [value if abs(value) >= noise else 0.0 for value in lg]
         in_force: list[str] = []
         if cbf.n_obstacles > 0:
             b1 = -cbf.Lf_h - fp.alpha1 * cbf.h

@@ -48,16 +48,20 @@ class ObstacleSet:
             arr = np.empty((0, 3))
         if arr.ndim != 2 or arr.shape[1] != 3:
             raise ObstacleShapeError(f"obstacles must have shape (N, 3), got {arr.shape}")
-        finite = np.isfinite(arr).all(axis=1)
-        dropped = int(arr.shape[0] - np.count_nonzero(finite))
-        points = arr[finite] if dropped else arr.copy()
-        n = points.shape[0]
-        center = points.mean(axis=0) if n else np.zeros(3)
+        # Work on the (3, N) transpose: numpy is several times faster on long contiguous rows
+        # than on (N, 3) broadcasting.
+        columns = np.ascontiguousarray(arr.T)
+        finite = np.isfinite(columns).all(axis=0)
+        n = int(np.count_nonzero(finite))
+        dropped = int(arr.shape[0] - n)
+        if dropped:
+            columns = np.ascontiguousarray(columns[:, finite])
         rows = np.empty((5, n))
-        xi = (points - center).T
-        rows[0:3] = xi
-        rows[3] = np.einsum("ij,ij->j", xi, xi)
+        center = columns.mean(axis=1) if n else np.zeros(3)
+        np.subtract(columns, center[:, None], out=rows[0:3])
+        np.einsum("ij,ij->j", rows[0:3], rows[0:3], out=rows[3])
         rows[4] = 1.0
+        points = columns.T
         for a in (points, center, rows):
             a.setflags(write=False)
         return cls(points, center, rows, dropped, float(stamp_s))

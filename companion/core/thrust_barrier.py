@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -14,8 +14,7 @@ LG_H2 = np.array([0.0, 0.0, 0.0, 1.0])
 LG_H2.setflags(write=False)
 
 
-@dataclass(frozen=True)
-class ThrustBarrierValue:
+class ThrustBarrierValue(NamedTuple):
     h: float
     Lf_h: float
     Lg_h: np.ndarray

@@ -1,0 +1,100 @@
+"""Configuration: Table II defaults, and refusal of unknown keys, wrong types, bad values."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from companion.config import DEFAULT_CONFIG_PATH, ConfigError, load_settings, parse_settings
+from companion.core.params import CBFParams, ControllerGains, FilterParams
+
+
+def test_default_file_is_table_ii_and_the_paper_vehicle():
+    params = load_settings(DEFAULT_CONFIG_PATH)
+    assert params.cbf == CBFParams(2.58, 9.81, 0.5, -3.0, -2.0, 40.0, 20.0)
+    f = params.filter
+    assert (f.alpha1, f.alpha2, f.eps_T_n) == (1.0, 5.0, 7.5)
+    assert params.control_period_s == pytest.approx(0.01)
+
+
+def test_default_file_agrees_with_code_defaults():
+    """The YAML and the dataclass defaults must not drift apart."""
+    params = load_settings(DEFAULT_CONFIG_PATH)
+    assert params.cbf == CBFParams()
+    assert params.filter == FilterParams()
+    assert params.controller == ControllerGains()
+    assert parse_settings({}).settings == params.settings
+
+
+@pytest.mark.parametrize(
+    ("doc", "key", "value"),
+    [
+        ({"cbf": {"p0": 0.0}}, "cbf.p0", "0.0"),
+        ({"cbf": {"p1": 2.0}}, "cbf.p1", "2.0"),
+        ({"cbf": {"kappa": 0.0}}, "cbf.kappa", "0.0"),
+        ({"cbf": {"gamma": -1.0}}, "cbf.gamma", "-1.0"),
+        ({"cbf": {"eps_m": -0.5}}, "cbf.eps_m", "-0.5"),
+        ({"cbf": {"alpha1": 0.0}}, "cbf.alpha1", "0.0"),
+        ({"vehicle": {"mass_kg": -2.58}}, "vehicle.mass_kg", "-2.58"),
+        ({"thrust_barrier": {"eps_T_n": -1.0}}, "thrust_barrier.eps_T_n", "-1.0"),
+        ({"thrust_barrier": {"alpha2": 0.0}}, "thrust_barrier.alpha2", "0.0"),
+        ({"filter": {"weights": [1.0, 1.0, 0.0, 1.0]}}, "filter.weights[2]", "0.0"),
+        ({"filter": {"thrust_limits_n": [50.0, 2.0]}}, "filter.thrust_limits_n", "50.0"),
+        ({"controller": {"k_R": 0.0}}, "controller.k_R", "0.0"),
+        ({"cbf": {"kappa": float("nan")}}, "cbf.kappa", "nan"),
+    ],
+)
+def test_impossible_values_are_refused_naming_key_and_value(doc, key, value):
+    with pytest.raises(ConfigError) as info:
+        parse_settings(doc, "test.yaml")
+    message = str(info.value)
+    assert "test.yaml" in message
+    assert key in message
+    assert value in message
+
+
+@pytest.mark.parametrize(
+    ("doc", "key"),
+    [
+        ({"cbf": {"kapa": 20.0}}, "cbf.kapa"),
+        ({"cbff": {}}, "cbff"),
+        ({"cbf": {"kappa": "20"}}, "cbf.kappa"),
+        ({"cbf": {"kappa": True}}, "cbf.kappa"),
+        ({"filter": {"max_qp_iterations": 40.5}}, "filter.max_qp_iterations"),
+        ({"filter": {"weights": [1.0, 1.0]}}, "filter.weights"),
+        ({"loop": {"rate_hz": 0.0}}, "loop.rate_hz"),
+        ({"loop": {"rate_hz": 5000.0}}, "loop.rate_hz"),
+    ],
+)
+def test_unknown_keys_and_wrong_types_are_refused(doc, key):
+    with pytest.raises(ConfigError) as info:
+        parse_settings(doc, "test.yaml")
+    assert key in str(info.value)
+
+
+def test_every_problem_of_a_file_is_listed(tmp_path: Path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({"cbf": {"p0": 1.0}, "controller": {"k_T": -1.0}}))
+    with pytest.raises(ConfigError) as info:
+        load_settings(path)
+    assert "cbf.p0" in str(info.value)
+    assert "controller.k_T" in str(info.value)
+
+
+def test_unreadable_and_malformed_files(tmp_path: Path):
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_settings(tmp_path / "missing.yaml")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("cbf: [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_settings(broken)
+    scalar = tmp_path / "scalar.yaml"
+    scalar.write_text("42\n")
+    with pytest.raises(ConfigError, match="mapping"):
+        load_settings(scalar)
+
+
+def test_rate_up_to_250_hz_and_beyond_is_accepted():
+    assert parse_settings({"loop": {"rate_hz": 250.0}}).control_period_s == pytest.approx(0.004)
