@@ -56,6 +56,7 @@ class CompositeCBFValue(NamedTuple):
     virtual_obstacle_ned: np.ndarray | None
     n_obstacles: int
     dropped_non_finite: int
+    dropped_out_of_range: int
 
 
 class CBFWorkspace:
@@ -95,6 +96,7 @@ def _empty_value(obstacles: ObstacleSet) -> CompositeCBFValue:
         virtual_obstacle_ned=None,
         n_obstacles=0,
         dropped_non_finite=obstacles.dropped_non_finite,
+        dropped_out_of_range=obstacles.dropped_out_of_range,
     )
 
 
@@ -207,6 +209,7 @@ def composite_cbf(
         virtual_obstacle_ned=virtual,
         n_obstacles=n,
         dropped_non_finite=obs.dropped_non_finite,
+        dropped_out_of_range=obs.dropped_out_of_range,
     )
 
 

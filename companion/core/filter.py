@@ -87,7 +87,7 @@ class FilterResult(NamedTuple):
     qp_iterations: int
     max_violation: float  # of the kept constraints, after repair
     n_obstacles: int
-    dropped_obstacles: int
+    dropped_obstacles: int  # non-finite or out-of-range rows of the obstacle input
     compute_time_s: float
 
 
@@ -240,7 +240,7 @@ class SafetyFilter:
             qp_iterations=iterations,
             max_violation=violation,
             n_obstacles=cbf.n_obstacles,
-            dropped_obstacles=cbf.dropped_non_finite,
+            dropped_obstacles=cbf.dropped_non_finite + cbf.dropped_out_of_range,
             compute_time_s=self._timer() - t_start,
         )
 

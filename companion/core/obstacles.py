@@ -13,6 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# Farther than this from the NED origin is a corrupted point, not an obstacle; beyond it the
+# squared distances of (13) would lose all precision (and overflow near 1e154).
+MAX_ABS_COORDINATE_M = 1.0e6
+
 
 class ObstacleShapeError(ValueError):
     """The obstacle array does not have shape (N, 3) or is not numeric."""
@@ -22,7 +26,8 @@ class ObstacleShapeError(ValueError):
 class ObstacleSet:
     """Obstacle points ``x_i`` in NED [m] (finite rows only), read-only.
 
-    ``dropped_non_finite`` counts rows of the input that held NaN or inf and were discarded.
+    ``dropped_non_finite`` counts rows of the input that held NaN or inf and were discarded,
+    ``dropped_out_of_range`` rows with a coordinate beyond ``MAX_ABS_COORDINATE_M``.
     ``stamp_s`` is the time of the data the set was built from (caller's clock; the core
     never reads a clock).
     """
@@ -31,6 +36,7 @@ class ObstacleSet:
     center_ned: np.ndarray
     augmented_rows: np.ndarray
     dropped_non_finite: int
+    dropped_out_of_range: int
     stamp_s: float
 
     @property
@@ -52,10 +58,12 @@ class ObstacleSet:
         # than on (N, 3) broadcasting.
         columns = np.ascontiguousarray(arr.T)
         finite = np.isfinite(columns).all(axis=0)
-        n = int(np.count_nonzero(finite))
-        dropped = int(arr.shape[0] - n)
-        if dropped:
-            columns = np.ascontiguousarray(columns[:, finite])
+        n_finite = int(np.count_nonzero(finite))
+        with np.errstate(invalid="ignore"):
+            keep = finite & (np.abs(columns) <= MAX_ABS_COORDINATE_M).all(axis=0)
+        n = int(np.count_nonzero(keep))
+        if n != arr.shape[0]:
+            columns = np.ascontiguousarray(columns[:, keep])
         rows = np.empty((5, n))
         center = columns.mean(axis=1) if n else np.zeros(3)
         np.subtract(columns, center[:, None], out=rows[0:3])
@@ -64,7 +72,7 @@ class ObstacleSet:
         points = columns.T
         for a in (points, center, rows):
             a.setflags(write=False)
-        return cls(points, center, rows, dropped, float(stamp_s))
+        return cls(points, center, rows, arr.shape[0] - n_finite, n_finite - n, float(stamp_s))
 
     @classmethod
     def empty(cls, stamp_s: float = 0.0) -> ObstacleSet:

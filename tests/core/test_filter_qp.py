@@ -271,3 +271,33 @@ def test_public_and_extension_osqp_paths_agree():
         b = slow.step(state, np.zeros(4), wall_ahead(distance), DT)
         np.testing.assert_allclose(a.u_safe, b.u_safe, atol=1e-9)
         assert a.relaxed == b.relaxed
+
+
+any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    state=states(),
+    u_ref=u_input,
+    rows=st.lists(st.tuples(any_float, any_float, any_float), min_size=0, max_size=30),
+)
+def test_arbitrary_obstacle_floats_never_break_the_filter(state, u_ref, rows):
+    """Garbage from a broken map (NaN, inf, 1e300, subnormals) is dropped, never propagated."""
+    points = np.array(rows, dtype=float).reshape(-1, 3)
+    obstacles = ObstacleSet.from_points(points)
+    result = SafetyFilter(CBF, FilterParams()).step(state, u_ref, obstacles, DT)
+    assert np.isfinite(result.u_safe).all()
+    assert result.max_violation <= 1e-6
+    valid = np.isfinite(points).all(axis=1) & (np.abs(points) <= 1e6).all(axis=1)
+    assert result.n_obstacles == int(valid.sum())
+    assert result.dropped_obstacles == len(points) - int(valid.sum())
+
+
+def test_out_of_range_points_are_dropped_and_counted_apart():
+    obstacles = ObstacleSet.from_points(
+        np.array([[1e200, 0, 0], [2.0, 0, 0], [np.nan, 1, 1], [0, -2e6, 0]])
+    )
+    assert obstacles.count == 1
+    assert obstacles.dropped_non_finite == 1
+    assert obstacles.dropped_out_of_range == 2
