@@ -179,11 +179,15 @@ def composite_cbf(
     np.divide(e, c, out=e)  # e_i sech^2_i, the unnormalised weights
     # Normalised sums [sum w xi, sum w |xi|^2, sum w]: everything per-obstacle left in h1's
     # derivatives is affine in [xi; |xi|^2; 1], so these five numbers carry all of it.
-    wn = ((obs.augmented_rows @ e) / total).tolist()
-    w_xi0, w_xi1, w_xi2, _, w_total = wn
+    inv_total = 1.0 / total
+    w_xi0, w_xi1, w_xi2, w_xi_sq, w_total = (
+        value * inv_total for value in (obs.augmented_rows @ e).tolist()
+    )
 
     h = gamma * s_min - (gamma / kappa) * math.log(total)
-    lf_h = sum(k_lf[j] * wn[j] for j in range(5))
+    lf_h = (
+        k_lf[0] * w_xi0 + k_lf[1] * w_xi1 + k_lf[2] * w_xi2 + k_lf[3] * w_xi_sq + k_lf[4] * w_total
+    )
     # sum_i w_i d_i = W (x - c) - sum_i w_i xi_i, expressed in the body frame.
     sd0 = w_total * xr0 - w_xi0
     sd1 = w_total * xr1 - w_xi1

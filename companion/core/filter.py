@@ -17,6 +17,7 @@ never raises for a valid state; a non-finite state or reference raises (the call
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -111,6 +112,7 @@ class SafetyFilter:
         self._workspace = CBFWorkspace()
         self._weights = np.array(filter_params.weights, dtype=np.float64)
         self._inv_weights = 1.0 / self._weights
+        self._inv_sqrt_weights = 1.0 / np.sqrt(self._weights)
         # Constant rows of A; row 0 (Lg h1) is written every tick.
         self._A_rows = np.zeros((N_ROWS, 4))
         self._A_rows[ROW_THRUST_BARRIER, 3] = 1.0
@@ -123,22 +125,36 @@ class SafetyFilter:
         rows, cols = np.nonzero(pattern)
         A = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(N_ROWS, 4))
         A.sort_indices()
+        # OSQP solves (23) in the whitened step z = sqrt(P) (u - u_ref): min |z|^2 over rows of
+        # unit norm. That is the same problem, but well conditioned whatever the weights and the
+        # size of Lg h1, so ADMM converges in tens of iterations instead of thousands.
         self._ax = np.array([self._A_rows[r, c] for r, c in self._csc_entries(A)])
         entries = self._csc_entries(A)
-        self._ax_collision = np.array([entries.index((ROW_COLLISION, c)) for c in (0, 1, 3)])
+        self._ax_collision = [entries.index((ROW_COLLISION, c)) for c in (0, 1, 3)]
+        # Norm of each row of A sqrt(P)^-1; the constant rows are unit vectors of u.
+        self._row_norms = np.ones(N_ROWS)
+        for row in range(1, N_ROWS):
+            (col,) = np.nonzero(self._A_rows[row])[0]
+            self._row_norms[row] = self._inv_sqrt_weights[col]
         self._qp = OSQPHandle(
-            sp.csc_matrix(np.diag(2.0 * self._weights)),
+            sp.csc_matrix(2.0 * np.eye(4)),
             np.zeros(4),
             A,
             np.full(N_ROWS, -np.inf),
             np.full(N_ROWS, np.inf),
             use_extension=use_osqp_extension,
             verbose=False,
-            eps_abs=1e-9,
-            eps_rel=1e-9,
+            # Polishing makes the answer exact once ADMM has found the active set; the verify
+            # step below guarantees the constraints to constraint_tolerance either way.
+            eps_abs=1e-6,
+            eps_rel=1e-6,
             eps_prim_inf=1e-7,
             eps_dual_inf=1e-7,
             max_iter=filter_params.max_qp_iterations,
+            # Measured on random active sets: rho=1 and a check every 10 iterations halve the
+            # median iterations of a cold solve against the defaults (0.1, 25).
+            rho=1.0,
+            check_termination=10,
             polishing=True,
             polish_refine_iter=5,
             warm_starting=True,
@@ -178,7 +194,6 @@ class SafetyFilter:
         lower = [-inf] * N_ROWS
         upper = [inf] * N_ROWS
         A_rows = self._A_rows
-        A_rows[ROW_COLLISION] = cbf.Lg_h
         # Entries below 1e-9 of the row's norm are rounding noise of a symmetric sum (e.g. the
         # tau column in front of a wall centred on the vehicle); left in, they would let the QP
         # "meet" (16) with a thrust rate of 1e15 N/s instead of reporting the conflict.
@@ -212,14 +227,19 @@ class SafetyFilter:
             # u_ref is feasible, hence the unique minimiser of (23): no QP to solve.
             u_safe, status, iterations, relaxed, kept = u_ref.copy(), "inactive", 0, (), kept_all
         else:
-            self._ax[self._ax_collision] = A_rows[ROW_COLLISION, [0, 1, 3]]
-            self._qp.update(q=-2.0 * self._weights * u_ref, A_values=self._ax)
+            scaled = A_rows[ROW_COLLISION] * self._inv_sqrt_weights
+            norm = math.sqrt(float(scaled @ scaled))
+            self._row_norms[ROW_COLLISION] = norm if norm > 0.0 else 1.0
+            unit = scaled / self._row_norms[ROW_COLLISION]
+            ax = self._ax
+            for k, col in zip(self._ax_collision, (0, 1, 3), strict=True):
+                ax[k] = unit[col]
+            self._qp.update(A_values=ax)
             u_safe, status, iterations, relaxed, kept = self._solve_with_relaxation(
                 u_ref, A_rows, lower, upper, kept_all, self._collision_is_singular(u_ref, lower)
             )
         lo_kept, hi_kept = _bounds_for(kept, lower, upper)
-        violation = _max_violation(u_safe, A_rows, lo_kept, hi_kept)
-        active = self._active_groups(u_safe, A_rows, lo_kept, hi_kept, kept)
+        violation, active = self._report(u_safe, A_rows, lo_kept, hi_kept, kept)
         delta = u_safe - u_ref
         return FilterResult(
             u_safe=u_safe,
@@ -255,24 +275,34 @@ class SafetyFilter:
     ) -> tuple[np.ndarray, str, int, tuple[str, ...], tuple[str, ...]]:
         """Solve with every group in force, then give groups up per :func:`relaxation_sequence`."""
         iterations = 0
+        tolerance = self.params.constraint_tolerance
+        Au_ref = (A_rows @ u_ref).tolist()
+        norms = self._row_norms.tolist()
         for relaxed in relaxation_sequence(in_force):
             kept = tuple(n for n in in_force if n not in relaxed)
             if collision_singular and COLLISION in kept:
                 continue
             lo, hi = _bounds_for(kept, lower, upper)
-            if _max_violation(u_ref, A_rows, lo, hi) <= 0.0:
+            # (u_ref is known to violate the full set; a relaxed set may already admit it.)
+            if relaxed and _max_violation(u_ref, A_rows, lo, hi) <= 0.0:
                 return u_ref.copy(), "inactive", iterations, relaxed, kept
-            self._qp.update(lower=np.array(lo), upper=np.array(hi))
+            # Row bounds for z: A u = A u_ref + (A sqrt(P)^-1) z, rows divided by their norms.
+            self._qp.update(
+                lower=np.array([(b - c) / n for b, c, n in zip(lo, Au_ref, norms, strict=True)]),
+                upper=np.array([(b - c) / n for b, c, n in zip(hi, Au_ref, norms, strict=True)]),
+            )
             solution = self._qp.solve()
             iterations += solution.iterations
             if solution.status in _INFEASIBLE:
                 continue
-            u = solution.x
-            if solution.status not in _SOLVED or not np.isfinite(u).all():
+            u = u_ref + self._inv_sqrt_weights * solution.x
+            if solution.status not in _SOLVED or not math.isfinite(float(u @ u)):
                 u = u_ref.copy()
-            u = self._repair(u, A_rows, lo, hi)
-            if _max_violation(u, A_rows, lo, hi) <= self.params.constraint_tolerance:
-                return u, _status_name(solution.status), iterations, relaxed, kept
+            if _max_violation(u, A_rows, lo, hi) > 0.01 * tolerance:
+                u = self._repair(u, A_rows, lo, hi)
+                if _max_violation(u, A_rows, lo, hi) > tolerance:
+                    continue
+            return u, _status_name(solution.status), iterations, relaxed, kept
         # The last attempt keeps nothing and returns above; this line is never reached.
         raise AssertionError("relaxation sequence exhausted")
 
@@ -294,8 +324,6 @@ class SafetyFilter:
         OSQP's polished answers are exact to ~1e-12; this only acts after an inaccurate solve.
         """
         target = 0.01 * self.params.constraint_tolerance
-        if _max_violation(u, A_rows, lo, hi) <= target:
-            return u
         u = u.copy()
         for _ in range(20):
             worst = 0.0
@@ -317,22 +345,24 @@ class SafetyFilter:
                 break
         return u
 
-    def _active_groups(
+    def _report(
         self,
         u: np.ndarray,
         A_rows: np.ndarray,
-        lo: list[float],
-        hi: list[float],
+        lo: Bounds,
+        hi: Bounds,
         kept: tuple[str, ...],
-    ) -> tuple[str, ...]:
-        Au = (A_rows @ u).tolist()
+    ) -> tuple[float, tuple[str, ...]]:
+        """The largest violation of the kept rows, and the groups with a row at a bound."""
         tol = 10.0 * self.params.constraint_tolerance
-        at_bound = [
-            abs(value - lo[k]) <= tol * (1.0 + abs(value))
-            or abs(value - hi[k]) <= tol * (1.0 + abs(value))
-            for k, value in enumerate(Au)
-        ]
-        return tuple(name for name in kept if any(at_bound[r] for r in _GROUP_ROWS[name]))
+        worst = 0.0
+        at_bound = []
+        for value, low, high in zip((A_rows @ u).tolist(), lo, hi, strict=True):
+            worst = max(worst, low - value, value - high)
+            margin = tol * (1.0 + abs(value))
+            at_bound.append(abs(value - low) <= margin or abs(value - high) <= margin)
+        active = tuple(name for name in kept if any(at_bound[r] for r in _GROUP_ROWS[name]))
+        return worst, active
 
 
 Bounds = list[float]
@@ -357,7 +387,8 @@ def _max_violation(u: np.ndarray, A_rows: np.ndarray, lo: Bounds, hi: Bounds) ->
     return worst
 
 
-def relaxation_sequence(in_force: tuple[str, ...]) -> list[tuple[str, ...]]:
+@functools.lru_cache(maxsize=64)
+def relaxation_sequence(in_force: tuple[str, ...]) -> tuple[tuple[str, ...], ...]:
     """The sets of constraint groups to give up, tried in this order until the QP is feasible.
 
     First nothing, then the groups of RELAXATION_ORDER cumulatively (rate bounds, thrust bounds,
@@ -368,7 +399,7 @@ def relaxation_sequence(in_force: tuple[str, ...]) -> list[tuple[str, ...]]:
     sequence: list[tuple[str, ...]] = [tuple(present[:k]) for k in range(len(present) + 1)]
     if COLLISION in in_force:
         sequence += [(COLLISION, *present[:k]) for k in range(len(present) + 1)]
-    return sequence
+    return tuple(sequence)
 
 
 def _status_name(status: osqp.SolverStatus) -> str:

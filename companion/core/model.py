@@ -23,7 +23,6 @@ MAX_ABS_POSITION_M = 1.0e6
 MAX_ABS_VELOCITY_M_S = 1.0e3
 MAX_ABS_THRUST_N = 1.0e5
 MAX_ORTHONORMALITY_ERROR = 1.0e-3
-_EYE3 = np.eye(3)
 
 
 class InvalidStateError(ValueError):
@@ -85,9 +84,21 @@ def validate_state(x: np.ndarray, v: np.ndarray, R: np.ndarray, T: float) -> Non
             f"state shapes must be (3,), (3,), (3, 3); got {np.shape(x)}, {np.shape(v)}, "
             f"{np.shape(R)}"
         )
-    x_sq = float(x @ x)
-    v_sq = float(v @ v)
-    err = float(np.abs(R.T @ R - _EYE3).max())
+    (x0, x1, x2), (v0, v1, v2) = x.tolist(), v.tolist()
+    x_sq = x0 * x0 + x1 * x1 + x2 * x2
+    v_sq = v0 * v0 + v1 * v1 + v2 * v2
+    c0, c1, c2 = R.T.tolist()  # columns of R; R^T R = I means orthonormal columns
+    # A sum, not max(): NaN must propagate (max(0.1, nan) is 0.1).
+    err = sum(
+        (
+            abs(c0[0] * c0[0] + c0[1] * c0[1] + c0[2] * c0[2] - 1.0),
+            abs(c1[0] * c1[0] + c1[1] * c1[1] + c1[2] * c1[2] - 1.0),
+            abs(c2[0] * c2[0] + c2[1] * c2[1] + c2[2] * c2[2] - 1.0),
+            abs(c0[0] * c1[0] + c0[1] * c1[1] + c0[2] * c1[2]),
+            abs(c0[0] * c2[0] + c0[1] * c2[1] + c0[2] * c2[2]),
+            abs(c1[0] * c2[0] + c1[1] * c2[1] + c1[2] * c2[2]),
+        )
+    )
     if (
         x_sq <= MAX_ABS_POSITION_M**2
         and v_sq <= MAX_ABS_VELOCITY_M_S**2
@@ -105,7 +116,7 @@ def validate_state(x: np.ndarray, v: np.ndarray, R: np.ndarray, T: float) -> Non
         raise InvalidStateError(f"velocity {v} is beyond {MAX_ABS_VELOCITY_M_S:g} m/s")
     if abs(T) > MAX_ABS_THRUST_N:
         raise InvalidStateError(f"thrust {T} N is beyond {MAX_ABS_THRUST_N:g} N")
-    raise InvalidStateError(f"R is not a rotation (|R^T R - I| = {err:.3g})")
+    raise InvalidStateError(f"R is not a rotation (sum |R^T R - I| = {err:.3g})")
 
 
 def acceleration_ned(R: np.ndarray, thrust_n: float, mass: float, g: float) -> np.ndarray:
