@@ -66,6 +66,14 @@ def _scene(n: int, seed: int) -> tuple[VehicleState, np.ndarray]:
     return state, points
 
 
+def _reference_loop() -> int:
+    """A fixed pure-Python workload timed with the rest: how fast the machine was meanwhile."""
+    total = 0
+    for k in range(300):
+        total += k
+    return total
+
+
 def _calls_for(n: int, quick: bool) -> int:
     base = 3000 if n <= 1000 else (1000 if n <= 10_000 else 250)
     return max(50, base // 10) if quick else base
@@ -90,6 +98,7 @@ def _variants(n: int, use_torch: bool) -> tuple[dict[str, Callable[[], object]],
         return filt.step(state, u_ref, obs, 0.01)
 
     variants: dict[str, Callable[[], object]] = {
+        "reference_loop": _reference_loop,
         "composition": lambda: composite_cbf(x, v, R, T, obstacles, params, ws),
         "composition_raw_array": lambda: composite_cbf(x, v, R, T, points, params),
         "full_step_active": lambda: full_step(safety, obstacles),
@@ -131,6 +140,7 @@ def run_sizes(
                 gc.collect()
                 gc.disable()
                 try:
+                    fn()  # untimed: the first call after another variant runs on cold caches
                     for _ in range(per_round):
                         t0 = perf()
                         fn()
@@ -206,6 +216,11 @@ def format_table(result: dict) -> str:
         if result["torch"]:
             line += f" | {row['ratio_torch_analytic']:>6.1f}x, {row['ratio_torch_autograd']:>6.1f}x"
         lines.append(line)
+    lines.append("")
+    refs = ", ".join(f"{row['reference_loop']['median_us']:.1f}" for row in rows)
+    lines.append(
+        f"Machine speed reference (fixed pure-Python loop, same rounds), median us per N: {refs}"
+    )
     lines.append("")
     lines.extend(target_report(result))
     return "\n".join(lines)
