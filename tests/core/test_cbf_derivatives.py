@@ -53,40 +53,34 @@ def assert_derivative(numeric: float, analytic: float, scale: float, floor: floa
 @settings(max_examples=150, deadline=None)
 @given(state=states(), u=u_input, obstacles=obstacle_arrays())
 def test_h1_derivative_matches_lie_derivatives(state, u, obstacles):
-    value = composite_cbf(
-        state.position_ned,
-        state.velocity_ned,
-        state.R_body_to_ned,
-        state.thrust_n,
-        obstacles,
-        PARAMS,
-    )
-    numeric = time_derivative(h1_of(obstacles, PARAMS), state, u, PARAMS)
-    analytic = value.Lf_h + float(value.Lg_h @ u)
-    scale = abs(value.Lf_h) + float(np.abs(value.Lg_h * u).sum())
-    assert_derivative(numeric, analytic, scale, roundoff_floor(value.h))
-    assert value.Lg_h[2] == 0.0
+    check_h1_derivative(state, u, obstacles, PARAMS)
 
 
-@settings(max_examples=150, deadline=None)
-@given(state=states(), u=u_input, obstacles=near_obstacle_offsets())
-def test_h1_derivative_near_obstacles_is_resolved(state, u, obstacles):
-    """Obstacles 0.6-3 m away keep nu2 out of tanh saturation, so the check is never vacuous."""
-    points = state.position_ned + obstacles
+def check_h1_derivative(state, u, points, params, dt=FD_STEP):
+    """dh1/dt by finite differences against Lf h1 + Lg h1 u; returns (value, scale, floor)."""
     value = composite_cbf(
         state.position_ned,
         state.velocity_ned,
         state.R_body_to_ned,
         state.thrust_n,
         points,
-        PARAMS,
+        params,
     )
-    numeric = time_derivative(h1_of(points, PARAMS), state, u, PARAMS)
+    numeric = time_derivative(h1_of(points, params), state, u, params, dt)
     analytic = value.Lf_h + float(value.Lg_h @ u)
     scale = abs(value.Lf_h) + float(np.abs(value.Lg_h * u).sum())
-    floor = roundoff_floor(value.h)
-    assert floor < 1e-4 * scale
+    floor = roundoff_floor(value.h, dt)
     assert_derivative(numeric, analytic, scale, floor)
+    assert value.Lg_h[2] == 0.0
+    return value, scale, floor
+
+
+@settings(max_examples=150, deadline=None)
+@given(state=states(), u=u_input, obstacles=near_obstacle_offsets())
+def test_h1_derivative_near_obstacles_is_resolved(state, u, obstacles):
+    """Obstacles 0.6-3 m away keep nu2 out of tanh saturation, so the check is never vacuous."""
+    _, scale, floor = check_h1_derivative(state, u, state.position_ned + obstacles, PARAMS)
+    assert floor < 1e-4 * scale
 
 
 @settings(max_examples=60, deadline=None)
@@ -98,20 +92,7 @@ def test_h1_derivative_near_obstacles_is_resolved(state, u, obstacles):
     gamma=st.sampled_from([5.0, 40.0, 400.0]),
 )
 def test_h1_derivative_for_other_kappa_and_gamma(state, u, obstacles, kappa, gamma):
-    params = CBFParams(kappa=kappa, gamma=gamma)
-    value = composite_cbf(
-        state.position_ned,
-        state.velocity_ned,
-        state.R_body_to_ned,
-        state.thrust_n,
-        obstacles,
-        params,
-    )
-    dt = 2e-6
-    numeric = time_derivative(h1_of(obstacles, params), state, u, params, dt=dt)
-    analytic = value.Lf_h + float(value.Lg_h @ u)
-    scale = abs(value.Lf_h) + float(np.abs(value.Lg_h * u).sum())
-    assert_derivative(numeric, analytic, scale, roundoff_floor(value.h, dt))
+    check_h1_derivative(state, u, obstacles, CBFParams(kappa=kappa, gamma=gamma), dt=2e-6)
 
 
 @settings(max_examples=100, deadline=None)

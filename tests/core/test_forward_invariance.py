@@ -51,17 +51,16 @@ def duration_for(name: str, speed: float) -> float:
     return travel / speed + 2.5
 
 
+def push(name: str, speed: float, with_filter: bool):
+    points, start, velocity = scenario(name, speed)
+    reference = Reference(velocity_ned=np.array(velocity, float))
+    return fly(points, start, reference, duration_for(name, speed), with_filter=with_filter)
+
+
 @pytest.mark.parametrize("speed", SPEEDS)
 @pytest.mark.parametrize("name", SCENES)
 def test_filter_keeps_distance_and_thrust(name, speed):
-    points, start, velocity = scenario(name, speed)
-    outcome = fly(
-        points,
-        start,
-        Reference(velocity_ned=np.array(velocity, float)),
-        duration_for(name, speed),
-        with_filter=True,
-    )
+    outcome = push(name, speed, with_filter=True)
     assert outcome.min_nu0 >= 0.0, f"distance {outcome.min_distance_m:.3f} m < eps"
     assert outcome.min_h2 >= 0.0
     assert outcome.interventions > 0
@@ -70,15 +69,7 @@ def test_filter_keeps_distance_and_thrust(name, speed):
 @pytest.mark.parametrize("speed", SPEEDS)
 @pytest.mark.parametrize("name", SCENES)
 def test_without_filter_the_same_run_collides(name, speed):
-    points, start, velocity = scenario(name, speed)
-    outcome = fly(
-        points,
-        start,
-        Reference(velocity_ned=np.array(velocity, float)),
-        duration_for(name, speed),
-        with_filter=False,
-    )
-    assert outcome.min_distance_m < CBF.eps
+    assert push(name, speed, with_filter=False).min_distance_m < CBF.eps
 
 
 def test_dead_end_ends_in_a_hover_in_front_of_the_wall():
