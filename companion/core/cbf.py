@@ -117,6 +117,10 @@ def composite_cbf(
     """
     obs = obstacles if isinstance(obstacles, ObstacleSet) else ObstacleSet.from_points(obstacles)
     n = obs.count
+    # No-ops for float64 arrays; lets library callers pass lists or tuples.
+    x = np.asarray(x, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    R = np.asarray(R, dtype=np.float64)
     if n == 0:
         return _empty_value(obs)
     ws = workspace if workspace is not None else CBFWorkspace()

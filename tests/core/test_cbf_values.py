@@ -172,3 +172,19 @@ def test_public_entry_point_signature():
     # A point 2 m ahead: only a pitch-up (positive pitch rate) moves the vehicle away at first.
     assert value.Lg_h[1] > 0.0
     assert value.Lg_h[0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_public_entry_point_accepts_plain_sequences():
+    a = public_composite_cbf(
+        [0.0, 0.0, -1.0], (1.0, 0.0, 0.0), np.eye(3).tolist(), 25, [[2, 0, -1]], PublicCBFParams()
+    )
+    b = public_composite_cbf(
+        np.array([0.0, 0.0, -1.0]),
+        np.array([1.0, 0, 0]),
+        np.eye(3),
+        25.0,
+        np.array([[2.0, 0, -1]]),
+        PublicCBFParams(),
+    )
+    assert (a.h, a.Lf_h) == (b.h, b.Lf_h)
+    np.testing.assert_array_equal(a.Lg_h, b.Lg_h)
