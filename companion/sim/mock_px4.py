@@ -1,0 +1,532 @@
+"""A mocked PX4 autopilot speaking real MAVLink 2 over UDP (pymavlink), flying its own physics.
+
+What MAVSDK sees is what PX4 would send for what this project uses: HEARTBEAT as a PX4
+quadrotor with base and custom modes, AUTOPILOT_VERSION and HOME_POSITION on request, a
+COMMAND_ACK for every COMMAND_LONG/COMMAND_INT (unsupported commands are refused, not ignored),
+SYS_STATUS, EXTENDED_SYS_STATE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED and ODOMETRY at the
+intervals asked with SET_MESSAGE_INTERVAL, parameters, TIMESYNC, arming, takeoff, land, Hold,
+and OFFBOARD as PX4 does it: refused without a live setpoint stream, and a stream lost for
+COM_OF_LOSS_T seconds falls back to Hold.
+
+Faults for tests arrive on a JSON control socket (UDP, loopback): drop the link, freeze
+odometry, kick out of offboard, refuse arming. The same socket answers status queries.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import socket
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mav
+
+from .autopilot_control import hold_position
+from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot
+
+# PX4 custom modes: custom_mode = main << 16 | sub << 24.
+MAIN_MANUAL, MAIN_POSCTL, MAIN_AUTO, MAIN_OFFBOARD = 1, 3, 4, 6
+SUB_READY, SUB_TAKEOFF, SUB_LOITER, SUB_LAND = 1, 2, 3, 6
+MODE_NAMES = {
+    (MAIN_MANUAL, 0): "MANUAL",
+    (MAIN_POSCTL, 0): "POSCTL",
+    (MAIN_AUTO, SUB_READY): "AUTO.READY",
+    (MAIN_AUTO, SUB_TAKEOFF): "AUTO.TAKEOFF",
+    (MAIN_AUTO, SUB_LOITER): "AUTO.LOITER",
+    (MAIN_AUTO, SUB_LAND): "AUTO.LAND",
+    (MAIN_OFFBOARD, 0): "OFFBOARD",
+}
+
+DEFAULT_INTERVALS_S = {
+    mav.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.05,
+    mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
+    mav.MAVLINK_MSG_ID_ODOMETRY: 1.0 / 30.0,
+    mav.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
+}
+ALL_SENSORS = 0x3FFFFFFF  # every MAV_SYS_STATUS_SENSOR bit, MAV_SYS_STATUS_PREARM_CHECK included
+
+
+@dataclass
+class MockConfig:
+    mavlink_port: int
+    control_port: int
+    physics_rate_hz: float = 500.0
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    odometry_noise_m: float = 0.0
+    odometry_delay_s: float = 0.0
+    offboard_loss_timeout_s: float = 1.0  # COM_OF_LOSS_T
+    takeoff_altitude_m: float = 2.5  # MIS_TAKEOFF_ALT
+    setpoint_fresh_s: float = 0.5  # a stream older than this cannot enter OFFBOARD
+    duration_s: float | None = None
+
+
+class MockPX4:
+    """One simulated vehicle with its MAVLink endpoint and control socket."""
+
+    def __init__(self, config: MockConfig) -> None:
+        self.config = config
+        self.physics = VehiclePhysics(config.vehicle)
+        self.link = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{config.mavlink_port}",
+            source_system=1,
+            source_component=1,
+            dialect="common",
+        )
+        self.mav: mav.MAVLink = self.link.mav
+        self.control = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.control.bind(("127.0.0.1", config.control_port))
+        self.control.setblocking(False)
+        self.t0 = time.monotonic()
+        self.armed = False
+        self.main_mode, self.sub_mode = MAIN_AUTO, SUB_READY
+        self.intervals = dict(DEFAULT_INTERVALS_S)
+        self.next_send = dict.fromkeys(self.intervals, 0.0)
+        self.params = {
+            "MIS_TAKEOFF_ALT": config.takeoff_altitude_m,
+            "COM_OF_LOSS_T": config.offboard_loss_timeout_s,
+            "MPC_THR_HOVER": config.vehicle.hover_throttle,
+        }
+        self.faults = {
+            "drop_link": False,
+            "freeze_odometry": False,
+            "refuse_arming": False,
+        }
+        self.hold_target = np.zeros(3)
+        self.hold_yaw = 0.0
+        self.setpoint_time: float | None = None
+        self.setpoint_rates = np.zeros(3)
+        self.setpoint_throttle = 0.0
+        self.setpoint_count = 0
+        self.events: list[dict] = []
+        self.odometry_queue: deque[tuple[float, bytes]] = deque()
+        self.frozen_odometry: dict | None = None
+        self.last_odometry_sent: float | None = None
+        self.latencies_s: deque[float] = deque(maxlen=20000)
+        self.setpoint_arrivals: deque[float] = deque(maxlen=20000)
+        self.gcs_heartbeat_time: float | None = None
+        self.land_time: float | None = None
+        self.min_altitude_in_offboard = math.inf
+
+    # -- time and bookkeeping -------------------------------------------------------------
+    def now(self) -> float:
+        return time.monotonic() - self.t0
+
+    def event(self, kind: str, **data: object) -> None:
+        record = {"t": round(self.now(), 4), "event": kind, **data}
+        self.events.append(record)
+        print(json.dumps(record), flush=True)
+
+    @property
+    def mode_name(self) -> str:
+        return MODE_NAMES.get((self.main_mode, self.sub_mode), f"{self.main_mode}.{self.sub_mode}")
+
+    def set_mode(self, main: int, sub: int, reason: str) -> None:
+        if (main, sub) != (self.main_mode, self.sub_mode):
+            old = self.mode_name
+            self.main_mode, self.sub_mode = main, sub
+            self.event("mode", old=old, new=self.mode_name, reason=reason)
+            if main == MAIN_AUTO and sub == SUB_LOITER:
+                self.hold_target = self.physics.position_ned.copy()
+                self.hold_target[2] = (
+                    min(self.hold_target[2], -0.5) if not self.physics.on_ground else 0.0
+                )
+                self.hold_yaw = self._yaw()
+            self._send_heartbeat()
+
+    def _yaw(self) -> float:
+        R = self.physics.R
+        return math.atan2(R[1, 0], R[0, 0])
+
+    # -- MAVLink out ------------------------------------------------------------------------
+    def send(self, msg: mav.MAVLink_message) -> None:
+        if self.faults["drop_link"]:
+            return
+        with contextlib.suppress(OSError):  # nobody listening yet; PX4 keeps sending too
+            self.link.mav.send(msg)
+
+    def _send_heartbeat(self) -> None:
+        base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if self.armed:
+            base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+        custom = (self.main_mode << 16) | (self.sub_mode << 24)
+        state = mav.MAV_STATE_ACTIVE if self.armed else mav.MAV_STATE_STANDBY
+        self.send(
+            self.mav.heartbeat_encode(
+                mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, custom, state
+            )
+        )
+
+    def _odometry_message(self) -> mav.MAVLink_message:
+        p = self.physics
+        rng = p._rng
+        noise = self.config.odometry_noise_m
+        pos = p.position_ned + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
+        vel = p.velocity_ned + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
+        nan_cov = [math.nan] * 21
+        return self.mav.odometry_encode(
+            int(self.now() * 1e6),
+            mav.MAV_FRAME_LOCAL_NED,
+            mav.MAV_FRAME_BODY_FRD,
+            *map(float, pos),
+            [float(x) for x in p.q],
+            *map(float, vel),  # NED, as current PX4 sends it
+            *map(float, p.rates_frd),
+            nan_cov,
+            nan_cov,
+            0,
+            mav.MAV_ESTIMATOR_TYPE_VIO,
+            100,
+        )
+
+    def _send_stream(self, msg_id: int) -> None:
+        p = self.physics
+        t_ms = int(self.now() * 1000)
+        if msg_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
+            self._send_heartbeat()
+        elif msg_id == mav.MAVLINK_MSG_ID_SYS_STATUS:
+            self.send(
+                self.mav.sys_status_encode(
+                    ALL_SENSORS, ALL_SENSORS, ALL_SENSORS, 200, 16000, 500, 90, 0, 0, 0, 0, 0, 0
+                )
+            )
+        elif msg_id == mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            self.send(self.mav.extended_sys_state_encode(0, self._landed_state()))
+        elif msg_id == mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+            self.send(
+                self.mav.attitude_quaternion_encode(
+                    t_ms, *map(float, p.q), *map(float, p.rates_frd)
+                )
+            )
+        elif msg_id == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            self.send(
+                self.mav.local_position_ned_encode(
+                    t_ms, *map(float, p.position_ned), *map(float, p.velocity_ned)
+                )
+            )
+        elif msg_id == mav.MAVLINK_MSG_ID_ODOMETRY:
+            self._queue_odometry()
+        elif msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:
+            self._send_home()
+
+    def _queue_odometry(self) -> None:
+        if self.faults["freeze_odometry"]:
+            return  # the estimator stopped publishing
+        msg = self._odometry_message()
+        self.odometry_queue.append((self.now() + self.config.odometry_delay_s, msg))
+
+    def _flush_odometry(self) -> None:
+        now = self.now()
+        while self.odometry_queue and self.odometry_queue[0][0] <= now:
+            _, msg = self.odometry_queue.popleft()
+            self.send(msg)
+            self.last_odometry_sent = time.monotonic()
+
+    def _send_home(self) -> None:
+        self.send(
+            self.mav.home_position_encode(
+                473977420, 85455940, 488000, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0, 0, 0
+            )
+        )
+
+    def _landed_state(self) -> int:
+        if self.physics.on_ground:
+            return mav.MAV_LANDED_STATE_ON_GROUND
+        if self.main_mode == MAIN_AUTO and self.sub_mode == SUB_TAKEOFF:
+            return mav.MAV_LANDED_STATE_TAKEOFF
+        if self.main_mode == MAIN_AUTO and self.sub_mode == SUB_LAND:
+            return mav.MAV_LANDED_STATE_LANDING
+        return mav.MAV_LANDED_STATE_IN_AIR
+
+    # -- MAVLink in -------------------------------------------------------------------------
+    def _ack(self, command: int, result: int, msg: mav.MAVLink_message) -> None:
+        self.send(
+            self.mav.command_ack_encode(
+                command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+            )
+        )
+
+    def handle(self, msg: mav.MAVLink_message) -> None:
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            self.gcs_heartbeat_time = self.now()
+        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
+            if getattr(msg, "target_system", 1) in (0, 1):
+                self._ack(msg.command, self._command(msg), msg)
+        elif kind == "SET_ATTITUDE_TARGET":
+            self._setpoint(msg)
+        elif kind == "TIMESYNC":
+            if msg.tc1 == 0:
+                self.send(self.mav.timesync_encode(int(time.monotonic() * 1e9), msg.ts1))
+        elif kind == "PARAM_REQUEST_LIST":
+            for index, name in enumerate(self.params):
+                self._send_param(name, index)
+        elif kind == "PARAM_REQUEST_READ":
+            name = msg.param_id.rstrip("\x00") if msg.param_index < 0 else None
+            names = list(self.params)
+            if name is None and 0 <= msg.param_index < len(names):
+                name = names[msg.param_index]
+            if name in self.params:
+                self._send_param(name, names.index(name))
+        elif kind == "PARAM_SET":
+            name = msg.param_id.rstrip("\x00")
+            if name in self.params:
+                self.params[name] = float(msg.param_value)
+                self._send_param(name, list(self.params).index(name))
+
+    def _send_param(self, name: str, index: int) -> None:
+        self.send(
+            self.mav.param_value_encode(
+                name.encode(),
+                float(self.params[name]),
+                mav.MAV_PARAM_TYPE_REAL32,
+                len(self.params),
+                index,
+            )
+        )
+
+    def _setpoint(self, msg: mav.MAVLink_message) -> None:
+        if msg.target_system not in (0, 1):
+            return
+        # Body rates + thrust with the attitude ignored: the only offboard mode used here.
+        if not msg.type_mask & mav.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+            return
+        now = self.now()
+        self.setpoint_time = now
+        self.setpoint_rates = np.array([msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate])
+        self.setpoint_throttle = float(msg.thrust)
+        self.setpoint_count += 1
+        arrival = time.monotonic()
+        self.setpoint_arrivals.append(arrival)
+        if self.last_odometry_sent is not None:
+            self.latencies_s.append(arrival - self.last_odometry_sent)
+
+    def _command(self, msg: mav.MAVLink_message) -> int:
+        c = msg.command
+        if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            return self._arm(msg.param1 > 0.5)
+        if c == mav.MAV_CMD_DO_SET_MODE:
+            return self._do_set_mode(int(msg.param2), int(msg.param3))
+        if c == mav.MAV_CMD_NAV_TAKEOFF:
+            if not self.armed:
+                return mav.MAV_RESULT_TEMPORARILY_REJECTED
+            self.set_mode(MAIN_AUTO, SUB_TAKEOFF, "takeoff command")
+            return mav.MAV_RESULT_ACCEPTED
+        if c == mav.MAV_CMD_NAV_LAND:
+            self.set_mode(MAIN_AUTO, SUB_LAND, "land command")
+            return mav.MAV_RESULT_ACCEPTED
+        if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._set_interval(int(msg.param1), msg.param2)
+        if c == mav.MAV_CMD_REQUEST_MESSAGE:
+            return self._request_message(int(msg.param1))
+        if c == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._send_autopilot_version()
+            return mav.MAV_RESULT_ACCEPTED
+        if c == mav.MAV_CMD_GET_HOME_POSITION:
+            self._send_home()
+            return mav.MAV_RESULT_ACCEPTED
+        self.event("command_refused", command=int(c))
+        return mav.MAV_RESULT_UNSUPPORTED
+
+    def _arm(self, arm: bool) -> int:
+        if arm:
+            if self.faults["refuse_arming"]:
+                self.event("arming_refused", reason="fault injected")
+                return mav.MAV_RESULT_DENIED
+            if not self.armed:
+                self.armed = True
+                self.event("armed")
+            return mav.MAV_RESULT_ACCEPTED
+        if not self.physics.on_ground:
+            return mav.MAV_RESULT_DENIED  # PX4 refuses a normal disarm in the air
+        if self.armed:
+            self.armed = False
+            self.event("disarmed")
+        return mav.MAV_RESULT_ACCEPTED
+
+    def _do_set_mode(self, main: int, sub: int) -> int:
+        if main == MAIN_OFFBOARD:
+            fresh = (
+                self.setpoint_time is not None
+                and self.now() - self.setpoint_time <= self.config.setpoint_fresh_s
+            )
+            if not fresh:
+                self.event("offboard_refused", reason="no setpoint stream")
+                return mav.MAV_RESULT_TEMPORARILY_REJECTED
+            self.set_mode(MAIN_OFFBOARD, 0, "offboard requested")
+            return mav.MAV_RESULT_ACCEPTED
+        if (main, sub) in MODE_NAMES:
+            self.set_mode(main, sub, "mode requested")
+            return mav.MAV_RESULT_ACCEPTED
+        return mav.MAV_RESULT_UNSUPPORTED
+
+    def _set_interval(self, msg_id: int, interval_us: float) -> int:
+        if msg_id not in DEFAULT_INTERVALS_S:
+            return mav.MAV_RESULT_UNSUPPORTED
+        if interval_us == 0:
+            self.intervals[msg_id] = DEFAULT_INTERVALS_S[msg_id]
+        elif interval_us < 0:
+            self.intervals[msg_id] = math.inf
+        else:
+            self.intervals[msg_id] = max(interval_us * 1e-6, 0.002)
+        self.next_send[msg_id] = self.now()
+        self.event("interval", message=msg_id, interval_s=self.intervals[msg_id])
+        return mav.MAV_RESULT_ACCEPTED
+
+    def _request_message(self, msg_id: int) -> int:
+        if msg_id == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            self._send_autopilot_version()
+        elif msg_id in DEFAULT_INTERVALS_S:
+            self._send_stream(msg_id)
+        else:
+            return mav.MAV_RESULT_UNSUPPORTED
+        return mav.MAV_RESULT_ACCEPTED
+
+    def _send_autopilot_version(self) -> None:
+        caps = (
+            mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+            | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+            | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+        )
+        version = (1 << 24) | (15 << 16) | (0 << 8) | 255  # 1.15.0 release
+        self.send(
+            self.mav.autopilot_version_encode(
+                caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x4D4F434B, [0] * 18
+            )
+        )
+
+    # -- control socket ---------------------------------------------------------------------
+    def _poll_control(self) -> None:
+        while True:
+            try:
+                data, addr = self.control.recvfrom(65536)
+            except BlockingIOError:
+                return
+            try:
+                request = json.loads(data)
+                reply = self._control(request)
+            except Exception as exc:  # a test's typo must not take the vehicle down
+                reply = {"ok": False, "error": str(exc)}
+            self.control.sendto(json.dumps(reply).encode(), addr)
+
+    def _control(self, request: dict) -> dict:
+        cmd = request.get("cmd")
+        if cmd == "status":
+            return {"ok": True, **self.status()}
+        if cmd == "fault":
+            name = request["name"]
+            if name == "kick_offboard":
+                if self.main_mode == MAIN_OFFBOARD:
+                    self.set_mode(MAIN_POSCTL, 0, "pilot switch (injected)")
+                return {"ok": True}
+            if name not in self.faults:
+                return {"ok": False, "error": f"unknown fault {name}"}
+            self.faults[name] = bool(request.get("on", True))
+            self.event("fault", name=name, on=self.faults[name])
+            return {"ok": True}
+        if cmd == "events":
+            return {"ok": True, "events": self.events}
+        if cmd == "latency":
+            lat = np.array(self.latencies_s)
+            arr = np.diff(np.array(self.setpoint_arrivals))
+            return {"ok": True, "latency_s": lat.tolist(), "setpoint_intervals_s": arr.tolist()}
+        return {"ok": False, "error": f"unknown cmd {cmd}"}
+
+    def status(self) -> dict:
+        p = self.physics
+        R = quat_to_rot(p.q)
+        return {
+            "t": self.now(),
+            "mode": self.mode_name,
+            "armed": self.armed,
+            "on_ground": p.on_ground,
+            "position_ned": p.position_ned.tolist(),
+            "velocity_ned": p.velocity_ned.tolist(),
+            "yaw_rad": math.atan2(R[1, 0], R[0, 0]),
+            "thrust_n": p.thrust_n,
+            "setpoint_count": self.setpoint_count,
+            "setpoint_age_s": None
+            if self.setpoint_time is None
+            else self.now() - self.setpoint_time,
+            "faults": self.faults,
+            "intervals_s": {str(k): v for k, v in self.intervals.items()},
+        }
+
+    # -- the loop ---------------------------------------------------------------------------
+    def _flight_control(self, now: float) -> tuple[np.ndarray, float]:
+        p = self.physics
+        if not self.armed:
+            return np.zeros(3), 0.0
+        if self.main_mode == MAIN_OFFBOARD:
+            age = math.inf if self.setpoint_time is None else now - self.setpoint_time
+            if age > self.params["COM_OF_LOSS_T"]:
+                self.set_mode(MAIN_AUTO, SUB_LOITER, "offboard setpoints lost (failsafe)")
+            else:
+                return self.setpoint_rates, self.setpoint_throttle
+        if self.main_mode == MAIN_AUTO and self.sub_mode == SUB_TAKEOFF:
+            target = self.hold_target.copy()
+            target[2] = -float(self.params["MIS_TAKEOFF_ALT"])
+            if p.on_ground:
+                self.hold_target = p.position_ned.copy()
+                self.hold_yaw = self._yaw()
+            if abs(p.position_ned[2] - target[2]) < 0.1 and abs(p.velocity_ned[2]) < 0.2:
+                self.set_mode(MAIN_AUTO, SUB_LOITER, "takeoff complete")
+            return hold_position(p, target, self.hold_yaw)
+        if self.main_mode == MAIN_AUTO and self.sub_mode == SUB_LAND:
+            target = p.position_ned.copy()
+            target[2] = p.position_ned[2] + 0.7
+            if p.on_ground:
+                self.land_time = self.land_time or now
+                if now - self.land_time > 1.0:
+                    self.armed = False
+                    self.event("disarmed", reason="landed")
+                return np.zeros(3), 0.0
+            return hold_position(p, target, self._yaw(), max_climb_m_s=0.7)
+        if p.on_ground:
+            return np.zeros(3), 0.0
+        return hold_position(p, self.hold_target, self.hold_yaw)
+
+    def run(self) -> None:
+        dt = 1.0 / self.config.physics_rate_hz
+        next_tick = time.monotonic()
+        self.event("started", mavlink_port=self.config.mavlink_port)
+        while self.config.duration_s is None or self.now() < self.config.duration_s:
+            now = self.now()
+            while True:
+                msg = self.link.recv_match(blocking=False)
+                if msg is None:
+                    break
+                if not self.faults["drop_link"]:
+                    self.handle(msg)
+            self._poll_control()
+            rates, throttle = self._flight_control(now)
+            self.physics.step(dt, np.asarray(rates, float), throttle, self.armed)
+            if self.main_mode == MAIN_OFFBOARD:
+                self.min_altitude_in_offboard = min(
+                    self.min_altitude_in_offboard, -self.physics.position_ned[2]
+                )
+            for msg_id, interval in self.intervals.items():
+                if now >= self.next_send[msg_id]:
+                    self._send_stream(msg_id)
+                    self.next_send[msg_id] += interval
+                    if self.next_send[msg_id] < now:
+                        self.next_send[msg_id] = now + interval
+            self._flush_odometry()
+            next_tick += dt
+            delay = next_tick - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                next_tick = time.monotonic()
