@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -58,6 +59,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     check = commands.add_parser("check-config", help="validate a configuration file")
     check.add_argument("file", type=Path)
+
+    run = commands.add_parser("run", help="run the safety filter against PX4 (the service)")
+    run.add_argument("--config", type=Path, default=None, help="YAML configuration file")
+    run.add_argument("--log-level", default="INFO")
+
+    mock = commands.add_parser("mock-px4", help="run the mocked PX4 autopilot (simulation)")
+    mock.add_argument("--mavlink-port", type=int, required=True, help="the app's udpin port")
+    mock.add_argument("--control-port", type=int, required=True, help="JSON control socket")
+    mock.add_argument("--hover-throttle", type=float, default=0.5)
+    mock.add_argument("--mass-kg", type=float, default=2.58, help="the true mass")
+    mock.add_argument("--wind", type=float, nargs=3, default=(0.0, 0.0, 0.0))
+    mock.add_argument("--gust-std", type=float, default=0.0)
+    mock.add_argument("--odometry-noise-m", type=float, default=0.0)
+    mock.add_argument("--odometry-delay-s", type=float, default=0.0)
+    mock.add_argument("--rate-time-constant-s", type=float, default=0.03)
+    mock.add_argument("--motor-time-constant-s", type=float, default=0.02)
+    mock.add_argument("--duration-s", type=float, default=None)
     return parser
 
 
@@ -82,7 +100,61 @@ def main(argv: list[str] | None = None) -> int:
             f"loop {s.loop.rate_hz:g} Hz)"
         )
         return 0
+    if args.command == "run":
+        return _run(args)
+    if args.command == "mock-px4":
+        return _mock(args)
     raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
+
+
+def _run(args: argparse.Namespace) -> int:
+    import asyncio
+    import logging
+
+    from .config import ConfigError, load_settings
+
+    logging.basicConfig(
+        level=args.log_level.upper(),
+        format="%(asctime)s %(levelname)s %(name)s %(message)s",
+        stream=sys.stderr,
+    )
+    try:
+        params = load_settings(args.config)
+    except ConfigError as exc:
+        print(f"error: refusing to start: {exc}", file=sys.stderr)
+        return 2
+    from .app.app import run_app
+
+    return asyncio.run(run_app(params))
+
+
+def _mock(args: argparse.Namespace) -> int:
+    from .sim.mock_px4 import MockConfig, MockPX4
+    from .sim.vehicle import VehicleConfig
+
+    vehicle = VehicleConfig(
+        mass_kg=args.mass_kg,
+        hover_throttle=args.hover_throttle,
+        wind_ned_m_s=tuple(args.wind),
+        gust_std_m_s=args.gust_std,
+        rate_time_constant_s=args.rate_time_constant_s,
+        motor_time_constant_s=args.motor_time_constant_s,
+    )
+    config = MockConfig(
+        mavlink_port=args.mavlink_port,
+        control_port=args.control_port,
+        vehicle=vehicle,
+        odometry_noise_m=args.odometry_noise_m,
+        odometry_delay_s=args.odometry_delay_s,
+        duration_s=args.duration_s,
+    )
+    mock = MockPX4(config)
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    with contextlib.suppress(KeyboardInterrupt):
+        mock.run()
+    return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

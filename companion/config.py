@@ -10,10 +10,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictFloat,
+    StrictInt,
+    ValidationError,
+)
 
 from .core.params import CBFParams, ControllerGains, FilterParams, ParameterError
 
@@ -69,6 +77,36 @@ class ControllerSection(_Section):
 
 class LoopSection(_Section):
     rate_hz: Annotated[Num, Field(gt=0.0, le=1000.0)] = 100.0
+    max_consecutive_overruns: Annotated[StrictInt, Field(ge=1)] = 5
+    stall_timeout_s: Annotated[Num, Field(gt=0.0, le=5.0)] = 0.25  # the watchdog thread's limit
+    phase_lock_offset_s: Annotated[Num, Field(ge=0.0, le=0.01)] | None = 0.0005
+
+
+class Px4Section(_Section):
+    connection_url: str = "udpin://0.0.0.0:14540"
+    connect_timeout_s: Annotated[Num, Field(gt=0.0)] = 10.0
+    odometry_rate_hz: Annotated[Num, Field(gt=0.0, le=500.0)] = 100.0
+    odometry_timeout_s: Annotated[Num, Field(gt=0.0, le=2.0)] = 0.1
+    engage: Literal["auto", "operator", "pilot"] = "operator"
+    takeoff_altitude_m: Annotated[Num, Field(gt=0.0, le=100.0)] = 1.3
+    hover_throttle: Annotated[Num, Field(gt=0.0, lt=1.0)] = 0.5
+    adapt_hover_throttle: StrictBool = True
+    thrust_estimate_time_constant_s: Annotated[Num, Field(gt=0.0)] = 0.05
+
+
+class OperatorSection(_Section):
+    """The local operator channel (JSON over UDP): engage requests and velocity commands."""
+
+    bind_address: str = "127.0.0.1"
+    port: Annotated[StrictInt, Field(ge=0, le=65535)] = 0  # 0: no operator channel
+    command_timeout_s: Annotated[Num, Field(gt=0.0)] = 0.5
+    max_speed_m_s: Annotated[Num, Field(gt=0.0, le=20.0)] = 3.0
+    # Test drills only: lets {"cmd": "inject_stall", "seconds": s} block the loop.
+    allow_fault_injection: StrictBool = False
+
+
+class ObstaclesSection(_Section):
+    static_points_ned: list[Vec3] = []
 
 
 class Settings(_Section):
@@ -78,6 +116,9 @@ class Settings(_Section):
     filter: FilterSection = FilterSection()
     controller: ControllerSection = ControllerSection()
     loop: LoopSection = LoopSection()
+    px4: Px4Section = Px4Section()
+    operator: OperatorSection = OperatorSection()
+    obstacles: ObstaclesSection = ObstaclesSection()
 
 
 class CoreParams(BaseModel):

@@ -35,3 +35,27 @@ controller:              # geometric reference controller (10a)-(10c)
 
 loop:
   rate_hz: 100.0
+  max_consecutive_overruns: 5     # this many late ticks in a row: Hold
+  stall_timeout_s: 0.25           # the watchdog thread commands Hold if no tick ends for this long
+  phase_lock_offset_s: 0.0005     # ticks fall this long after odometry arrives (null: free-running)
+
+px4:
+  connection_url: "udpin://0.0.0.0:14540"   # SITL; on the Orin: serial:///dev/ttyTHS1:921600
+  connect_timeout_s: 10.0
+  odometry_rate_hz: 100.0
+  odometry_timeout_s: 0.1         # odometry older than this is a fault: Hold
+  engage: operator                # auto (simulation only) | operator | pilot
+  takeoff_altitude_m: 1.3         # auto engage only
+  hover_throttle: 0.5             # PX4 normalised thrust that holds the vehicle's weight
+  adapt_hover_throttle: true      # refine it online from the measured vertical acceleration
+  thrust_estimate_time_constant_s: 0.05   # T_est: low-pass of the thrust commands (Sec. V-B)
+
+operator:                         # local JSON-over-UDP channel: engage, velocity commands
+  bind_address: 127.0.0.1
+  port: 0                         # 0: disabled
+  command_timeout_s: 0.5          # no command for this long: hover
+  max_speed_m_s: 3.0
+  allow_fault_injection: false    # drills only: {"cmd": "inject_stall"} freezes the loop
+
+obstacles:
+  static_points_ned: []           # [[north, east, down], ...] until the LiDAR map feeds the filter

@@ -1,0 +1,391 @@
+"""The asyncio orchestrator: the one place that owns the control loop, the offboard state
+machine, the watchdogs and the shutdown path.
+
+Per tick, data flows one way: latest odometry -> VehicleState -> reference -> controller
+u_ref -> safety filter (latest obstacle set) -> u_safe -> thrust integration and
+normalisation -> AttitudeRate setpoint.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import CoreParams
+from ..core.controller import reference_control
+from ..core.filter import SafetyFilter
+from ..core.frames import yaw_of
+from ..core.model import VehicleState
+from ..core.obstacles import ObstacleSet
+from ..core.thrust import ThrustInterface
+from ..edges.operator import OperatorChannel
+from ..edges.px4 import Px4Link
+from . import state_machine as sm
+from .clock import DeadlineClock
+from .reference import VelocityReference
+
+log = logging.getLogger("companion.app")
+
+COMMANDING = (
+    sm.State.STREAMING,
+    sm.State.ENGAGING,
+    sm.State.FLYING,
+    sm.State.YIELDED,
+    sm.State.HOLDING,
+)
+
+
+@dataclass
+class LoopStats:
+    ticks: int = 0
+    overruns: int = 0
+    consecutive_overruns: int = 0
+    skipped: int = 0
+    compute_s: list[float] = field(default_factory=list)
+    lateness_s: list[float] = field(default_factory=list)
+    filter_active_ticks: int = 0
+
+
+class ObstacleSource:
+    """The one interface through which the filter gets obstacles: an immutable set + stamp.
+
+    Static points from the config for now; the LiDAR map replaces ``latest`` unchanged.
+    """
+
+    def __init__(self, points_ned: list) -> None:
+        self._set = ObstacleSet.from_points(np.array(points_ned, dtype=float).reshape(-1, 3))
+
+    def latest(self) -> ObstacleSet:
+        return self._set
+
+    def publish(self, obstacles: ObstacleSet) -> None:
+        self._set = obstacles  # one reference swap: the loop never waits for the map
+
+
+class CompanionApp:
+    def __init__(self, params: CoreParams, link: Px4Link | None = None) -> None:
+        self.params = params
+        s = params.settings
+        self.settings = s
+        self.link = link or Px4Link(s.px4.connection_url)
+        self.mode = sm.EngageMode(s.px4.engage)
+        self.state = sm.State.CONNECTING
+        self.filter = SafetyFilter(params.cbf, params.filter)
+        self.thrust = ThrustInterface(
+            params.cbf.mass,
+            params.cbf.g,
+            s.px4.hover_throttle,
+            s.px4.thrust_estimate_time_constant_s,
+            4.0 if s.px4.adapt_hover_throttle else None,
+        )
+        self.reference = VelocityReference(s.operator.max_speed_m_s)
+        self.obstacles = ObstacleSource(s.obstacles.static_points_ned)
+        self.operator = OperatorChannel(self.status, s.operator.allow_fault_injection)
+        self.stats = LoopStats()
+        self.period_s = params.control_period_s
+        self.stop_event = asyncio.Event()
+        self.fault: str | None = None
+        self.engage_pending = False
+        self.streaming_since: float | None = None
+        self.last_tick_end = time.monotonic()
+        self.watchdog_tripped = threading.Event()
+        self.last_result = None
+        self.last_velocity: np.ndarray | None = None
+        self.last_velocity_time: float | None = None
+        self.exit_code = 0
+        self._stop_watchdog = False
+
+    # -- status -----------------------------------------------------------------------------
+    def status(self) -> dict:
+        r = self.last_result
+        px4 = self.link.status() if self.state != sm.State.CONNECTING else None
+        return {
+            "state": self.state.value,
+            "mode": self.mode.value,
+            "fault": self.fault,
+            "px4_mode": px4.flight_mode if px4 else None,
+            "ticks": self.stats.ticks,
+            "overruns": self.stats.overruns,
+            "hover_throttle": self.thrust.hover_throttle,
+            "h1": None if r is None else r.h1,
+            "nu0_min": None if r is None else r.nu0_min,
+            "filter_active": None if r is None else list(r.active),
+        }
+
+    # -- lifecycle --------------------------------------------------------------------------
+    async def run(self) -> int:
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, self._on_signal, sig)
+        transport = None
+        op = self.settings.operator
+        if op.port:
+            transport, _ = await loop.create_datagram_endpoint(
+                lambda: self.operator, local_addr=(op.bind_address, op.port)
+            )
+        try:
+            await self._connect()
+            if not self.stop_event.is_set():
+                self._start_watchdog()
+                await self._control_loop()
+        finally:
+            await self._shutdown()
+            if transport is not None:
+                transport.close()
+        return self.exit_code
+
+    def _on_signal(self, sig: signal.Signals) -> None:
+        log.warning("event=signal signal=%s state=%s", sig.name, self.state.value)
+        self.stop_event.set()
+
+    async def _connect(self) -> None:
+        px4 = self.settings.px4
+        log.info("event=connecting url=%s", px4.connection_url)
+        while not self.stop_event.is_set():
+            ok = await asyncio.to_thread(self.link.connect, px4.connect_timeout_s)
+            if ok:
+                break
+            log.warning("event=px4_not_found url=%s retrying", px4.connection_url)
+        if self.stop_event.is_set():
+            return
+        await asyncio.to_thread(self.link.request_rates, px4.odometry_rate_hz)
+        log.info("event=connected odometry_rate_hz=%g", px4.odometry_rate_hz)
+        self.state = sm.State.WAITING_ODOMETRY
+
+    async def _shutdown(self) -> None:
+        if self.state in (sm.State.FLYING, sm.State.ENGAGING):
+            log.warning("event=hold reason=shutdown")
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(asyncio.to_thread(self.link.hold), 3.0)
+        self._stop_watchdog = True
+        self._log_loop_summary()
+        self.link.close()
+
+    def _log_loop_summary(self) -> None:
+        if not self.stats.compute_s:
+            return
+        compute = np.array(self.stats.compute_s) * 1e6
+        late = np.array(self.stats.lateness_s) * 1e6
+        log.info(
+            "event=loop_summary ticks=%d overruns=%d skipped=%d compute_us_p50=%.0f "
+            "compute_us_p99=%.0f lateness_us_p50=%.0f lateness_us_p99=%.0f",
+            self.stats.ticks,
+            self.stats.overruns,
+            self.stats.skipped,
+            np.median(compute),
+            np.percentile(compute, 99),
+            np.median(late),
+            np.percentile(late, 99),
+        )
+
+    # -- watchdog (a thread: it must work when the event loop itself is stuck) --------------
+    def _start_watchdog(self) -> None:
+        self._stop_watchdog = False
+        limit = self.settings.loop.stall_timeout_s
+
+        def watch() -> None:
+            while not self._stop_watchdog:
+                time.sleep(limit / 4)
+                stalled = time.monotonic() - self.last_tick_end
+                airborne = self.state in (sm.State.FLYING, sm.State.ENGAGING)
+                if stalled > limit and airborne and not self.watchdog_tripped.is_set():
+                    self.watchdog_tripped.set()
+                    log.error("event=hold reason=loop_stalled stalled_s=%.3f", stalled)
+                    try:
+                        self.link.hold()
+                    except Exception as exc:
+                        log.error("event=hold_failed error=%s", exc)
+
+        threading.Thread(target=watch, name="loop-watchdog", daemon=True).start()
+
+    # -- the loop ---------------------------------------------------------------------------
+    async def _control_loop(self) -> None:
+        lp = self.settings.loop
+        clock = DeadlineClock(self.period_s, time.monotonic(), lp.phase_lock_offset_s)
+        while not self.stop_event.is_set():
+            deadline = clock.next_deadline()
+            await self._sleep_until(deadline)
+            if self.stop_event.is_set():
+                break
+            now = time.monotonic()
+            timing = clock.start_tick(now)
+            self.stats.skipped += timing.skipped
+            try:
+                self._tick(now)
+            except Exception as exc:
+                log.exception("event=tick_exception")
+                self._raise_fault(f"exception in tick: {exc!r}")
+            odo = self.link.odometry
+            if odo is not None:
+                clock.observe_arrival(odo.received_s)
+            end = time.monotonic()
+            self.last_tick_end = end
+            compute = end - now
+            self.stats.ticks += 1
+            self.stats.compute_s.append(compute)
+            self.stats.lateness_s.append(timing.lateness_s)
+            if timing.lateness_s + compute > self.period_s:
+                self.stats.overruns += 1
+                self.stats.consecutive_overruns += 1
+                if self.stats.consecutive_overruns >= lp.max_consecutive_overruns:
+                    self._raise_fault(
+                        f"loop overran {self.stats.consecutive_overruns} ticks in a row"
+                    )
+            else:
+                self.stats.consecutive_overruns = 0
+            if len(self.stats.compute_s) > 200_000:
+                del self.stats.compute_s[:100_000], self.stats.lateness_s[:100_000]
+
+    async def _sleep_until(self, deadline: float) -> None:
+        # asyncio's timers have ~1 ms granularity (epoll); sleep coarse, then finish precisely.
+        remaining = deadline - time.monotonic()
+        if remaining > 0.002:
+            with contextlib.suppress(asyncio.TimeoutError):
+                await asyncio.wait_for(self.stop_event.wait(), remaining - 0.0015)
+        remaining = deadline - time.monotonic()
+        if remaining > 0:
+            time.sleep(remaining)
+
+    def _raise_fault(self, reason: str) -> None:
+        if self.fault is None:
+            self.fault = reason
+            log.error("event=fault reason=%r state=%s", reason, self.state.value)
+
+    def _tick(self, now: float) -> None:
+        if self.operator.stall_request_s > 0.0:
+            # A drill: freeze the whole event loop, as a hung computation would.
+            stall, self.operator.stall_request_s = self.operator.stall_request_s, 0.0
+            time.sleep(stall)
+        px4s = self.settings.px4
+        odo = self.link.odometry
+        fresh = odo is not None and now - odo.received_s <= px4s.odometry_timeout_s and odo.finite()
+        status = self.link.status()
+        if self.state == sm.State.FLYING and not fresh:
+            age = math.inf if odo is None else now - odo.received_s
+            self._raise_fault(f"odometry stale ({age:.3f} s old)")
+        if self.watchdog_tripped.is_set():
+            self._raise_fault("control loop stalled (watchdog)")
+        streaming_s = 0.0 if self.streaming_since is None else now - self.streaming_since
+        inputs = sm.Inputs(
+            connected=status.connected,
+            odometry_fresh=fresh,
+            px4_offboard=status.flight_mode == "OFFBOARD",
+            px4_armed=status.armed,
+            px4_in_air=status.landed_state == "IN_AIR",
+            px4_hold=status.flight_mode == "HOLD",
+            streaming_s=streaming_s,
+            engage_requested=self.operator.engage_requested,
+            fault=self.fault,
+            engage_pending=self.engage_pending,
+        )
+        result = sm.step(self.state, self.mode, inputs)
+        if result.consumed_engage:
+            self.operator.take_engage()
+        if result.state != self.state:
+            log.warning(
+                "event=state old=%s new=%s reason=%r",
+                self.state.value,
+                result.state.value,
+                result.reason,
+            )
+            self._on_transition(self.state, result.state, odo)
+            self.state = result.state
+        self._act(result.action)
+        if self.state in COMMANDING and fresh and odo is not None:
+            self._command(now, odo)
+            if self.streaming_since is None:
+                self.streaming_since = now
+        else:
+            self.streaming_since = None
+
+    def _on_transition(self, old: sm.State, new: sm.State, odo) -> None:
+        if odo is not None:
+            # Every change of who flies starts from holding where the vehicle is.
+            self.reference.reset(odo.position_ned, yaw_of(odo.R_body_to_ned), None)
+        if new in (sm.State.ENGAGING, sm.State.FLYING) and old != sm.State.ENGAGING:
+            self.fault = None  # an explicit engage clears an old fault
+            self.watchdog_tripped.clear()
+
+    def _act(self, action: sm.Action) -> None:
+        if action == sm.Action.NONE:
+            return
+        if action == sm.Action.COMMAND_HOLD:
+            log.warning("event=hold reason=%r", self.fault)
+            asyncio.get_running_loop().create_task(self._run_blocking("hold", self.link.hold))
+            return
+        if self.engage_pending:
+            return
+        self.engage_pending = True
+        if action == sm.Action.ARM_AND_TAKE_OFF:
+            alt = self.settings.px4.takeoff_altitude_m
+            task = self._run_blocking("arm_and_take_off", self.link.arm_and_take_off, alt)
+        else:
+            task = self._run_blocking("start_offboard", self.link.start_offboard)
+        asyncio.get_running_loop().create_task(task)
+
+    async def _run_blocking(self, name: str, fn, *args) -> None:
+        try:
+            await asyncio.to_thread(fn, *args)
+            log.info("event=px4_request name=%s result=ok", name)
+        except Exception as exc:
+            log.error("event=px4_request name=%s result=failed error=%s", name, exc)
+        finally:
+            if name != "hold":
+                self.engage_pending = False
+
+    def _command(self, now: float, odo) -> None:
+        """One pass of the data flow, and the setpoint."""
+        params = self.params
+        dt = self.period_s
+        in_control = self.state == sm.State.FLYING
+        if not in_control:
+            # PX4 flies; our estimate follows what holding the attitude would need.
+            r33 = max(float(odo.R_body_to_ned[2, 2]), 0.5)
+            self.thrust.reset(params.cbf.mass * params.cbf.g / r33)
+            if self.reference.anchor_ned is None or self.state != sm.State.YIELDED:
+                self.reference.reset(odo.position_ned, yaw_of(odo.R_body_to_ned), None)
+        state = VehicleState(
+            odo.position_ned, odo.velocity_ned, odo.R_body_to_ned, self.thrust.thrust_estimate_n
+        )
+        command = (
+            self.operator.fresh_command(now, self.settings.operator.command_timeout_s)
+            if in_control
+            else None
+        )
+        ref = self.reference.update(odo.position_ned, command, dt)
+        u_ref = reference_control(
+            state, ref, params.controller, params.cbf.mass, params.cbf.g
+        ).u_ref
+        result = self.filter.step(state, u_ref, self.obstacles.latest(), dt)
+        self.last_result = result
+        if result.active:
+            self.stats.filter_active_ticks += 1
+        thrust = self.thrust.command(float(result.u_safe[3]), dt)
+        self.link.send_rates_thrust(result.u_safe[:3], thrust.throttle)
+        if in_control:
+            self._adapt_hover(odo, thrust.throttle)
+
+    def _adapt_hover(self, odo, throttle: float) -> None:
+        t = odo.received_s
+        if self.last_velocity is not None and self.last_velocity_time is not None:
+            dt = t - self.last_velocity_time
+            if dt > 1e-4:
+                a_z = (odo.velocity_ned[2] - self.last_velocity[2]) / dt
+                self._az_filtered = getattr(self, "_az_filtered", 0.0) * 0.9 + 0.1 * a_z
+                self.thrust.adapt(
+                    throttle, self._az_filtered, float(odo.R_body_to_ned[2, 2]), self.period_s
+                )
+        self.last_velocity = odo.velocity_ned
+        self.last_velocity_time = t
+
+
+async def run_app(params: CoreParams) -> int:
+    return await CompanionApp(params).run()

@@ -1,0 +1,121 @@
+"""The offboard state machine: every state transition of the app, in one pure function.
+
+    CONNECTING -> WAITING_ODOMETRY -> STREAMING (>= 1 s of setpoints) -> ENGAGING -> FLYING
+    FLYING --PX4 left OFFBOARD (pilot, RC, failsafe)--> YIELDED
+    any airborne state --fault--> HOLDING
+    YIELDED / HOLDING: stream safe setpoints, request nothing, wait for the operator.
+
+How ENGAGING happens is configured: ``auto`` (simulation only: arm, take off, then offboard),
+``operator`` (an explicit engage request) or ``pilot`` (the pilot switches PX4 to Offboard).
+The app never re-engages by itself after a kick-out or a fault: only a new operator request
+leaves YIELDED/HOLDING (and in ``pilot`` mode the pilot's switch does).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+
+class State(enum.Enum):
+    CONNECTING = "connecting"
+    WAITING_ODOMETRY = "waiting_odometry"
+    STREAMING = "streaming"
+    ENGAGING = "engaging"
+    FLYING = "flying"
+    YIELDED = "yielded"
+    HOLDING = "holding"
+
+
+class EngageMode(enum.Enum):
+    AUTO = "auto"
+    OPERATOR = "operator"
+    PILOT = "pilot"
+
+
+class Action(enum.Enum):
+    NONE = "none"
+    ARM_AND_TAKE_OFF = "arm_and_take_off"  # auto mode only
+    START_OFFBOARD = "start_offboard"
+    COMMAND_HOLD = "command_hold"
+
+
+@dataclass(frozen=True)
+class Inputs:
+    connected: bool
+    odometry_fresh: bool
+    px4_offboard: bool
+    px4_armed: bool
+    px4_in_air: bool
+    px4_hold: bool  # PX4 reports Hold (AUTO.LOITER) after its own takeoff
+    streaming_s: float  # how long setpoints have been streamed without a gap
+    engage_requested: bool  # consumed by the machine when it acts on it
+    fault: str | None  # the watchdogs' reason, if any
+    engage_pending: bool  # an ARM/TAKEOFF/START request is in flight
+
+
+@dataclass(frozen=True)
+class Step:
+    state: State
+    action: Action
+    reason: str
+    consumed_engage: bool = False
+
+
+MIN_STREAMING_S = 1.0
+
+
+def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
+    """The next state and the one action to take, given this tick's inputs."""
+    if not inp.connected:
+        if state in (State.FLYING, State.ENGAGING):
+            return Step(State.HOLDING, Action.COMMAND_HOLD, "link to PX4 lost")
+        if state in (State.YIELDED, State.HOLDING):
+            return Step(state, Action.NONE, "link to PX4 lost")
+        return Step(State.CONNECTING, Action.NONE, "waiting for PX4")
+
+    if inp.fault is not None and state in (State.FLYING, State.ENGAGING):
+        return Step(State.HOLDING, Action.COMMAND_HOLD, inp.fault)
+
+    if state == State.CONNECTING:
+        return Step(State.WAITING_ODOMETRY, Action.NONE, "PX4 connected")
+
+    if not inp.odometry_fresh and state in (State.STREAMING, State.WAITING_ODOMETRY):
+        return Step(State.WAITING_ODOMETRY, Action.NONE, "no healthy odometry")
+
+    if state == State.WAITING_ODOMETRY:
+        return Step(State.STREAMING, Action.NONE, "odometry healthy; streaming setpoints")
+
+    if state == State.STREAMING:
+        if inp.streaming_s < MIN_STREAMING_S:
+            return Step(state, Action.NONE, "streaming")
+        if mode == EngageMode.PILOT:
+            if inp.px4_offboard:
+                return Step(State.FLYING, Action.NONE, "pilot switched to Offboard")
+            return Step(state, Action.NONE, "waiting for the pilot's Offboard switch")
+        if mode == EngageMode.AUTO:
+            return Step(State.ENGAGING, Action.ARM_AND_TAKE_OFF, "auto engage: arm and take off")
+        if inp.engage_requested:
+            return Step(State.ENGAGING, Action.START_OFFBOARD, "operator engage", True)
+        return Step(state, Action.NONE, "waiting for the operator's engage request")
+
+    if state == State.ENGAGING:
+        if inp.px4_offboard:
+            return Step(State.FLYING, Action.NONE, "PX4 in Offboard")
+        if inp.engage_pending:
+            return Step(state, Action.NONE, "engage in progress")
+        if mode == EngageMode.AUTO and inp.px4_armed and inp.px4_in_air and inp.px4_hold:
+            return Step(state, Action.START_OFFBOARD, "takeoff complete; starting Offboard")
+        return Step(state, Action.NONE, "engaging")
+
+    if state == State.FLYING:
+        if not inp.px4_offboard:
+            return Step(State.YIELDED, Action.NONE, "PX4 left Offboard; control is the pilot's")
+        return Step(state, Action.NONE, "flying")
+
+    # YIELDED or HOLDING: only an explicit request (or the pilot's switch) engages again.
+    if mode == EngageMode.PILOT and inp.px4_offboard and state == State.YIELDED:
+        return Step(State.FLYING, Action.NONE, "pilot switched to Offboard again")
+    if inp.engage_requested and inp.odometry_fresh and inp.fault is None:
+        return Step(State.ENGAGING, Action.START_OFFBOARD, "operator re-engage", True)
+    return Step(state, Action.NONE, "waiting for the operator")

@@ -1,0 +1,81 @@
+"""Thrust at the PX4 boundary (paper, Sec. V-B): T_est, the command T_est + tau dt, and the
+hover-thrust model that turns newtons into PX4's normalised thrust 0..1.
+
+PX4 takes a normalised collective thrust; the core thinks in newtons. The map is the linear
+hover-thrust model ``throttle = hover_throttle * T / (m g)``. ``hover_throttle`` comes from the
+config and may be refined online: in steady flight the measured vertical acceleration says how
+much thrust a throttle value really gives (the paper's adaptive thrust estimate plays this role).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass
+class ThrustCommand:
+    thrust_n: float  # T_est + tau dt, what the core asked for
+    throttle: float  # what PX4 gets, 0..1
+    saturated: bool
+
+
+class ThrustInterface:
+    """T_est (low-passed commands), command integration and normalisation, with adaptation."""
+
+    def __init__(
+        self,
+        mass_kg: float,
+        g: float,
+        hover_throttle: float,
+        estimate_time_constant_s: float = 0.05,
+        adapt_time_constant_s: float | None = 4.0,
+        hover_throttle_bounds: tuple[float, float] = (0.1, 0.9),
+    ) -> None:
+        if not 0.0 < hover_throttle < 1.0:
+            raise ValueError(f"hover_throttle must be in (0, 1), got {hover_throttle}")
+        self.mass_kg = mass_kg
+        self.g = g
+        self.hover_throttle = hover_throttle
+        self.tau_est_s = estimate_time_constant_s
+        self.tau_adapt_s = adapt_time_constant_s
+        self.bounds = hover_throttle_bounds
+        self.thrust_estimate_n = mass_kg * g
+
+    def reset(self, thrust_n: float | None = None) -> None:
+        """Start T_est from ``thrust_n`` (default: hover) when the app takes over."""
+        self.thrust_estimate_n = self.mass_kg * self.g if thrust_n is None else thrust_n
+
+    def throttle_of(self, thrust_n: float) -> tuple[float, bool]:
+        raw = self.hover_throttle * thrust_n / (self.mass_kg * self.g)
+        clipped = min(max(raw, 0.0), 1.0)
+        return clipped, clipped != raw
+
+    def command(self, tau_n_s: float, dt_s: float) -> ThrustCommand:
+        """The thrust sent this tick, ``T_est + tau dt``, and T_est's update toward it."""
+        thrust = self.thrust_estimate_n + tau_n_s * dt_s
+        throttle, saturated = self.throttle_of(thrust)
+        # What PX4 can actually deliver is the clipped command: estimate from that.
+        delivered = throttle * self.mass_kg * self.g / self.hover_throttle
+        a = min(dt_s / self.tau_est_s, 1.0)
+        self.thrust_estimate_n += a * (delivered - self.thrust_estimate_n)
+        return ThrustCommand(thrust, throttle, saturated)
+
+    def adapt(self, throttle: float, accel_down_m_s2: float, r33: float, dt_s: float) -> None:
+        """Refine hover_throttle from one steady-flight sample.
+
+        ``accel_down_m_s2``: measured NED vertical acceleration; ``r33``: R[2, 2] (cos tilt).
+        The thrust that flew is ``m (g - a_z) / r33``; the throttle that produced it says what
+        the hover throttle really is.
+        """
+        if self.tau_adapt_s is None or r33 < 0.7 or throttle <= 0.02:
+            return
+        thrust_true = self.mass_kg * (self.g - accel_down_m_s2) / r33
+        if thrust_true <= 0.2 * self.mass_kg * self.g or not math.isfinite(thrust_true):
+            return
+        measured = throttle * self.mass_kg * self.g / thrust_true
+        a = min(dt_s / self.tau_adapt_s, 1.0)
+        lo, hi = self.bounds
+        self.hover_throttle = min(
+            max(self.hover_throttle + a * (measured - self.hover_throttle), lo), hi
+        )

@@ -1,0 +1,84 @@
+"""The local operator channel: JSON datagrams on a loopback UDP port.
+
+    {"cmd": "engage"}                                   request Offboard (operator mode)
+    {"cmd": "velocity", "ned": [n, e, d], "yaw_rate": r} velocity command (m/s, rad/s)
+    {"cmd": "status"}                                   the app's state, answered as JSON
+
+Anything else, or malformed JSON, is refused with an error reply and counted; it never
+reaches the control loop. The joystick and the remote teleop plug in here later.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..app.reference import VelocityCommand
+
+log = logging.getLogger("companion.operator")
+
+
+class OperatorChannel(asyncio.DatagramProtocol):
+    def __init__(self, status: Callable[[], dict], allow_fault_injection: bool = False) -> None:
+        self.allow_fault_injection = allow_fault_injection
+        self.stall_request_s = 0.0
+        self.engage_requested = False
+        self.command: VelocityCommand | None = None
+        self.rejected = 0
+        self._status = status
+        self.transport: asyncio.DatagramTransport | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]
+
+    def datagram_received(self, data: bytes, addr: tuple) -> None:
+        try:
+            request = json.loads(data)
+            reply = self._handle(request)
+        except (ValueError, TypeError, KeyError) as exc:
+            self.rejected += 1
+            log.warning("event=operator_rejected from=%s error=%s", addr, exc)
+            reply = {"ok": False, "error": str(exc)}
+        if self.transport is not None:
+            self.transport.sendto(json.dumps(reply).encode(), addr)
+
+    def _handle(self, request: object) -> dict:
+        if not isinstance(request, dict):
+            raise ValueError("a request is a JSON object")
+        cmd = request.get("cmd")
+        if cmd == "engage":
+            self.engage_requested = True
+            log.info("event=engage_requested")
+            return {"ok": True}
+        if cmd == "velocity":
+            ned = np.array(request["ned"], dtype=float)
+            yaw_rate = float(request.get("yaw_rate", 0.0))
+            if ned.shape != (3,) or not np.isfinite(ned).all() or not math.isfinite(yaw_rate):
+                raise ValueError(f"velocity must be 3 finite numbers: {request['ned']}")
+            self.command = VelocityCommand(ned, yaw_rate, time.monotonic())
+            return {"ok": True}
+        if cmd == "status":
+            return {"ok": True, **self._status()}
+        if cmd == "inject_stall":
+            if not self.allow_fault_injection:
+                raise ValueError("fault injection is disabled in this configuration")
+            self.stall_request_s = float(request["seconds"])
+            log.warning("event=stall_injected seconds=%.3f", self.stall_request_s)
+            return {"ok": True}
+        raise ValueError(f"unknown cmd {cmd!r}")
+
+    def fresh_command(self, now_s: float, timeout_s: float) -> VelocityCommand | None:
+        c = self.command
+        if c is None or now_s - c.received_s > timeout_s:
+            return None
+        return c
+
+    def take_engage(self) -> bool:
+        requested, self.engage_requested = self.engage_requested, False
+        return requested

@@ -1,0 +1,200 @@
+"""The PX4 edge: MAVSDK (the ``mavsdk`` 4.x native binding) to and from core types.
+
+Frames (DESIGN.md): position local NED, quaternion body FRD -> NED, velocity NED although
+MAVSDK calls the field ``velocity_body``, angular velocity body FRD. MAVSDK reports the frame
+ids as UNDEF, so they are not read.
+
+Telemetry arrives on MAVSDK's own thread through callbacks; each callback only replaces one
+immutable "latest" value (a slow consumer never builds a queue) and, for odometry, wakes the
+asyncio loop. The setpoint goes out through the plugin's direct call: the asyncio wrapper
+hops through a thread-pool executor for every call (see ``companion bench loop``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+log = logging.getLogger("companion.px4")
+
+
+@dataclass(frozen=True)
+class Odometry:
+    """One PX4 odometry sample in core conventions; ``received_s`` is our monotonic clock."""
+
+    received_s: float
+    time_usec: int
+    position_ned: np.ndarray
+    velocity_ned: np.ndarray
+    R_body_to_ned: np.ndarray
+    rates_frd_rad_s: np.ndarray
+
+    def finite(self) -> bool:
+        return bool(
+            np.isfinite(self.position_ned).all()
+            and np.isfinite(self.velocity_ned).all()
+            and np.isfinite(self.R_body_to_ned).all()
+        )
+
+
+def rotation_from_quaternion(w: float, x: float, y: float, z: float) -> np.ndarray:
+    """Body-to-NED rotation of a quaternion (normalised here: PX4's may drift by 1e-7)."""
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not n > 0.0 or not math.isfinite(n):
+        return np.full((3, 3), np.nan)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def odometry_from_mavsdk(sample: object, received_s: float) -> Odometry:
+    p, q, v, w = sample.position_body, sample.q, sample.velocity_body, sample.angular_velocity_body
+    return Odometry(
+        received_s=received_s,
+        time_usec=int(sample.time_usec),
+        position_ned=np.array([p.x_m, p.y_m, p.z_m], dtype=float),
+        velocity_ned=np.array([v.x_m_s, v.y_m_s, v.z_m_s], dtype=float),
+        R_body_to_ned=rotation_from_quaternion(q.w, q.x, q.y, q.z),
+        rates_frd_rad_s=np.array([w.roll_rad_s, w.pitch_rad_s, w.yaw_rad_s], dtype=float),
+    )
+
+
+@dataclass(frozen=True)
+class Px4Status:
+    connected: bool
+    flight_mode: str
+    armed: bool
+    landed_state: str
+    health_ok: bool
+
+
+class Px4Link:
+    """Connection, telemetry, commands and the setpoint path to one PX4."""
+
+    def __init__(self, connection_url: str) -> None:
+        self.url = connection_url
+        self._lock = threading.Lock()
+        self.odometry: Odometry | None = None
+        self.odometry_count = 0
+        self._flight_mode = "UNKNOWN"
+        self._armed = False
+        self._landed = "UNKNOWN"
+        self._health_ok = False
+        self._connected = False
+        self._wake: Callable[[], None] | None = None
+        self._mavsdk = None
+        self._system = None
+
+    # -- connection -------------------------------------------------------------------------
+    def connect(self, timeout_s: float) -> bool:
+        """Blocking: open the connection and wait for the autopilot (run it in a thread)."""
+        from mavsdk import ComponentType, Configuration, Mavsdk
+        from mavsdk.plugins.action.action import Action
+        from mavsdk.plugins.offboard.offboard import AttitudeRate, Offboard
+        from mavsdk.plugins.telemetry.telemetry import Telemetry
+
+        self._AttitudeRate = AttitudeRate
+        config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        self._mavsdk = Mavsdk(config)
+        result = self._mavsdk.add_any_connection(self.url)
+        if int(result) != 0:
+            raise ConnectionError(f"MAVSDK could not open {self.url}: {result}")
+        system = self._mavsdk.first_autopilot(timeout_s)
+        if system is None:
+            return False
+        self._system = system
+        self.telemetry = Telemetry(system)
+        self.action = Action(system)
+        self.offboard = Offboard(system)
+        self._subscribe()
+        self._connected = True
+        return True
+
+    def _subscribe(self) -> None:
+        tel = self.telemetry
+
+        def on_odometry(sample: object, _ud: object) -> None:
+            odo = odometry_from_mavsdk(sample, time.monotonic())
+            self.odometry = odo  # one reference assignment: atomic for the reader
+            self.odometry_count += 1
+            wake = self._wake
+            if wake is not None:
+                wake()
+
+        def on_mode(mode: object, _ud: object) -> None:
+            self._flight_mode = getattr(mode, "name", str(mode))
+
+        def on_armed(armed: bool, _ud: object) -> None:
+            self._armed = bool(armed)
+
+        def on_landed(state: object, _ud: object) -> None:
+            self._landed = getattr(state, "name", str(state))
+
+        def on_health(ok: bool, _ud: object) -> None:
+            self._health_ok = bool(ok)
+
+        def on_connected(connected: bool, _ud: object) -> None:
+            self._connected = bool(connected)
+            log.warning("event=px4_link connected=%s", connected)
+
+        tel.subscribe_odometry(on_odometry)
+        tel.subscribe_flight_mode(on_mode)
+        tel.subscribe_armed(on_armed)
+        tel.subscribe_landed_state(on_landed)
+        tel.subscribe_health_all_ok(on_health)
+        self._system.subscribe_is_connected(on_connected)
+
+    def set_wake(self, loop: asyncio.AbstractEventLoop, event: asyncio.Event) -> None:
+        self._wake = lambda: loop.call_soon_threadsafe(event.set)
+
+    def status(self) -> Px4Status:
+        return Px4Status(
+            self._connected, self._flight_mode, self._armed, self._landed, self._health_ok
+        )
+
+    # -- commands (blocking; call from a worker thread) --------------------------------------
+    def request_rates(self, odometry_hz: float) -> None:
+        self.telemetry.set_rate_odometry(odometry_hz)
+        for name in ("set_rate_landed_state", "set_rate_attitude_quaternion"):
+            try:
+                getattr(self.telemetry, name)(10.0)
+            except Exception as exc:  # optional streams; PX4 may refuse some
+                log.info("event=rate_request_refused stream=%s error=%s", name, exc)
+
+    def arm_and_take_off(self, altitude_m: float) -> None:
+        self.action.set_takeoff_altitude(altitude_m)
+        self.action.arm()
+        self.action.takeoff()
+
+    def start_offboard(self) -> None:
+        self.offboard.start()
+
+    def hold(self) -> None:
+        """Offboard stop (PX4 goes to Hold); then an explicit Hold in case it was not in it."""
+        try:
+            self.offboard.stop()
+        finally:
+            self.action.hold()
+
+    # -- the setpoint (called every tick) ---------------------------------------------------
+    def send_rates_thrust(self, rates_frd_rad_s: np.ndarray, throttle: float) -> None:
+        deg = 180.0 / math.pi
+        r, p, y = rates_frd_rad_s.tolist()
+        self.offboard.set_attitude_rate(self._AttitudeRate(r * deg, p * deg, y * deg, throttle))
+
+    def close(self) -> None:
+        if self._mavsdk is not None:
+            self._mavsdk.destroy()
+            self._mavsdk = None

@@ -1,0 +1,125 @@
+"""The real application against the mocked PX4 through real MAVLink over UDP."""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import numpy as np
+
+from .harness import wait_until
+
+
+def sample(mock, seconds: float, period: float = 0.05) -> list[dict]:
+    out = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        out.append(mock.status())
+        time.sleep(period)
+    return out
+
+
+def fly_velocity(app, mock, ned: list[float], seconds: float) -> list[dict]:
+    """Send the command at 20 Hz like a joystick, sampling the vehicle meanwhile."""
+    out = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        app.velocity(ned)
+        out.append(mock.status())
+        time.sleep(0.05)
+    return out
+
+
+def test_takes_off_and_hovers_at_1_3_m(flying):
+    app, mock = flying
+    time.sleep(2.0)
+    samples = sample(mock, 3.0)
+    altitudes = np.array([-s["position_ned"][2] for s in samples])
+    assert np.all(np.abs(altitudes - 1.3) < 0.15), altitudes
+    speeds = np.array([np.linalg.norm(s["velocity_ned"]) for s in samples])
+    assert speeds.max() < 0.2
+    assert all(s["mode"] == "OFFBOARD" for s in samples)
+
+
+def test_tracks_1_m_s_velocity_steps(flying):
+    app, mock = flying
+    for ned in ([1.0, 0.0, 0.0], [0.0, -1.0, 0.0]):
+        samples = fly_velocity(app, mock, ned, 4.0)
+        settled = np.array([s["velocity_ned"] for s in samples[-30:]])  # the last 1.5 s
+        np.testing.assert_allclose(settled.mean(axis=0), ned, atol=0.12)
+        altitudes = np.array([-s["position_ned"][2] for s in samples])
+        assert np.all(np.abs(altitudes - 1.3) < 0.3)
+
+
+def test_stops_in_front_of_a_static_wall(mock_px4, start_app):
+    ys, zs = np.meshgrid(np.arange(-2.0, 2.01, 0.2), np.arange(-3.0, 0.01, 0.2))
+    wall = np.column_stack((np.full(ys.size, 3.0), ys.ravel(), zs.ravel())).tolist()
+    app = start_app({"obstacles": {"static_points_ned": wall}})
+    wait_until(lambda: app.status()["state"] == "flying", 40, "the app to fly")
+    samples = fly_velocity(app, mock_px4, [1.0, 0.0, 0.0], 9.0)
+    positions = np.array([s["position_ned"] for s in samples])
+    distances = np.min(
+        np.linalg.norm(positions[:, None, :] - np.array(wall)[None, :, :], axis=2), axis=1
+    )
+    assert distances.min() >= 0.5, distances.min()
+    assert positions[:, 0].max() > 1.0  # it did fly towards the wall
+    assert np.linalg.norm(samples[-1]["velocity_ned"][:2]) < 0.25  # and stopped there
+    assert app.status()["nu0_min"] > 0.0
+
+
+def test_yields_on_kick_out_and_never_re_engages(flying):
+    app, mock = flying
+    mock.fault("kick_offboard")
+    wait_until(lambda: app.status()["state"] == "yielded", 3, "the app to yield")
+    time.sleep(2.0)
+    assert mock.status()["mode"] == "POSCTL"
+    assert app.status()["state"] == "yielded"
+    events = mock.request({"cmd": "events"})["events"]
+    kick = max(i for i, e in enumerate(events) if e.get("reason") == "pilot switch (injected)")
+    assert not any(e["event"] == "mode" and e["new"] == "OFFBOARD" for e in events[kick:])
+
+
+def test_hold_on_odometry_freeze(flying):
+    app, mock = flying
+    mock.fault("freeze_odometry")
+    wait_until(lambda: mock.status()["mode"] == "AUTO.LOITER", 3, "PX4 in Hold")
+    assert "odometry stale" in app.log()
+    assert app.status()["state"] == "holding"
+
+
+def test_hold_on_link_loss_and_no_re_engage_after(flying):
+    app, mock = flying
+    mock.fault("drop_link")
+    # PX4 sees the setpoints stop (COM_OF_LOSS_T) and holds; the app sees odometry stop.
+    wait_until(lambda: mock.status()["mode"] == "AUTO.LOITER", 4, "PX4 failsafe to Hold")
+    wait_until(lambda: app.status()["state"] == "holding", 4, "the app to hold")
+    mock.fault("drop_link", on=False)
+    time.sleep(2.0)
+    assert mock.status()["mode"] == "AUTO.LOITER"
+    assert app.status()["state"] == "holding"
+
+
+def test_hold_on_sigterm_and_exit_0(flying):
+    app, mock = flying
+    app.signal(signal.SIGTERM)
+    assert app.wait(10) == 0
+    assert mock.status()["mode"] == "AUTO.LOITER"
+    assert "event=hold reason=shutdown" in app.log()
+
+
+def test_stalled_loop_trips_the_watchdog(flying):
+    app, mock = flying
+    assert app.request({"cmd": "inject_stall", "seconds": 1.5})["ok"]
+    wait_until(lambda: mock.status()["mode"] == "AUTO.LOITER", 3, "watchdog Hold")
+    assert "reason=loop_stalled" in app.log()
+    wait_until(lambda: app.status()["state"] == "holding", 5, "the app to hold after the stall")
+
+
+def test_refuses_offboard_without_odometry(mock_px4, start_app):
+    mock_px4.fault("freeze_odometry")
+    app = start_app()
+    time.sleep(6.0)
+    status = mock_px4.status()
+    assert status["mode"] != "OFFBOARD"
+    assert not status["armed"]
+    assert app.status()["state"] == "waiting_odometry"
