@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from .harness import wait_until
+from .harness import MockPx4Process, wait_until
 
 
 def sample(mock, seconds: float, period: float = 0.05) -> list[dict]:
@@ -31,7 +31,7 @@ def fly_velocity(app, mock, ned: list[float], seconds: float) -> list[dict]:
 
 
 def test_takes_off_and_hovers_at_1_3_m(flying):
-    app, mock = flying
+    _app, mock = flying
     time.sleep(2.0)
     samples = sample(mock, 3.0)
     altitudes = np.array([-s["position_ned"][2] for s in samples])
@@ -123,3 +123,51 @@ def test_refuses_offboard_without_odometry(mock_px4, start_app):
     assert status["mode"] != "OFFBOARD"
     assert not status["armed"]
     assert app.status()["state"] == "waiting_odometry"
+
+
+def test_hovers_despite_model_mismatch_wind_and_sensor_noise(tmp_path, mavlink_port, start_app):
+    """The mock's truth: 2.8 kg, hover throttle 0.42, 1 m/s wind with gusts, slow rate loop,
+    noisy and delayed odometry. The app believes 2.58 kg and 0.5, and adapts."""
+    mock = MockPx4Process(
+        tmp_path,
+        mavlink_port,
+        "--mass-kg",
+        "2.8",
+        "--hover-throttle",
+        "0.42",
+        "--wind",
+        "1.0",
+        "0.0",
+        "0.0",
+        "--gust-std",
+        "0.3",
+        "--odometry-noise-m",
+        "0.005",
+        "--odometry-delay-s",
+        "0.005",
+        "--rate-time-constant-s",
+        "0.05",
+        "--motor-time-constant-s",
+        "0.04",
+    )
+    try:
+        app = start_app()
+        wait_until(lambda: app.status()["state"] == "flying", 40, "the app to fly")
+        time.sleep(6.0)
+        samples = sample(mock, 3.0)
+        altitudes = np.array([-s["position_ned"][2] for s in samples])
+        assert np.all(np.abs(altitudes - 1.3) < 0.25), altitudes
+        # Hovering takes throttle 0.42 whatever mass the app believes: that is what it learns.
+        assert abs(app.status()["hover_throttle"] - 0.42) < 0.02
+    finally:
+        mock.stop()
+
+
+def test_refused_arming_never_reaches_offboard(mock_px4, start_app):
+    mock_px4.fault("refuse_arming")
+    app = start_app()
+    time.sleep(6.0)
+    assert not mock_px4.status()["armed"]
+    assert mock_px4.status()["mode"] != "OFFBOARD"
+    assert app.status()["state"] == "engaging"
+    assert "name=arm_and_take_off result=failed" in app.log()

@@ -1,0 +1,77 @@
+"""Conversions at the PX4 edge and the operator channel's refusals."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from companion.core.frames import rotation_from_euler_frd
+from companion.edges.operator import OperatorChannel
+from companion.edges.px4 import rotation_from_quaternion
+
+
+def test_quaternion_to_body_to_ned_rotation():
+    roll, pitch, yaw = 0.1, -0.2, 0.7
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    q = (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+    np.testing.assert_allclose(
+        rotation_from_quaternion(*q), rotation_from_euler_frd(roll, pitch, yaw), atol=1e-12
+    )
+    # Unnormalised input is normalised; a zero quaternion is NaN (the loop then refuses it).
+    np.testing.assert_allclose(
+        rotation_from_quaternion(*(2 * x for x in q)),
+        rotation_from_euler_frd(roll, pitch, yaw),
+        atol=1e-12,
+    )
+    assert np.isnan(rotation_from_quaternion(0, 0, 0, 0)).all()
+
+
+class FakeTransport:
+    def __init__(self) -> None:
+        self.sent: list[dict] = []
+
+    def sendto(self, data: bytes, addr) -> None:
+        self.sent.append(json.loads(data))
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"not json",
+        b"[1, 2]",
+        b'{"cmd": "velocity", "ned": [1, "x", 0]}',
+        b'{"cmd": "velocity", "ned": [NaN, 0, 0]}',
+        b'{"cmd": "velocity", "ned": [1, 0]}',
+        b'{"cmd": "arm"}',
+        b'{"cmd": "inject_stall", "seconds": 5}',
+    ],
+)
+def test_operator_channel_refuses_bad_requests(payload):
+    channel = OperatorChannel(lambda: {})
+    transport = FakeTransport()
+    channel.connection_made(transport)
+    channel.datagram_received(payload, ("127.0.0.1", 1))
+    assert transport.sent[-1]["ok"] is False
+    assert channel.rejected == 1
+    assert channel.command is None
+    assert channel.stall_request_s == 0.0
+
+
+def test_operator_velocity_expires():
+    channel = OperatorChannel(lambda: {})
+    channel.connection_made(FakeTransport())
+    channel.datagram_received(b'{"cmd": "velocity", "ned": [1, 0, 0]}', ("127.0.0.1", 1))
+    cmd = channel.command
+    assert cmd is not None
+    assert channel.fresh_command(cmd.received_s + 0.1, 0.5) is cmd
+    assert channel.fresh_command(cmd.received_s + 0.6, 0.5) is None

@@ -1,0 +1,51 @@
+"""Thrust at the PX4 boundary: T_est + tau dt, normalisation, saturation, adaptation."""
+
+from __future__ import annotations
+
+import pytest
+
+from companion.core.thrust import ThrustInterface
+
+M, G = 2.58, 9.81
+
+
+def test_hover_thrust_maps_to_the_hover_throttle():
+    t = ThrustInterface(M, G, 0.42)
+    assert t.throttle_of(M * G) == (pytest.approx(0.42), False)
+    assert t.throttle_of(2 * M * G)[0] == pytest.approx(0.84)
+
+
+def test_saturation_is_reported_and_t_est_follows_what_was_deliverable():
+    t = ThrustInterface(M, G, 0.6, estimate_time_constant_s=0.01)
+    for _ in range(100):
+        cmd = t.command(5000.0, 0.01)
+    assert cmd.throttle == 1.0
+    assert cmd.saturated
+    assert t.thrust_estimate_n == pytest.approx(M * G / 0.6, rel=1e-6)
+    cmd = t.command(-1e6, 0.01)
+    assert cmd.throttle == 0.0
+
+
+def test_command_is_t_est_plus_tau_dt():
+    t = ThrustInterface(M, G, 0.5)
+    t.reset(20.0)
+    cmd = t.command(100.0, 0.01)
+    assert cmd.thrust_n == pytest.approx(21.0)
+    assert cmd.throttle == pytest.approx(0.5 * 21.0 / (M * G))
+
+
+def test_adaptation_finds_the_true_hover_throttle():
+    """The real vehicle hovers at 0.45 while the config says 0.5."""
+    t = ThrustInterface(M, G, 0.5, adapt_time_constant_s=1.0)
+    true_hover = 0.45
+    for _ in range(2000):
+        throttle = t.hover_throttle  # what the app sends to hover
+        accel_down = G - G * throttle / true_hover  # what the vehicle then does
+        t.adapt(throttle, accel_down, 1.0, 0.01)
+    assert t.hover_throttle == pytest.approx(true_hover, abs=1e-3)
+
+
+@pytest.mark.parametrize("bad", [0.0, 1.0, -0.2])
+def test_rejects_impossible_hover_throttle(bad):
+    with pytest.raises(ValueError, match="hover_throttle"):
+        ThrustInterface(M, G, bad)
