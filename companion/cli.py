@@ -57,6 +57,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="where to write the results (default: %(default)s)",
     )
 
+    loop = bench_targets.add_parser(
+        "loop", help="the app against the mocked PX4: latency, jitter, compute, CPU"
+    )
+    loop.add_argument("--rates", type=float, nargs="+", default=[100.0, 250.0])
+    loop.add_argument("--seconds", type=float, default=20.0, help="measurement window per rate")
+    loop.add_argument("--json", type=Path, default=Path("bench-results/loop.json"))
+    loop.add_argument(
+        "--phase-lock-offset-s",
+        type=lambda text: None if text == "none" else float(text),
+        default=0.0003,
+        help="tick this long after odometry arrives ('none': free-running deadlines)",
+    )
+
     check = commands.add_parser("check-config", help="validate a configuration file")
     check.add_argument("file", type=Path)
 
@@ -85,6 +98,11 @@ def main(argv: list[str] | None = None) -> int:
         from .bench import cbf_bench
 
         cbf_bench.main(args.sizes, args.quick, not args.no_torch, args.json, args.torch_threads)
+        return 0
+    if args.command == "bench" and args.target == "loop":
+        from .bench import loop_bench
+
+        loop_bench.main(tuple(args.rates), args.seconds, args.json, args.phase_lock_offset_s)
         return 0
     if args.command == "check-config":
         from .config import ConfigError, load_settings

@@ -79,7 +79,7 @@ class LoopSection(_Section):
     rate_hz: Annotated[Num, Field(gt=0.0, le=1000.0)] = 100.0
     max_consecutive_overruns: Annotated[StrictInt, Field(ge=1)] = 5
     stall_timeout_s: Annotated[Num, Field(gt=0.0, le=5.0)] = 0.25  # the watchdog thread's limit
-    phase_lock_offset_s: Annotated[Num, Field(ge=0.0, le=0.01)] | None = 0.0005
+    phase_lock_offset_s: Annotated[Num, Field(ge=0.0, le=0.01)] | None = 0.0003
 
 
 class Px4Section(_Section):

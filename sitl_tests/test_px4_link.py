@@ -171,3 +171,33 @@ def test_refused_arming_never_reaches_offboard(mock_px4, start_app):
     assert mock_px4.status()["mode"] != "OFFBOARD"
     assert app.status()["state"] == "engaging"
     assert "name=arm_and_take_off result=failed" in app.log()
+
+
+def test_exception_in_a_tick_holds(flying):
+    app, mock = flying
+    assert app.request({"cmd": "inject_exception"})["ok"]
+    wait_until(lambda: mock.status()["mode"] == "AUTO.LOITER", 3, "Hold after the exception")
+    assert "exception in tick" in app.log()
+    assert app.status()["state"] == "holding"
+
+
+def test_operator_engage_needs_an_explicit_request(mock_px4, start_app):
+    app = start_app({"px4": {"engage": "operator"}})
+    wait_until(lambda: app.status()["state"] == "streaming", 20, "streaming setpoints")
+    time.sleep(2.0)
+    assert mock_px4.status()["mode"] != "OFFBOARD"  # nothing happens without the request
+    assert app.request({"cmd": "engage"})["ok"]
+    wait_until(lambda: mock_px4.status()["mode"] == "OFFBOARD", 5, "Offboard after engage")
+    wait_until(lambda: app.status()["state"] == "flying", 3, "the app flying")
+
+
+def test_pilot_mode_streams_and_the_pilot_switches(mock_px4, start_app):
+    app = start_app({"px4": {"engage": "pilot"}})
+    wait_until(lambda: app.status()["state"] == "streaming", 20, "streaming setpoints")
+    time.sleep(2.0)
+    assert mock_px4.status()["mode"] != "OFFBOARD"
+    assert app.request({"cmd": "engage"})["ok"]  # an engage request does nothing here
+    time.sleep(1.0)
+    assert mock_px4.status()["mode"] != "OFFBOARD"
+    assert mock_px4.request({"cmd": "fault", "name": "pilot_offboard"})["ok"]
+    wait_until(lambda: app.status()["state"] == "flying", 3, "the app flying")

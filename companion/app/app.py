@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 import math
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -88,7 +90,9 @@ class CompanionApp:
         )
         self.reference = VelocityReference(s.operator.max_speed_m_s)
         self.obstacles = ObstacleSource(s.obstacles.static_points_ned)
-        self.operator = OperatorChannel(self.status, s.operator.allow_fault_injection)
+        self.operator = OperatorChannel(
+            self.status, s.operator.allow_fault_injection, self.loop_stats
+        )
         self.stats = LoopStats()
         self.period_s = params.control_period_s
         self.stop_event = asyncio.Event()
@@ -118,6 +122,33 @@ class CompanionApp:
             "h1": None if r is None else r.h1,
             "nu0_min": None if r is None else r.nu0_min,
             "filter_active": None if r is None else list(r.active),
+        }
+
+    def loop_stats(self, reset: bool) -> dict:
+        """Compute time, lateness and CPU share since the last reset (for bench loop)."""
+        now, cpu = time.monotonic(), time.process_time()
+        if reset or not hasattr(self, "_stats_window"):
+            self._stats_window = (now, cpu)
+            self.stats.compute_s.clear()
+            self.stats.lateness_s.clear()
+            self.stats.overruns = 0
+            self.stats.skipped = 0
+            return {"reset": True}
+        t0, c0 = self._stats_window
+        compute = np.array(self.stats.compute_s) * 1e6
+        late = np.array(self.stats.lateness_s) * 1e6
+
+        def pct(a: np.ndarray, q: float) -> float | None:
+            return float(np.percentile(a, q)) if a.size else None
+
+        return {
+            "ticks": int(compute.size),
+            "wall_s": now - t0,
+            "cpu_share": (cpu - c0) / max(now - t0, 1e-9),
+            "compute_us": {"p50": pct(compute, 50), "p99": pct(compute, 99)},
+            "lateness_us": {"p50": pct(late, 50), "p99": pct(late, 99), "max": pct(late, 100)},
+            "overruns": self.stats.overruns,
+            "skipped": self.stats.skipped,
         }
 
     # -- lifecycle --------------------------------------------------------------------------
@@ -210,6 +241,19 @@ class CompanionApp:
     async def _control_loop(self) -> None:
         lp = self.settings.loop
         clock = DeadlineClock(self.period_s, time.monotonic(), lp.phase_lock_offset_s)
+        # The collector would otherwise pause whichever tick allocates past its threshold;
+        # here it runs right after a setpoint has left, where a pause costs no latency.
+        gc.freeze()
+        gc.disable()
+        # MAVSDK's callback threads run Python too; a waiting loop must get the GIL back fast.
+        sys.setswitchinterval(0.0005)
+        try:
+            await self._ticks(clock)
+        finally:
+            gc.enable()
+
+    async def _ticks(self, clock: DeadlineClock) -> None:
+        lp = self.settings.loop
         while not self.stop_event.is_set():
             deadline = clock.next_deadline()
             await self._sleep_until(deadline)
@@ -243,6 +287,7 @@ class CompanionApp:
                 self.stats.consecutive_overruns = 0
             if len(self.stats.compute_s) > 200_000:
                 del self.stats.compute_s[:100_000], self.stats.lateness_s[:100_000]
+            gc.collect(2 if self.stats.ticks % 2000 == 0 else 0)
 
     async def _sleep_until(self, deadline: float) -> None:
         # asyncio's timers have ~1 ms granularity (epoll); sleep coarse, then finish precisely.
@@ -264,6 +309,9 @@ class CompanionApp:
             # A drill: freeze the whole event loop, as a hung computation would.
             stall, self.operator.stall_request_s = self.operator.stall_request_s, 0.0
             time.sleep(stall)
+        if self.operator.exception_requested:
+            self.operator.exception_requested = False
+            raise RuntimeError("injected fault (drill)")
         px4s = self.settings.px4
         odo = self.link.odometry
         fresh = odo is not None and now - odo.received_s <= px4s.odometry_timeout_s and odo.finite()

@@ -28,8 +28,8 @@ class DeadlineClock:
         period_s: float,
         start_s: float,
         phase_lock_offset_s: float | None = None,
-        max_slew_s: float = 0.0002,
-        lock_gain: float = 0.2,
+        max_slew_s: float = 0.0001,
+        lock_gain: float = 0.05,
     ) -> None:
         if not period_s > 0.0:
             raise ValueError(f"period must be > 0, got {period_s}")

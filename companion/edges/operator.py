@@ -3,6 +3,7 @@
     {"cmd": "engage"}                                   request Offboard (operator mode)
     {"cmd": "velocity", "ned": [n, e, d], "yaw_rate": r} velocity command (m/s, rad/s)
     {"cmd": "status"}                                   the app's state, answered as JSON
+    {"cmd": "loop_stats", "reset": bool}                timing of the loop since the last reset
 
 Anything else, or malformed JSON, is refused with an error reply and counted; it never
 reaches the control loop. The joystick and the remote teleop plug in here later.
@@ -25,9 +26,16 @@ log = logging.getLogger("companion.operator")
 
 
 class OperatorChannel(asyncio.DatagramProtocol):
-    def __init__(self, status: Callable[[], dict], allow_fault_injection: bool = False) -> None:
+    def __init__(
+        self,
+        status: Callable[[], dict],
+        allow_fault_injection: bool = False,
+        loop_stats: Callable[[bool], dict] | None = None,
+    ) -> None:
+        self._loop_stats = loop_stats
         self.allow_fault_injection = allow_fault_injection
         self.stall_request_s = 0.0
+        self.exception_requested = False
         self.engage_requested = False
         self.command: VelocityCommand | None = None
         self.rejected = 0
@@ -65,11 +73,18 @@ class OperatorChannel(asyncio.DatagramProtocol):
             return {"ok": True}
         if cmd == "status":
             return {"ok": True, **self._status()}
+        if cmd == "loop_stats" and self._loop_stats is not None:
+            return {"ok": True, **self._loop_stats(bool(request.get("reset", False)))}
         if cmd == "inject_stall":
             if not self.allow_fault_injection:
                 raise ValueError("fault injection is disabled in this configuration")
             self.stall_request_s = float(request["seconds"])
             log.warning("event=stall_injected seconds=%.3f", self.stall_request_s)
+            return {"ok": True}
+        if cmd == "inject_exception":
+            if not self.allow_fault_injection:
+                raise ValueError("fault injection is disabled in this configuration")
+            self.exception_requested = True
             return {"ok": True}
         raise ValueError(f"unknown cmd {cmd!r}")
 

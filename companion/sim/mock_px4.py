@@ -18,7 +18,10 @@ import contextlib
 import json
 import math
 import os
+import queue
 import socket
+import sys
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -108,6 +111,8 @@ class MockPX4:
         self.setpoint_rates = np.zeros(3)
         self.setpoint_throttle = 0.0
         self.setpoint_count = 0
+        self.setpoint_resends = 0
+        self._last_setpoint_values: tuple | None = None
         self.events: list[dict] = []
         self.odometry_queue: deque[tuple[float, bytes]] = deque()
         self.frozen_odometry: dict | None = None
@@ -117,6 +122,7 @@ class MockPX4:
         self.gcs_heartbeat_time: float | None = None
         self.land_time: float | None = None
         self.min_altitude_in_offboard = math.inf
+        self._after_ack: list = []
 
     # -- time and bookkeeping -------------------------------------------------------------
     def now(self) -> float:
@@ -256,15 +262,18 @@ class MockPX4:
             )
         )
 
-    def handle(self, msg: mav.MAVLink_message) -> None:
+    def handle(self, msg: mav.MAVLink_message, arrival: float | None = None) -> None:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             self.gcs_heartbeat_time = self.now()
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             if getattr(msg, "target_system", 1) in (0, 1):
+                self._after_ack: list = []
                 self._ack(msg.command, self._command(msg), msg)
+                for send in self._after_ack:  # as PX4: the ACK first, then what was asked for
+                    send()
         elif kind == "SET_ATTITUDE_TARGET":
-            self._setpoint(msg)
+            self._setpoint(msg, arrival)
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:
                 self.send(self.mav.timesync_encode(int(time.monotonic() * 1e9), msg.ts1))
@@ -295,18 +304,36 @@ class MockPX4:
             )
         )
 
-    def _setpoint(self, msg: mav.MAVLink_message) -> None:
+    def _receive_forever(self) -> None:
+        """Read the link on a thread of its own, stamping each message on arrival: the physics
+        loop polls only every 2 ms, which would blur the latency it measures by as much."""
+        while not self._stop_rx:
+            try:
+                msg = self.link.recv_match(blocking=True, timeout=0.1)
+            except OSError:
+                continue
+            if msg is not None:
+                self._rx.put((time.monotonic(), msg))
+
+    def _setpoint(self, msg: mav.MAVLink_message, arrival: float | None = None) -> None:
         if msg.target_system not in (0, 1):
             return
         # Body rates + thrust with the attitude ignored: the only offboard mode used here.
         if not msg.type_mask & mav.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
             return
         now = self.now()
+        rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate, msg.thrust)
         self.setpoint_time = now
-        self.setpoint_rates = np.array([msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate])
+        self.setpoint_rates = np.array(rates[:3])
         self.setpoint_throttle = float(msg.thrust)
         self.setpoint_count += 1
-        arrival = time.monotonic()
+        # MAVSDK re-sends the last setpoint at 20 Hz by itself: a bit-identical copy is such a
+        # resend (a new tick's floats always differ), and says nothing about the app's loop.
+        if rates == self._last_setpoint_values:
+            self.setpoint_resends += 1
+            return
+        self._last_setpoint_values = rates
+        arrival = time.monotonic() if arrival is None else arrival
         self.setpoint_arrivals.append(arrival)
         if self.last_odometry_sent is not None:
             self.latencies_s.append(arrival - self.last_odometry_sent)
@@ -330,10 +357,10 @@ class MockPX4:
         if c == mav.MAV_CMD_REQUEST_MESSAGE:
             return self._request_message(int(msg.param1))
         if c == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._send_autopilot_version()
+            self._after_ack.append(self._send_autopilot_version)
             return mav.MAV_RESULT_ACCEPTED
         if c == mav.MAV_CMD_GET_HOME_POSITION:
-            self._send_home()
+            self._after_ack.append(self._send_home)
             return mav.MAV_RESULT_ACCEPTED
         self.event("command_refused", command=int(c))
         return mav.MAV_RESULT_UNSUPPORTED
@@ -385,9 +412,9 @@ class MockPX4:
 
     def _request_message(self, msg_id: int) -> int:
         if msg_id == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            self._send_autopilot_version()
+            self._after_ack.append(self._send_autopilot_version)
         elif msg_id in DEFAULT_INTERVALS_S:
-            self._send_stream(msg_id)
+            self._after_ack.append(lambda: self._send_stream(msg_id))
         else:
             return mav.MAV_RESULT_UNSUPPORTED
         return mav.MAV_RESULT_ACCEPTED
@@ -431,6 +458,10 @@ class MockPX4:
                 if self.main_mode == MAIN_OFFBOARD:
                     self.set_mode(MAIN_POSCTL, 0, "pilot switch (injected)")
                 return {"ok": True}
+            if name == "pilot_offboard":
+                # The pilot's RC switch: PX4 applies the same stream check as for a command.
+                accepted = self._do_set_mode(MAIN_OFFBOARD, 0) == mav.MAV_RESULT_ACCEPTED
+                return {"ok": accepted}
             if name not in self.faults:
                 return {"ok": False, "error": f"unknown fault {name}"}
             self.faults[name] = bool(request.get("on", True))
@@ -439,9 +470,34 @@ class MockPX4:
         if cmd == "events":
             return {"ok": True, "events": self.events}
         if cmd == "latency":
-            lat = np.array(self.latencies_s)
-            arr = np.diff(np.array(self.setpoint_arrivals))
-            return {"ok": True, "latency_s": lat.tolist(), "setpoint_intervals_s": arr.tolist()}
+            if request.get("reset"):
+                self.latencies_s.clear()
+                self.setpoint_arrivals.clear()
+                self.setpoint_resends = 0
+                return {"ok": True}
+            lat = np.array(self.latencies_s) * 1e3
+            intervals = np.diff(np.array(self.setpoint_arrivals))
+            period = float(request.get("period_s", np.median(intervals) if intervals.size else 0))
+            err = np.abs(intervals - period) * 1e3
+
+            def pct(a: np.ndarray) -> dict:
+                if not a.size:
+                    return {"count": 0}
+                return {
+                    "count": int(a.size),
+                    "p50": float(np.percentile(a, 50)),
+                    "p99": float(np.percentile(a, 99)),
+                    "max": float(a.max()),
+                }
+
+            hist = np.histogram(intervals * 1e3, bins=np.arange(0.0, 30.5, 0.5))[0]
+            return {
+                "ok": True,
+                "interval_histogram_ms_0_5": hist.tolist(),
+                "latency_ms": pct(lat),
+                "period_error_ms": pct(err),
+                "resends": self.setpoint_resends,
+            }
         return {"ok": False, "error": f"unknown cmd {cmd}"}
 
     def status(self) -> dict:
@@ -502,14 +558,20 @@ class MockPX4:
         dt = 1.0 / self.config.physics_rate_hz
         next_tick = time.monotonic()
         self.event("started", mavlink_port=self.config.mavlink_port)
+        self._rx: queue.SimpleQueue = queue.SimpleQueue()
+        self._stop_rx = False
+        # The receiver stamps arrivals only once it holds the GIL: hand it over quickly.
+        sys.setswitchinterval(0.0002)
+        threading.Thread(target=self._receive_forever, name="mavlink-rx", daemon=True).start()
         while self.config.duration_s is None or self.now() < self.config.duration_s:
             now = self.now()
             while True:
-                msg = self.link.recv_match(blocking=False)
-                if msg is None:
+                try:
+                    arrival, msg = self._rx.get_nowait()
+                except queue.Empty:
                     break
                 if not self.faults["drop_link"]:
-                    self.handle(msg)
+                    self.handle(msg, arrival)
             self._poll_control()
             rates, throttle = self._flight_control(now)
             self.physics.step(dt, np.asarray(rates, float), throttle, self.armed)

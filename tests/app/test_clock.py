@@ -29,7 +29,7 @@ def test_phase_lock_converges_with_bounded_slew():
     clock = DeadlineClock(0.01, 0.0, phase_lock_offset_s=0.0005, max_slew_s=0.0002)
     arrival_phase = 0.0042  # odometry arrives 4.2 ms into each period
     previous = clock.next_deadline()
-    for k in range(200):
+    for k in range(600):
         clock.start_tick(clock.next_deadline())
         clock.observe_arrival(k * 0.01 + arrival_phase)
         nxt = clock.next_deadline()

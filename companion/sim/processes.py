@@ -1,0 +1,138 @@
+"""Processes of a simulated flight: the real app and the mocked PX4, over real UDP.
+
+Used by the SITL tests and the loop benchmark. Every port is picked free (never 14540), and
+every process started here is stopped by its owner (``stop``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent.parent
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def udp_request(port: int, request: dict, timeout_s: float = 1.0) -> dict:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.settimeout(timeout_s)
+        s.sendto(json.dumps(request).encode(), ("127.0.0.1", port))
+        data, _ = s.recvfrom(1 << 22)
+    return json.loads(data)
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
+    end = time.monotonic() + timeout_s
+    last_error: Exception | None = None
+    while time.monotonic() < end:
+        try:
+            if predicate():
+                return
+        except (OSError, ValueError) as exc:  # a process still starting up
+            last_error = exc
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what} ({last_error})")
+
+
+class Process:
+    def __init__(self, args: list[str], log_path: Path) -> None:
+        self.log_path = log_path
+        self._log = log_path.open("w")
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "companion.cli", *args],
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            cwd=ROOT,
+            env=env,
+        )
+
+    def log(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text()
+
+    def signal(self, sig: int) -> None:
+        self.proc.send_signal(sig)
+
+    def wait(self, timeout_s: float) -> int:
+        return self.proc.wait(timeout=timeout_s)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        self._log.close()
+
+
+class MockPx4Process(Process):
+    def __init__(self, tmp: Path, mavlink_port: int, *extra: str) -> None:
+        self.control_port = free_udp_port()
+        super().__init__(
+            [
+                "mock-px4",
+                "--mavlink-port",
+                str(mavlink_port),
+                "--control-port",
+                str(self.control_port),
+                *extra,
+            ],
+            tmp / "mock.log",
+        )
+        wait_until(lambda: self.request({"cmd": "status"})["ok"], 15, "the mock PX4 to start")
+
+    def request(self, request: dict) -> dict:
+        return udp_request(self.control_port, request)
+
+    def status(self) -> dict:
+        return self.request({"cmd": "status"})
+
+    def fault(self, name: str, on: bool = True) -> None:
+        assert self.request({"cmd": "fault", "name": name, "on": on})["ok"]
+
+
+class AppProcess(Process):
+    def __init__(self, tmp: Path, mavlink_port: int, overrides: dict | None = None) -> None:
+        """The app with ``engage: auto`` on ``udpin://127.0.0.1:mavlink_port``; ``overrides``
+        are merged into the generated config, section by section."""
+        self.operator_port = free_udp_port()
+        config = {
+            "px4": {
+                "connection_url": f"udpin://127.0.0.1:{mavlink_port}",
+                "engage": "auto",
+                "takeoff_altitude_m": 1.3,
+            },
+            "operator": {"port": self.operator_port},
+        }
+        for section, values in (overrides or {}).items():
+            config.setdefault(section, {}).update(values)
+        self.config_path = tmp / "app.yaml"
+        self.config_path.write_text(yaml.safe_dump(config))
+        super().__init__(["run", "--config", str(self.config_path)], tmp / "app.log")
+
+    def request(self, request: dict) -> dict:
+        return udp_request(self.operator_port, request)
+
+    def status(self) -> dict:
+        return self.request({"cmd": "status"})
+
+    def velocity(self, ned: list[float]) -> None:
+        assert self.request({"cmd": "velocity", "ned": ned})["ok"]
