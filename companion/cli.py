@@ -69,6 +69,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0003,
         help="tick this long after odometry arrives ('none': free-running deadlines)",
     )
+    loop.add_argument(
+        "--realtime-priority",
+        type=lambda text: None if text == "none" else int(text),
+        default=None,
+        help="SCHED_FIFO priority for the app's loop thread ('none': normal scheduling)",
+    )
 
     check = commands.add_parser("check-config", help="validate a configuration file")
     check.add_argument("file", type=Path)
@@ -89,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     mock.add_argument("--rate-time-constant-s", type=float, default=0.03)
     mock.add_argument("--motor-time-constant-s", type=float, default=0.02)
     mock.add_argument("--duration-s", type=float, default=None)
+    mock.add_argument("--nice", type=int, default=0, help="lower the mock's CPU priority")
     return parser
 
 
@@ -102,7 +109,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "bench" and args.target == "loop":
         from .bench import loop_bench
 
-        loop_bench.main(tuple(args.rates), args.seconds, args.json, args.phase_lock_offset_s)
+        loop_bench.main(
+            tuple(args.rates),
+            args.seconds,
+            args.json,
+            args.phase_lock_offset_s,
+            args.realtime_priority,
+        )
         return 0
     if args.command == "check-config":
         from .config import ConfigError, load_settings
@@ -167,7 +180,13 @@ def _mock(args: argparse.Namespace) -> int:
         duration_s=args.duration_s,
     )
     mock = MockPX4(config)
+    import os
     import signal
+
+    # On the vehicle PX4 has a processor of its own; on a test machine the mock shares the
+    # app's cores, and must not be what makes the app's loop late.
+    with contextlib.suppress(OSError):
+        os.nice(args.nice)
 
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     with contextlib.suppress(KeyboardInterrupt):

@@ -80,6 +80,8 @@ class LoopSection(_Section):
     max_consecutive_overruns: Annotated[StrictInt, Field(ge=1)] = 5
     stall_timeout_s: Annotated[Num, Field(gt=0.0, le=5.0)] = 0.25  # the watchdog thread's limit
     phase_lock_offset_s: Annotated[Num, Field(ge=0.0, le=0.01)] | None = 0.0003
+    # SCHED_FIFO priority of the control thread (needs CAP_SYS_NICE; null: normal scheduling).
+    realtime_priority: Annotated[StrictInt, Field(ge=1, le=99)] | None = None
 
 
 class Px4Section(_Section):

@@ -13,6 +13,7 @@ import contextlib
 import gc
 import logging
 import math
+import os
 import signal
 import sys
 import threading
@@ -35,6 +36,8 @@ from .clock import DeadlineClock
 from .reference import VelocityReference
 
 log = logging.getLogger("companion.app")
+SPIN_S = 0.0004
+COARSE_MARGIN_S = 0.003  # asyncio may wake up to ~1 ms late (epoll rounds to ms), plus overhead
 
 COMMANDING = (
     sm.State.STREAMING,
@@ -54,6 +57,7 @@ class LoopStats:
     compute_s: list[float] = field(default_factory=list)
     lateness_s: list[float] = field(default_factory=list)
     filter_active_ticks: int = 0
+    late_ticks: list[tuple[float, int]] = field(default_factory=list)
 
 
 class ObstacleSource:
@@ -133,6 +137,7 @@ class CompanionApp:
             self.stats.lateness_s.clear()
             self.stats.overruns = 0
             self.stats.skipped = 0
+            self.stats.late_ticks.clear()
             return {"reset": True}
         t0, c0 = self._stats_window
         compute = np.array(self.stats.compute_s) * 1e6
@@ -149,6 +154,7 @@ class CompanionApp:
             "lateness_us": {"p50": pct(late, 50), "p99": pct(late, 99), "max": pct(late, 100)},
             "overruns": self.stats.overruns,
             "skipped": self.stats.skipped,
+            "late_ticks": self.stats.late_ticks[-50:],
         }
 
     # -- lifecycle --------------------------------------------------------------------------
@@ -246,11 +252,24 @@ class CompanionApp:
         gc.freeze()
         gc.disable()
         # MAVSDK's callback threads run Python too; a waiting loop must get the GIL back fast.
-        sys.setswitchinterval(0.0005)
+        sys.setswitchinterval(0.0001)
+        self._set_realtime(lp.realtime_priority)
         try:
             await self._ticks(clock)
         finally:
             gc.enable()
+
+    @staticmethod
+    def _set_realtime(priority: int | None) -> None:
+        """SCHED_FIFO for the loop's thread only: MAVSDK's threads can then never delay a tick
+        (on 2 shared cores the normal scheduler wakes it up to ~1 ms late)."""
+        if priority is None:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            log.info("event=realtime policy=SCHED_FIFO priority=%d", priority)
+        except (OSError, AttributeError) as exc:
+            log.warning("event=realtime_unavailable priority=%d error=%s", priority, exc)
 
     async def _ticks(self, clock: DeadlineClock) -> None:
         lp = self.settings.loop
@@ -276,6 +295,8 @@ class CompanionApp:
             self.stats.ticks += 1
             self.stats.compute_s.append(compute)
             self.stats.lateness_s.append(timing.lateness_s)
+            if timing.lateness_s > 0.0003 and len(self.stats.late_ticks) < 500:
+                self.stats.late_ticks.append((round(now, 4), round(timing.lateness_s * 1e6)))
             if timing.lateness_s + compute > self.period_s:
                 self.stats.overruns += 1
                 self.stats.consecutive_overruns += 1
@@ -290,14 +311,18 @@ class CompanionApp:
             gc.collect(2 if self.stats.ticks % 2000 == 0 else 0)
 
     async def _sleep_until(self, deadline: float) -> None:
-        # asyncio's timers have ~1 ms granularity (epoll); sleep coarse, then finish precisely.
+        # asyncio's timers have ~1 ms granularity (epoll): sleep coarse in the event loop (other
+        # work runs meanwhile), then sleep precisely, then spin the last few hundred
+        # microseconds, since waking a sleeping (virtual) CPU can take longer than that.
         remaining = deadline - time.monotonic()
-        if remaining > 0.002:
+        if remaining > COARSE_MARGIN_S + 0.0005:
             with contextlib.suppress(asyncio.TimeoutError):
-                await asyncio.wait_for(self.stop_event.wait(), remaining - 0.0015)
-        remaining = deadline - time.monotonic()
+                await asyncio.wait_for(self.stop_event.wait(), remaining - COARSE_MARGIN_S)
+        remaining = deadline - time.monotonic() - SPIN_S
         if remaining > 0:
             time.sleep(remaining)
+        while time.monotonic() < deadline:
+            pass
 
     def _raise_fault(self, reason: str) -> None:
         if self.fault is None:

@@ -32,7 +32,11 @@ def _wall() -> list[list[float]]:
 
 
 def measure_rate(
-    rate_hz: float, seconds: float, tmp: Path, phase_lock_offset_s: float | None = 0.0003
+    rate_hz: float,
+    seconds: float,
+    tmp: Path,
+    phase_lock_offset_s: float | None = 0.0003,
+    realtime_priority: int | None = None,
 ) -> dict:
     port = free_udp_port()
     # A real estimator's output is never bit-identical twice; without noise the hovering mock
@@ -44,7 +48,11 @@ def measure_rate(
             tmp,
             port,
             {
-                "loop": {"rate_hz": rate_hz, "phase_lock_offset_s": phase_lock_offset_s},
+                "loop": {
+                    "rate_hz": rate_hz,
+                    "phase_lock_offset_s": phase_lock_offset_s,
+                    "realtime_priority": realtime_priority,
+                },
                 "px4": {"odometry_rate_hz": rate_hz},
                 "obstacles": {"static_points_ned": _wall()},
             },
@@ -70,6 +78,7 @@ def measure_rate(
             "skipped": loop["skipped"],
             "ticks": loop["ticks"],
             "filter_active": status["filter_active"],
+            "late_ticks": loop.get("late_ticks", []),
         }
     finally:
         if app is not None:
@@ -173,16 +182,24 @@ def main(
     seconds: float,
     json_path: Path | None,
     phase_lock_offset_s: float | None = 0.0003,
+    realtime_priority: int | None = None,
 ) -> dict:
     print(f"companion bench loop: rates {rates} Hz, {seconds:g} s each")
     with tempfile.TemporaryDirectory() as tmp_dir:
         tmp = Path(tmp_dir)
-        result = {"rates": [], "call_paths": None, "phase_lock_offset_s": phase_lock_offset_s}
+        result = {
+            "rates": [],
+            "call_paths": None,
+            "phase_lock_offset_s": phase_lock_offset_s,
+            "realtime_priority": realtime_priority,
+        }
         for rate in rates:
             sub = tmp / f"rate{rate:g}"
             sub.mkdir()
             print(f"  flying at {rate:g} Hz ...", flush=True)
-            result["rates"].append(measure_rate(rate, seconds, sub, phase_lock_offset_s))
+            result["rates"].append(
+                measure_rate(rate, seconds, sub, phase_lock_offset_s, realtime_priority)
+            )
         sub = tmp / "calls"
         sub.mkdir()
         result["call_paths"] = measure_call_paths(2000, sub)
