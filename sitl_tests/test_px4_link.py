@@ -201,3 +201,21 @@ def test_pilot_mode_streams_and_the_pilot_switches(mock_px4, start_app):
     assert mock_px4.status()["mode"] != "OFFBOARD"
     assert mock_px4.request({"cmd": "fault", "name": "pilot_offboard"})["ok"]
     wait_until(lambda: app.status()["state"] == "flying", 3, "the app flying")
+
+
+def test_consecutive_overruns_hold(flying):
+    app, mock = flying
+    assert app.request({"cmd": "inject_slow_ticks", "seconds_per_tick": 0.012, "ticks": 8})["ok"]
+    wait_until(lambda: mock.status()["mode"] == "AUTO.LOITER", 3, "Hold after overruns")
+    assert "ticks in a row" in app.log()
+
+
+def test_app_restarted_mid_flight_does_not_take_over(flying, start_app):
+    app, mock = flying
+    app.proc.kill()  # the app dies; PX4 holds after COM_OF_LOSS_T
+    app.proc.wait(5)
+    wait_until(lambda: mock.status()["mode"] == "AUTO.LOITER", 4, "PX4 failsafe to Hold")
+    again = start_app()
+    wait_until(lambda: again.status()["state"] == "yielded", 30, "the restarted app to wait")
+    time.sleep(2.0)
+    assert mock.status()["mode"] == "AUTO.LOITER"

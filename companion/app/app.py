@@ -334,6 +334,10 @@ class CompanionApp:
             # A drill: freeze the whole event loop, as a hung computation would.
             stall, self.operator.stall_request_s = self.operator.stall_request_s, 0.0
             time.sleep(stall)
+        extra_s, count = self.operator.slow_ticks
+        if count > 0:  # a drill: ticks that take longer than the period
+            self.operator.slow_ticks = (extra_s, count - 1)
+            time.sleep(extra_s)
         if self.operator.exception_requested:
             self.operator.exception_requested = False
             raise RuntimeError("injected fault (drill)")

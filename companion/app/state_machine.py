@@ -94,6 +94,10 @@ def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
                 return Step(State.FLYING, Action.NONE, "pilot switched to Offboard")
             return Step(state, Action.NONE, "waiting for the pilot's Offboard switch")
         if mode == EngageMode.AUTO:
+            if inp.px4_armed or inp.px4_in_air:
+                # Auto engage only starts a flight from the ground; finding the vehicle already
+                # flying means the app restarted mid-flight, and it must not take over by itself.
+                return Step(State.YIELDED, Action.NONE, "vehicle already armed/in air: waiting")
             return Step(State.ENGAGING, Action.ARM_AND_TAKE_OFF, "auto engage: arm and take off")
         if inp.engage_requested:
             return Step(State.ENGAGING, Action.START_OFFBOARD, "operator engage", True)

@@ -36,6 +36,7 @@ class OperatorChannel(asyncio.DatagramProtocol):
         self.allow_fault_injection = allow_fault_injection
         self.stall_request_s = 0.0
         self.exception_requested = False
+        self.slow_ticks: tuple[float, int] = (0.0, 0)
         self.engage_requested = False
         self.command: VelocityCommand | None = None
         self.rejected = 0
@@ -80,6 +81,11 @@ class OperatorChannel(asyncio.DatagramProtocol):
                 raise ValueError("fault injection is disabled in this configuration")
             self.stall_request_s = float(request["seconds"])
             log.warning("event=stall_injected seconds=%.3f", self.stall_request_s)
+            return {"ok": True}
+        if cmd == "inject_slow_ticks":
+            if not self.allow_fault_injection:
+                raise ValueError("fault injection is disabled in this configuration")
+            self.slow_ticks = (float(request["seconds_per_tick"]), int(request["ticks"]))
             return {"ok": True}
         if cmd == "inject_exception":
             if not self.allow_fault_injection:

@@ -97,3 +97,14 @@ def test_no_offboard_without_odometry():
 def test_a_fault_blocks_re_engaging_until_cleared():
     s = step(State.HOLDING, EngageMode.OPERATOR, given(engage_requested=True, fault="x"))
     assert s.state == State.HOLDING
+
+
+@pytest.mark.parametrize(("armed", "in_air"), [(True, False), (False, True), (True, True)])
+def test_auto_mode_does_not_take_over_a_vehicle_already_flying(armed, in_air):
+    """After a restart mid-flight the app finds PX4 armed/in air: it must not engage itself."""
+    s = step(
+        State.STREAMING, EngageMode.AUTO, given(streaming_s=2.0, px4_armed=armed, px4_in_air=in_air)
+    )
+    assert (s.state, s.action) == (State.YIELDED, Action.NONE)
+    s = step(s.state, EngageMode.AUTO, given(streaming_s=3.0, px4_armed=armed, px4_in_air=in_air))
+    assert (s.state, s.action) == (State.YIELDED, Action.NONE)
