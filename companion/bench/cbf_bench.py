@@ -14,9 +14,6 @@ Reports median and p99 per call and the ratios; writes everything to JSON.
 from __future__ import annotations
 
 import gc
-import json
-import os
-import platform
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -31,6 +28,7 @@ from ..core.model import VehicleState
 from ..core.obstacles import ObstacleSet
 from ..core.params import CBFParams, ControllerGains, FilterParams
 from . import torch_cbf
+from .common import machine_info, publish
 
 DEFAULT_SIZES = (10, 100, 400, 1_000, 5_000, 10_000, 65_536)
 TARGETS_US = {
@@ -159,39 +157,6 @@ def run_sizes(
     return {"rows": rows, "torch": have_torch}
 
 
-def machine_info() -> dict:
-    info: dict = {
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "processor": _cpu_model(),
-        "cpus": os.cpu_count(),
-        "numpy": np.__version__,
-        "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
-    }
-    try:
-        import osqp
-
-        info["osqp"] = osqp.__version__
-    except Exception:  # pragma: no cover
-        pass
-    if torch_cbf.available():
-        import torch
-
-        info["torch"] = torch.__version__
-        info["torch_threads"] = torch.get_num_threads()
-    return info
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
-
-
 def format_table(result: dict) -> str:
     rows = result["rows"]
     cols = [
@@ -262,10 +227,5 @@ def main(
         torch_cbf.set_threads(torch_threads)
     result = run_sizes(sizes, quick, use_torch, progress=print)
     result["machine"] = machine_info()
-    print()
-    print(format_table(result))
-    if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(result, indent=2))
-        print(f"\nwrote {json_path}")
+    publish(format_table(result), result, json_path)
     return result

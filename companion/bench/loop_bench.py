@@ -14,7 +14,6 @@ wrapper, which hops through a thread pool) against a mock of its own.
 from __future__ import annotations
 
 import asyncio
-import json
 import tempfile
 import time
 from pathlib import Path
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..sim.processes import AppProcess, MockPx4Process, free_udp_port, wait_until
+from .common import machine_info, publish
 
 TARGETS = {"latency_p99_ms": 2.0, "period_error_p99_ms": 1.0, "cpu_share_100hz": 0.25}
 
@@ -203,10 +203,6 @@ def main(
         sub = tmp / "calls"
         sub.mkdir()
         result["call_paths"] = measure_call_paths(2000, sub)
-    print()
-    print(format_report(result))
-    if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(result, indent=2))
-        print(f"\nwrote {json_path}")
+    result["machine"] = machine_info()
+    publish(format_report(result), result, json_path)
     return result

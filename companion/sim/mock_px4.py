@@ -19,7 +19,9 @@ import json
 import math
 import os
 import queue
+import select
 import socket
+import struct
 import sys
 import threading
 import time
@@ -57,6 +59,7 @@ DEFAULT_INTERVALS_S = {
     mav.MAVLINK_MSG_ID_ODOMETRY: 1.0 / 30.0,
     mav.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
 }
+SO_TIMESTAMPNS = 35  # Linux; not exported by Python's socket module
 ALL_SENSORS = 0x3FFFFFFF  # every MAV_SYS_STATUS_SENSOR bit, MAV_SYS_STATUS_PREARM_CHECK included
 
 
@@ -305,15 +308,35 @@ class MockPX4:
         )
 
     def _receive_forever(self) -> None:
-        """Read the link on a thread of its own, stamping each message on arrival: the physics
-        loop polls only every 2 ms, which would blur the latency it measures by as much."""
+        """Read the link on a thread of its own. Each datagram carries the kernel's arrival
+        time (SO_TIMESTAMPNS), so what the mock measures is the wire, not its own scheduling:
+        on a loaded 2-core machine the mock's threads can wait milliseconds for a CPU."""
+        sock = self.link.port
+        kernel_stamps = True
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        except OSError:
+            kernel_stamps = False
         while not self._stop_rx:
             try:
-                msg = self.link.recv_match(blocking=True, timeout=0.1)
+                ready, _, _ = select.select([sock], [], [], 0.1)
+                if not ready:
+                    continue
+                data, ancillary, _flags, _addr = sock.recvmsg(65535, 256)
             except OSError:
                 continue
-            if msg is not None:
-                self._rx.put((time.monotonic(), msg))
+            arrival = time.monotonic()
+            if kernel_stamps:
+                for level, kind, payload in ancillary:
+                    if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
+                        sec, nsec = struct.unpack("qq", payload[:16])
+                        arrival -= time.time() - (sec + nsec * 1e-9)
+            try:
+                messages = self.mav.parse_buffer(data) or []
+            except Exception:  # a corrupt datagram: PX4 drops it too
+                continue
+            for msg in messages:
+                self._rx.put((arrival, msg))
 
     def _setpoint(self, msg: mav.MAVLink_message, arrival: float | None = None) -> None:
         if msg.target_system not in (0, 1):
