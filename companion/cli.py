@@ -96,6 +96,14 @@ def build_parser() -> argparse.ArgumentParser:
     mock.add_argument("--motor-time-constant-s", type=float, default=0.02)
     mock.add_argument("--duration-s", type=float, default=None)
     mock.add_argument("--nice", type=int, default=0, help="lower the mock's CPU priority")
+
+    lidar = commands.add_parser("sim-lidar", help="simulated OS0-64 publishing over Zenoh")
+    lidar.add_argument("--scene", required=True, help="scene YAML (boxes, cylinders, planes)")
+    lidar.add_argument("--mock-control-port", type=int, required=True)
+    lidar.add_argument("--key", default="ouster/points")
+    lidar.add_argument("--listen", nargs="*", default=[], help="zenoh endpoints, tcp/host:port")
+    lidar.add_argument("--connect", nargs="*", default=[])
+    lidar.add_argument("--rate-hz", type=float, default=10.0)
     return parser
 
 
@@ -135,6 +143,19 @@ def main(argv: list[str] | None = None) -> int:
         return _run(args)
     if args.command == "mock-px4":
         return _mock(args)
+    if args.command == "sim-lidar":
+        from .sim.lidar_publisher import run as run_lidar
+
+        with contextlib.suppress(KeyboardInterrupt):
+            run_lidar(
+                args.scene,
+                args.mock_control_port,
+                args.key,
+                args.listen,
+                args.connect,
+                args.rate_hz,
+            )
+        return 0
     raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
 
 

@@ -8,6 +8,10 @@ PYTHON=${PYTHON:-python3}
 
 need_apt=()
 command -v "$PYTHON" >/dev/null 2>&1 || need_apt+=(python3)
+# Open3D's wheel links libusb-1.0 and does not ship it.
+if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
+  need_apt+=(libusb-1.0-0)
+fi
 if ! "$PYTHON" -c 'import venv, ensurepip' >/dev/null 2>&1; then
   need_apt+=(python3-venv python3-pip)
 fi

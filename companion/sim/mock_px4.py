@@ -534,6 +534,7 @@ class MockPX4:
             "position_ned": p.position_ned.tolist(),
             "velocity_ned": p.velocity_ned.tolist(),
             "yaw_rad": math.atan2(R[1, 0], R[0, 0]),
+            "q": p.q.tolist(),
             "thrust_n": p.thrust_n,
             "setpoint_count": self.setpoint_count,
             "setpoint_age_s": None

@@ -1,0 +1,144 @@
+"""LiDAR in over Zenoh: the newest PointCloud2 only, decoded, mapped, handed to the filter.
+
+A Zenoh subscriber with a ring channel of one keeps only the newest cloud, so a slow consumer
+never builds a queue. A worker thread decodes it, places it in the world with the pose at the
+scan's stamp, integrates it into the voxel map and publishes the nearest occupied voxels as an
+immutable ObstacleSet; the control loop never waits for any of it. Bad clouds are rejected,
+counted, and logged at most once a second.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import zenoh
+
+from ..core.obstacles import ObstacleSet
+from ..mapping.pointcloud import CloudDecodeError, CloudFilter, decode_pointcloud2
+from ..mapping.transform import Extrinsics, PoseHistory, sensor_to_world
+from ..mapping.voxel_map import MapConfig, VoxelMap
+
+log = logging.getLogger("companion.lidar")
+
+
+def zenoh_config(mode: str, listen: list[str], connect: list[str]) -> zenoh.Config:
+    """Peer (or client) mode with explicit endpoints and multicast scouting off."""
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("listen/endpoints", json.dumps(listen))
+    config.insert_json5("connect/endpoints", json.dumps(connect))
+    return config
+
+
+@dataclass
+class PerceptionStats:
+    clouds: int = 0
+    rejected: int = 0
+    no_pose: int = 0
+    last_reason: str = ""
+    pipeline_s: list[float] = field(default_factory=list)
+
+
+class PerceptionWorker:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key: str,
+        poses: PoseHistory,
+        publish: Callable[[ObstacleSet], None],
+        vehicle_position: Callable[[], np.ndarray | None],
+        extrinsics: Extrinsics,
+        cloud_filter: CloudFilter,
+        map_config: MapConfig,
+        obstacle_count: int,
+    ) -> None:
+        self.subscriber = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        self.poses = poses
+        self.poses_lock = threading.Lock()
+        self.publish = publish
+        self.vehicle_position = vehicle_position
+        self.extrinsics = extrinsics
+        self.filter = cloud_filter
+        self.map = VoxelMap(map_config)
+        self.count = obstacle_count
+        self.stats = PerceptionStats()
+        self._stop = False
+        self._last_log = 0.0
+        self.thread = threading.Thread(target=self._run, name="perception", daemon=True)
+
+    def start(self) -> None:
+        self.thread.start()
+
+    def stop(self) -> None:
+        self._stop = True
+
+    def add_pose(self, stamp_s: float, position_ned: np.ndarray, R: np.ndarray) -> None:
+        with self.poses_lock:
+            self.poses.add(stamp_s, position_ned, R)
+
+    def _reject(self, reason: str) -> None:
+        self.stats.rejected += 1
+        self.stats.last_reason = reason
+        now = time.monotonic()
+        if now - self._last_log >= 1.0:
+            self._last_log = now
+            log.warning(
+                "event=cloud_rejected reason=%r rejected_total=%d", reason, self.stats.rejected
+            )
+
+    def _run(self) -> None:
+        while not self._stop:
+            try:
+                sample = self.subscriber.recv()
+            except Exception:  # the session closed
+                return
+            try:
+                self.process(sample.payload.to_bytes())
+            except Exception as exc:  # never let one cloud kill perception
+                self._reject(f"unexpected {type(exc).__name__}: {exc}")
+
+    def process(self, payload: bytes) -> ObstacleSet | None:
+        t0 = time.perf_counter()
+        try:
+            cloud = decode_pointcloud2(payload, self.filter)
+        except CloudDecodeError as exc:
+            self._reject(str(exc))
+            return None
+        with self.poses_lock:
+            pose = self.poses.at(cloud.stamp_s)
+        if pose is None:
+            self.stats.no_pose += 1
+            self._reject(f"no pose at the scan's stamp {cloud.stamp_s:.3f} s")
+            return None
+        position, R = pose
+        world = sensor_to_world(cloud.points_sensor, self.extrinsics, position, R)
+        R_ws = R @ self.extrinsics.R_body_sensor
+        origin = R @ self.extrinsics.t_body_sensor_m + position
+        image = None
+        if cloud.ranges_m is not None:
+            image = self._image(payload_cloud=cloud)
+        self.map.integrate(world, origin, R_ws, cloud.ranges_m, image)
+        here = self.vehicle_position()
+        nearest = self.map.nearest(position if here is None else here, self.count)
+        obstacles = ObstacleSet.from_points(nearest, stamp_s=time.monotonic())
+        self.publish(obstacles)
+        self.stats.clouds += 1
+        self.stats.pipeline_s.append(time.perf_counter() - t0)
+        if len(self.stats.pipeline_s) > 10_000:
+            del self.stats.pipeline_s[:5_000]
+        return obstacles
+
+    @staticmethod
+    def _image(payload_cloud) -> np.ndarray:
+        """The organised sensor-frame points, rebuilt from the kept mask (others NaN)."""
+        c = payload_cloud
+        image = np.full((c.height, c.width, 3), np.nan)
+        image[c.organised_valid] = c.points_sensor
+        return image

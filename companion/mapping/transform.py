@@ -1,0 +1,109 @@
+"""Sensor to world: extrinsics, and the vehicle pose at the scan's own time stamp.
+
+A scan is stamped when it was taken, and arrives tens of milliseconds later; at 3 m/s the pose
+at arrival is 10 cm off. The odometry history interpolates the pose at the stamp (linear in
+position, slerp in attitude); stamps outside the history are refused, not extrapolated.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Extrinsics:
+    """Sensor frame -> body FRD: ``p_body = R_body_sensor @ p_sensor + t_body_sensor``."""
+
+    R_body_sensor: np.ndarray
+    t_body_sensor_m: np.ndarray
+
+    @staticmethod
+    def identity() -> Extrinsics:
+        return Extrinsics(np.eye(3), np.zeros(3))
+
+
+def quat_from_rot(R: np.ndarray) -> np.ndarray:
+    """[w, x, y, z] of a rotation matrix (Shepperd's method)."""
+    t = np.trace(R)
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
+        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
+    elif R[1, 1] > R[2, 2]:
+        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
+        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
+    else:
+        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
+        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    return q / np.linalg.norm(q)
+
+
+def rot_from_quat(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
+    dot = float(q0 @ q1)
+    if dot < 0.0:
+        q1, dot = -q1, -dot
+    if dot > 0.9995:
+        q = q0 + a * (q1 - q0)
+        return q / np.linalg.norm(q)
+    theta = math.acos(dot)
+    return (math.sin((1 - a) * theta) * q0 + math.sin(a * theta) * q1) / math.sin(theta)
+
+
+class PoseHistory:
+    """The last ``horizon_s`` of poses (stamp, position NED, body->NED quaternion)."""
+
+    def __init__(self, horizon_s: float = 2.0) -> None:
+        self.horizon_s = horizon_s
+        self._t: deque[float] = deque()
+        self._x: deque[np.ndarray] = deque()
+        self._q: deque[np.ndarray] = deque()
+
+    def add(self, stamp_s: float, position_ned: np.ndarray, R_body_to_ned: np.ndarray) -> None:
+        if self._t and stamp_s <= self._t[-1]:
+            return  # out of order or duplicate: the history stays monotonic
+        self._t.append(stamp_s)
+        self._x.append(np.asarray(position_ned, dtype=float).copy())
+        self._q.append(quat_from_rot(np.asarray(R_body_to_ned, dtype=float)))
+        while self._t and self._t[0] < stamp_s - self.horizon_s:
+            self._t.popleft()
+            self._x.popleft()
+            self._q.popleft()
+
+    def at(self, stamp_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """(position, R) at ``stamp_s``, or None outside the history."""
+        t = self._t
+        if not t or stamp_s < t[0] or stamp_s > t[-1]:
+            return None
+        i = bisect.bisect_left(t, stamp_s)
+        if t[i] == stamp_s:
+            return self._x[i], rot_from_quat(self._q[i])
+        a = (stamp_s - t[i - 1]) / (t[i] - t[i - 1])
+        x = (1 - a) * self._x[i - 1] + a * self._x[i]
+        return x, rot_from_quat(slerp(self._q[i - 1], self._q[i], a))
+
+
+def sensor_to_world(
+    points_sensor: np.ndarray, extrinsics: Extrinsics, position_ned: np.ndarray, R: np.ndarray
+) -> np.ndarray:
+    R_ws = R @ extrinsics.R_body_sensor
+    t_ws = R @ extrinsics.t_body_sensor_m + position_ned
+    return points_sensor @ R_ws.T + t_ws

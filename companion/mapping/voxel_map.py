@@ -1,0 +1,150 @@
+"""The world-frame voxel map (0.2 m) around the vehicle, with free-space clearing.
+
+Each scan is downsampled to voxels with Open3D, and every voxel it hits gains evidence.
+Voxels that the scan *saw through* lose evidence: a map voxel is projected into the organised
+range image (rows are beams, columns are azimuths, both estimated from the scan itself, so no
+sensor model is assumed), and if the measured range in that direction is beyond the voxel, the
+beam passed through free space there. So a person who walks away is cleared within a few
+scans, while what the sensor cannot see (above its field of view, hidden behind something)
+keeps its evidence. Voxels outside a window around the vehicle are forgotten.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+
+_BITS = 21
+_OFFSET = 1 << (_BITS - 1)
+_MASK = (1 << _BITS) - 1
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    voxel_m: float = 0.2
+    window_m: float = 20.0
+    hit: float = 1.0
+    miss: float = 0.6
+    max_evidence: float = 3.0
+    occupied_threshold: float = 0.9
+
+
+def voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
+    idx = np.floor(points / voxel_m).astype(np.int64) + _OFFSET
+    return (idx[:, 0] << (2 * _BITS)) | (idx[:, 1] << _BITS) | idx[:, 2]
+
+
+def _nearest_sorted(values: np.ndarray, queries: np.ndarray, wrap: bool) -> np.ndarray:
+    """Index into ``values`` of the entry nearest each query (angles wrap when ``wrap``)."""
+    order = np.argsort(values)
+    v = values[order]
+    pos = (
+        np.clip(np.searchsorted(v, queries), 1, len(v) - 1)
+        if len(v) > 1
+        else np.zeros(len(queries), dtype=int)
+    )
+    if len(v) == 1:
+        return order[pos]
+    left, right = v[pos - 1], v[pos]
+    d_left, d_right = np.abs(queries - left), np.abs(right - queries)
+    best = np.where(d_left <= d_right, pos - 1, pos)
+    if wrap:  # beyond the last column comes the first one
+        d_best = np.minimum(d_left, d_right)
+        d_first = np.abs(np.angle(np.exp(1j * (queries - v[0]))))
+        d_last = np.abs(np.angle(np.exp(1j * (queries - v[-1]))))
+        best = np.where(d_first < d_best, 0, best)
+        best = np.where((d_last < d_best) & (d_last <= d_first), len(v) - 1, best)
+    return order[best]
+
+
+def voxel_centers(keys: np.ndarray, voxel_m: float) -> np.ndarray:
+    idx = np.stack(((keys >> (2 * _BITS)) & _MASK, (keys >> _BITS) & _MASK, keys & _MASK), axis=1)
+    return (idx - _OFFSET + 0.5) * voxel_m
+
+
+class VoxelMap:
+    def __init__(self, config: MapConfig | None = None) -> None:
+        self.config = config or MapConfig()
+        self.keys = np.empty(0, dtype=np.int64)
+        self.evidence = np.empty(0)
+
+    def integrate(
+        self,
+        points_world: np.ndarray,
+        sensor_origin_ned: np.ndarray,
+        R_world_sensor: np.ndarray,
+        ranges_m: np.ndarray | None = None,
+        points_sensor_image: np.ndarray | None = None,
+    ) -> None:
+        """Add one scan. ``ranges_m`` (rows x cols, inf where no return) and the organised
+        sensor-frame points enable free-space clearing; without them only hits are added."""
+        c = self.config
+        pts = np.asarray(points_world, dtype=np.float64)
+        if pts.size:
+            cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+            down = np.asarray(cloud.voxel_down_sample(c.voxel_m).points)
+            hits = np.unique(voxel_keys(down, c.voxel_m))
+        else:
+            hits = np.empty(0, dtype=np.int64)
+        if ranges_m is not None and points_sensor_image is not None and self.keys.size:
+            seen_free = self._seen_free(
+                sensor_origin_ned, R_world_sensor, ranges_m, points_sensor_image
+            )
+            self.evidence[seen_free] -= c.miss
+        keys = np.union1d(self.keys, hits)
+        evidence = np.zeros(keys.size)
+        if self.keys.size:
+            evidence[np.searchsorted(keys, self.keys)] = self.evidence
+        evidence[np.searchsorted(keys, hits)] += c.hit
+        np.clip(evidence, 0.0, c.max_evidence, out=evidence)
+        centers = voxel_centers(keys, c.voxel_m)
+        near = np.abs(centers - sensor_origin_ned).max(axis=1) <= c.window_m
+        alive = (evidence > 0.0) & near
+        self.keys, self.evidence = keys[alive], evidence[alive]
+
+    def _seen_free(
+        self,
+        origin: np.ndarray,
+        R_world_sensor: np.ndarray,
+        ranges_m: np.ndarray,
+        points_sensor_image: np.ndarray,
+    ) -> np.ndarray:
+        p = points_sensor_image
+        valid = np.isfinite(ranges_m) & np.isfinite(p).all(axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-invalid rows give NaN
+            elev = np.where(valid, np.arctan2(p[..., 2], np.hypot(p[..., 0], p[..., 1])), np.nan)
+            row_elev = np.nanmedian(elev, axis=1)
+            unit = np.where(valid, np.exp(1j * np.arctan2(p[..., 1], p[..., 0])), 0.0)
+            unit = np.where(np.isfinite(unit), unit, 0.0)
+            col_azim = np.angle(unit.sum(axis=0))
+            col_azim[~valid.any(axis=0)] = np.nan
+        rel = (voxel_centers(self.keys, self.config.voxel_m) - origin) @ R_world_sensor
+        dist = np.linalg.norm(rel, axis=1)
+        v_elev = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
+        v_azim = np.arctan2(rel[:, 1], rel[:, 0])
+        good_rows = np.flatnonzero(np.isfinite(row_elev))
+        good_cols = np.flatnonzero(np.isfinite(col_azim))
+        if not good_rows.size or not good_cols.size:
+            return np.zeros(self.keys.size, dtype=bool)
+        r_idx = good_rows[_nearest_sorted(row_elev[good_rows], v_elev, wrap=False)]
+        c_idx = good_cols[_nearest_sorted(col_azim[good_cols], v_azim, wrap=True)]
+        # Inside the vertical field of view only: outside it the scan says nothing.
+        in_fov = (v_elev >= np.nanmin(row_elev) - 0.02) & (v_elev <= np.nanmax(row_elev) + 0.02)
+        measured = ranges_m[r_idx, c_idx]
+        return in_fov & np.isfinite(measured) & (measured > dist + self.config.voxel_m)
+
+    def occupied_centers(self) -> np.ndarray:
+        keys = self.keys[self.evidence >= self.config.occupied_threshold]
+        return voxel_centers(keys, self.config.voxel_m)
+
+    def nearest(self, position_ned: np.ndarray, count: int) -> np.ndarray:
+        """The ``count`` occupied voxel centres closest to ``position_ned``."""
+        centers = self.occupied_centers()
+        if centers.shape[0] <= count:
+            return centers
+        d = np.einsum("ij,ij->i", centers - position_ned, centers - position_ned)
+        return centers[np.argpartition(d, count)[:count]]

@@ -1,0 +1,56 @@
+"""``companion sim-lidar``: scans at the mocked PX4's true pose, published over Zenoh as
+PointCloud2 CDR on the configured key, stamped on the autopilot's clock (the mock's time),
+which is the clock of the odometry the app interpolates poses from."""
+
+from __future__ import annotations
+
+import json
+import socket
+import time
+
+import numpy as np
+
+from ..edges.lidar_zenoh import zenoh_config
+from ..mapping.pointcloud import encode_pointcloud2
+from .lidar import LidarModel, SimulatedLidar
+from .scene import Scene
+from .vehicle import quat_to_rot
+
+
+def mock_pose(control_port: int) -> tuple[float, np.ndarray, np.ndarray]:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.settimeout(0.5)
+        s.sendto(b'{"cmd": "status"}', ("127.0.0.1", control_port))
+        status = json.loads(s.recvfrom(1 << 16)[0])
+    return status["t"], np.array(status["position_ned"]), quat_to_rot(np.array(status["q"]))
+
+
+def run(
+    scene_path: str,
+    mock_control_port: int,
+    key: str,
+    listen: list[str],
+    connect: list[str],
+    rate_hz: float = 10.0,
+    duration_s: float | None = None,
+) -> None:
+    import zenoh
+
+    lidar = SimulatedLidar(Scene.load(scene_path), LidarModel())
+    session = zenoh.open(zenoh_config("peer", listen, connect))
+    publisher = session.declare_publisher(key)
+    period = 1.0 / rate_hz
+    start = next_scan = time.monotonic()
+    try:
+        while duration_s is None or time.monotonic() - start < duration_s:
+            try:
+                stamp, position, R = mock_pose(mock_control_port)
+            except (OSError, ValueError, KeyError):
+                time.sleep(0.1)  # the mock is not up (yet)
+                continue
+            points = lidar.scan(position, R)
+            publisher.put(encode_pointcloud2(points, stamp, "os_sensor", lidar.model.beams))
+            next_scan += period
+            time.sleep(max(0.0, next_scan - time.monotonic()))
+    finally:
+        session.close()

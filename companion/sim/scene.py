@@ -1,0 +1,70 @@
+"""Scenes for the simulated LiDAR: boxes, cylinders, planes and meshes from a YAML file.
+
+objects:
+  - {type: box, center: [4, 0, -1], size: [0.4, 6, 2]}          # NED, metres
+  - {type: cylinder, center: [3, 2, -2], radius: 0.25, height: 4}  # vertical axis
+  - {type: plane, z: 0.0, size: 40}                              # the ground (NED z)
+  - {type: mesh, file: tree.ply, offset: [1, 2, 0]}
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import yaml
+
+
+class SceneError(ValueError):
+    pass
+
+
+def _mesh(obj: dict, base: Path) -> o3d.geometry.TriangleMesh:
+    kind = obj.get("type")
+    if kind == "box":
+        size = np.asarray(obj["size"], dtype=float)
+        mesh = o3d.geometry.TriangleMesh.create_box(*size)
+        mesh.translate(np.asarray(obj["center"], dtype=float) - size / 2)
+    elif kind == "cylinder":
+        mesh = o3d.geometry.TriangleMesh.create_cylinder(
+            float(obj["radius"]), float(obj["height"]), resolution=32
+        )
+        mesh.translate(np.asarray(obj["center"], dtype=float))
+    elif kind == "plane":
+        size = float(obj.get("size", 40.0))
+        mesh = o3d.geometry.TriangleMesh.create_box(size, size, 0.01)
+        mesh.translate([-size / 2, -size / 2, float(obj["z"])])
+    elif kind == "mesh":
+        mesh = o3d.io.read_triangle_mesh(str(base / obj["file"]))
+        if not mesh.has_triangles():
+            raise SceneError(f"mesh {obj['file']} has no triangles")
+        mesh.translate(np.asarray(obj.get("offset", [0, 0, 0]), dtype=float))
+    else:
+        raise SceneError(f"unknown object type {kind!r} (box, cylinder, plane, mesh)")
+    return mesh
+
+
+class Scene:
+    def __init__(self, objects: list[dict], base: Path = Path(".")) -> None:
+        self.raycasting = o3d.t.geometry.RaycastingScene()
+        self.meshes = []
+        for obj in objects:
+            mesh = _mesh(obj, base)
+            self.meshes.append(mesh)
+            self.raycasting.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
+
+    @staticmethod
+    def load(path: str | Path) -> Scene:
+        path = Path(path)
+        data = yaml.safe_load(path.read_text())
+        if not isinstance(data, dict) or not isinstance(data.get("objects"), list):
+            raise SceneError(f"{path}: a scene is a mapping with a list of 'objects'")
+        return Scene(data["objects"], path.parent)
+
+    def cast(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """Distance along each unit ray to the first surface (inf when none)."""
+        rays = o3d.core.Tensor(
+            np.hstack((origins, directions)).astype(np.float32), dtype=o3d.core.Dtype.Float32
+        )
+        return self.raycasting.cast_rays(rays)["t_hit"].numpy().astype(np.float64)

@@ -1,0 +1,102 @@
+"""The voxel map: walls within a voxel, free-space clearing, field of view, nearest set."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from companion.mapping.pointcloud import CloudFilter, decode_pointcloud2, encode_pointcloud2
+from companion.mapping.transform import Extrinsics, PoseHistory, sensor_to_world
+from companion.mapping.voxel_map import VoxelMap
+from companion.sim.lidar import LidarModel, SimulatedLidar
+from companion.sim.scene import Scene
+
+POSE = (np.array([0.0, 0.0, -1.3]), np.eye(3))
+MODEL = LidarModel(columns=512, range_noise_m=0.005)
+
+
+def scan_into(vmap: VoxelMap, scene: Scene, position=POSE[0], R=POSE[1]) -> None:
+    lidar = SimulatedLidar(scene, MODEL)
+    raw = lidar.scan(position, R)
+    cloud = decode_pointcloud2(encode_pointcloud2(raw, 0.0, "s", MODEL.beams), CloudFilter())
+    image = np.full((cloud.height, cloud.width, 3), np.nan)
+    image[cloud.organised_valid] = cloud.points_sensor
+    world = sensor_to_world(cloud.points_sensor, Extrinsics.identity(), position, R)
+    vmap.integrate(world, position, R, cloud.ranges_m, image)
+
+
+WALL = {"type": "box", "center": [4.0, 0.0, -1.5], "size": [0.4, 6.0, 3.0]}
+PILLAR = {"type": "cylinder", "center": [-3.0, 2.0, -2.0], "radius": 0.25, "height": 4.0}
+
+
+def test_walls_and_pillars_appear_where_they_are_within_a_voxel():
+    vmap = VoxelMap()
+    scan_into(vmap, Scene([WALL, PILLAR]))
+    occ = vmap.occupied_centers()
+    wall = occ[(np.abs(occ[:, 1]) < 2.5) & (occ[:, 0] > 2.0)]
+    assert wall.size
+    assert np.abs(wall[:, 0] - 3.8).max() <= 0.2  # the wall's near face is at x = 3.8
+    pillar = occ[np.hypot(occ[:, 0] + 3.0, occ[:, 1] - 2.0) < 1.0]
+    assert pillar.size
+    r = np.hypot(pillar[:, 0] + 3.0, pillar[:, 1] - 2.0)
+    assert np.abs(r - 0.25).max() <= 0.2 * np.sqrt(2) / 2 + 0.05
+
+
+def test_a_person_who_walks_away_is_cleared_but_the_wall_behind_stays():
+    person = {"type": "box", "center": [2.0, 0.0, -1.0], "size": [0.4, 0.4, 1.8]}
+    ground = {"type": "plane", "z": 0.0}
+    vmap = VoxelMap()
+    for _ in range(3):
+        scan_into(vmap, Scene([WALL, person, ground]))
+
+    def near_person(occ: np.ndarray) -> np.ndarray:
+        close = np.linalg.norm(occ[:, :2] - [2.0, 0.0], axis=1) < 0.4
+        return occ[close & (occ[:, 2] < -0.25)]  # above the ground voxels
+
+    assert near_person(vmap.occupied_centers()).size
+    for _ in range(6):
+        scan_into(vmap, Scene([WALL, ground]))
+    occ = vmap.occupied_centers()
+    assert not near_person(occ).size
+    assert occ[(occ[:, 0] > 3.5) & (np.abs(occ[:, 1]) < 0.5)].size  # the wall, once occluded
+
+
+def test_what_is_outside_the_field_of_view_is_kept():
+    """Straight above the sensor (beyond its 45 degree half-FOV) nothing is seen free."""
+    ceiling = {"type": "box", "center": [0.0, 0.0, -3.0], "size": [0.6, 0.6, 0.2]}
+    vmap = VoxelMap()
+    scan_into(vmap, Scene([ceiling]), position=np.array([4.0, 0.0, -1.3]))  # seen from afar
+    assert vmap.occupied_centers().size
+    for _ in range(5):
+        scan_into(vmap, Scene([]), position=np.array([0.0, 0.0, -1.3]))  # now right below it
+    assert vmap.occupied_centers().size
+
+
+def test_nearest_returns_the_closest_occupied_voxels():
+    vmap = VoxelMap()
+    scan_into(vmap, Scene([WALL, PILLAR]))
+    occ = vmap.occupied_centers()
+    near = vmap.nearest(POSE[0], 50)
+    assert near.shape == (50, 3)
+    d_near = np.linalg.norm(near - POSE[0], axis=1).max()
+    others = np.linalg.norm(occ - POSE[0], axis=1)
+    assert np.sort(others)[49] == pytest.approx(d_near)
+
+
+def test_pose_history_interpolates_at_the_stamp():
+    poses = PoseHistory()
+    from companion.core.frames import rotation_from_euler_frd
+
+    poses.add(1.0, np.zeros(3), rotation_from_euler_frd(0, 0, 0.0))
+    poses.add(2.0, np.array([2.0, 0, 0]), rotation_from_euler_frd(0, 0, 1.0))
+    x, R = poses.at(1.25)
+    np.testing.assert_allclose(x, [0.5, 0, 0])
+    np.testing.assert_allclose(R, rotation_from_euler_frd(0, 0, 0.25), atol=1e-12)
+    assert poses.at(0.5) is None
+    assert poses.at(2.5) is None
+
+
+def test_extrinsics_place_points_in_the_world():
+    ext = Extrinsics(np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]), np.array([0.1, 0, -0.1]))
+    world = sensor_to_world(np.array([[1.0, 0, 0]]), ext, np.array([10.0, 0, -2.0]), np.eye(3))
+    np.testing.assert_allclose(world, [[10.1, 1.0, -2.1]])
