@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -155,7 +157,5 @@ def test_fuzzed_payloads_only_ever_raise_cloud_decode_error(cut, flips):
 @settings(max_examples=200, deadline=None)
 @given(st.binary(max_size=2000))
 def test_random_bytes_are_refused_cleanly(data):
-    try:
+    with contextlib.suppress(CloudDecodeError):
         decode_pointcloud2(data, CloudFilter())
-    except CloudDecodeError:
-        pass

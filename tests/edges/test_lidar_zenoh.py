@@ -1,0 +1,95 @@
+"""LiDAR over real Zenoh (loopback, free ports): sim OS0-64 -> CDR -> decode -> map -> set."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+import zenoh
+
+from companion.core.obstacles import ObstacleSet
+from companion.edges.lidar_zenoh import PerceptionWorker, zenoh_config
+from companion.mapping.pointcloud import CloudFilter, encode_pointcloud2
+from companion.mapping.transform import Extrinsics, PoseHistory
+from companion.mapping.voxel_map import MapConfig
+from companion.sim.lidar import LidarModel, SimulatedLidar
+from companion.sim.scene import Scene
+
+
+def free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def sessions():
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    drone = zenoh.open(zenoh_config("peer", [endpoint], []))
+    sensor = zenoh.open(zenoh_config("peer", [], [endpoint]))
+    yield drone, sensor
+    sensor.close()
+    drone.close()
+
+
+def test_round_trip_walls_arrive_as_the_filter_obstacles(sessions):
+    drone, sensor = sessions
+    published: list[ObstacleSet] = []
+    got = threading.Event()
+
+    def publish(obstacles: ObstacleSet) -> None:
+        published.append(obstacles)
+        got.set()
+
+    position = np.array([0.0, 0.0, -1.3])
+    worker = PerceptionWorker(
+        drone,
+        "ouster/points",
+        PoseHistory(),
+        publish,
+        lambda: position,
+        Extrinsics.identity(),
+        CloudFilter(),
+        MapConfig(),
+        400,
+    )
+    worker.add_pose(9.0, position, np.eye(3))
+    worker.add_pose(11.0, position, np.eye(3))
+    worker.start()
+    pub = sensor.declare_publisher("ouster/points")
+    time.sleep(0.5)  # the peers connect
+    wall = {"type": "box", "center": [3.0, 0.0, -1.5], "size": [0.4, 8.0, 3.0]}
+    lidar = SimulatedLidar(Scene([wall]), LidarModel())
+    pub.put(b"\x00\x01garbage")  # rejected and counted, nothing else lost
+    pub.put(encode_pointcloud2(lidar.scan(position, np.eye(3)), 10.0, "os_sensor", 64))
+    assert got.wait(10.0), "no obstacle set was published"
+    obstacles = published[-1]
+    assert obstacles.count == 400
+    d = np.linalg.norm(obstacles.points_ned - position, axis=1)
+    assert d.min() == pytest.approx(2.8 - 0.1, abs=0.2)  # the wall's face at x = 2.8
+    assert np.abs(obstacles.points_ned[:, 0] - 2.9).max() <= 0.2
+    worker.stop()
+    assert worker.stats.clouds == 1
+
+
+def test_scans_without_a_pose_are_refused(sessions):
+    drone, _ = sessions
+    worker = PerceptionWorker(
+        drone,
+        "ouster/points",
+        PoseHistory(),
+        lambda o: None,
+        lambda: None,
+        Extrinsics.identity(),
+        CloudFilter(),
+        MapConfig(),
+        400,
+    )
+    payload = encode_pointcloud2(np.ones((64 * 4, 3)), 5.0, "os_sensor", 64)
+    assert worker.process(payload) is None
+    assert worker.stats.no_pose == 1
+    assert worker.process(b"not cdr") is None
+    assert worker.stats.rejected == 2
