@@ -111,6 +111,30 @@ class ObstaclesSection(_Section):
     static_points_ned: list[Vec3] = []
 
 
+class PerceptionSection(_Section):
+    """LiDAR over Zenoh into the voxel map; when enabled it replaces the static obstacles."""
+
+    enabled: StrictBool = False
+    zenoh_mode: Literal["peer", "client"] = "peer"
+    listen: list[str] = []
+    connect: list[str] = []
+    key: str = "ouster/points"
+    sensor_rotation_body: tuple[Vec3, Vec3, Vec3] = (
+        (1.0, 0.0, 0.0),
+        (0.0, 1.0, 0.0),
+        (0.0, 0.0, 1.0),
+    )
+    sensor_translation_body_m: Vec3 = (0.0, 0.0, 0.0)
+    min_range_m: Annotated[Num, Field(ge=0.0)] = 0.3
+    max_range_m: Annotated[Num, Field(gt=0.0)] = 50.0
+    self_box_min_m: Vec3 = (-0.35, -0.35, -0.3)
+    self_box_max_m: Vec3 = (0.35, 0.35, 0.1)
+    voxel_m: Annotated[Num, Field(gt=0.0)] = 0.2
+    window_m: Annotated[Num, Field(gt=0.0)] = 20.0
+    obstacle_count: Annotated[StrictInt, Field(ge=1, le=100_000)] = 400
+    stale_timeout_s: Annotated[Num, Field(gt=0.0)] = 0.5
+
+
 class Settings(_Section):
     vehicle: VehicleSection = VehicleSection()
     cbf: CBFSection = CBFSection()
@@ -121,6 +145,7 @@ class Settings(_Section):
     px4: Px4Section = Px4Section()
     operator: OperatorSection = OperatorSection()
     obstacles: ObstaclesSection = ObstaclesSection()
+    perception: PerceptionSection = PerceptionSection()
 
 
 class CoreParams(BaseModel):

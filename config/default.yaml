@@ -60,3 +60,20 @@ operator:                         # local JSON-over-UDP channel: engage, velocit
 
 obstacles:
   static_points_ned: []           # [[north, east, down], ...] until the LiDAR map feeds the filter
+
+perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel map -> filter
+  enabled: false                  # true: the LiDAR map replaces obstacles.static_points_ned
+  zenoh_mode: peer                # or client (to a router)
+  listen: []                      # e.g. ["tcp/0.0.0.0:7447"]
+  connect: []                     # e.g. ["tcp/192.168.1.10:7447"]
+  key: ouster/points
+  sensor_rotation_body: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # sensor -> FRD
+  sensor_translation_body_m: [0.0, 0.0, 0.0]
+  min_range_m: 0.3
+  max_range_m: 50.0
+  self_box_min_m: [-0.35, -0.35, -0.3]   # returns inside this sensor-frame box: the airframe
+  self_box_max_m: [0.35, 0.35, 0.1]
+  voxel_m: 0.2
+  window_m: 20.0
+  obstacle_count: 400             # the N nearest occupied voxels feed the filter
+  stale_timeout_s: 0.5            # no valid cloud for this long: brake to a hover and hold

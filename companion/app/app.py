@@ -110,6 +110,10 @@ class CompanionApp:
         self.last_velocity_time: float | None = None
         self.exit_code = 0
         self._stop_watchdog = False
+        self.perception = None
+        self._zenoh = None
+        self.perception_stale = False
+        self._last_pose_stamp = -1.0
 
     # -- status -----------------------------------------------------------------------------
     def status(self) -> dict:
@@ -126,6 +130,9 @@ class CompanionApp:
             "h1": None if r is None else r.h1,
             "nu0_min": None if r is None else r.nu0_min,
             "filter_active": None if r is None else list(r.active),
+            "perception_stale": self.perception_stale,
+            "obstacles": self.obstacles.latest().count,
+            "clouds": None if self.perception is None else self.perception.stats.clouds,
         }
 
     def loop_stats(self, reset: bool) -> dict:
@@ -170,6 +177,8 @@ class CompanionApp:
             )
         try:
             await self._connect()
+            if self.settings.perception.enabled and not self.stop_event.is_set():
+                self._start_perception()
             if not self.stop_event.is_set():
                 self._start_watchdog()
                 await self._control_loop()
@@ -204,6 +213,11 @@ class CompanionApp:
                 await asyncio.wait_for(asyncio.to_thread(self.link.hold), 3.0)
         self._stop_watchdog = True
         self._log_loop_summary()
+        if self.perception is not None:
+            self.perception.stop()
+        if self._zenoh is not None:
+            with contextlib.suppress(Exception):
+                self._zenoh.close()
         self.link.close()
 
     def _log_loop_summary(self) -> None:
@@ -222,6 +236,51 @@ class CompanionApp:
             np.median(late),
             np.percentile(late, 99),
         )
+
+    def _start_perception(self) -> None:
+        """Zenoh session and the map worker (imported here: Open3D is heavy to load)."""
+        import zenoh
+
+        from ..edges.lidar_zenoh import PerceptionWorker, zenoh_config
+        from ..mapping.pointcloud import CloudFilter
+        from ..mapping.transform import Extrinsics, PoseHistory
+        from ..mapping.voxel_map import MapConfig
+
+        pc = self.settings.perception
+        self._zenoh = zenoh.open(zenoh_config(pc.zenoh_mode, pc.listen, pc.connect))
+
+        def here() -> np.ndarray | None:
+            odo = self.link.odometry
+            return None if odo is None else odo.position_ned
+
+        self.perception = PerceptionWorker(
+            self._zenoh,
+            pc.key,
+            PoseHistory(),
+            self.obstacles.publish,
+            here,
+            Extrinsics(np.array(pc.sensor_rotation_body), np.array(pc.sensor_translation_body_m)),
+            CloudFilter(pc.min_range_m, pc.max_range_m, pc.self_box_min_m, pc.self_box_max_m),
+            MapConfig(voxel_m=pc.voxel_m, window_m=pc.window_m),
+            pc.obstacle_count,
+        )
+        self.perception.start()
+        log.info(
+            "event=perception_started key=%s listen=%s connect=%s", pc.key, pc.listen, pc.connect
+        )
+
+    def _perception_fresh(self, now: float) -> bool:
+        if self.perception is None:
+            return True
+        age = now - self.obstacles.latest().stamp_s
+        fresh = age <= self.settings.perception.stale_timeout_s
+        if fresh == self.perception_stale:  # a change: say so once
+            self.perception_stale = not fresh
+            if fresh:
+                log.warning("event=perception_back")
+            else:
+                log.warning("event=perception_stale age_s=%.2f action=brake_to_hover", age)
+        return fresh
 
     # -- watchdog (a thread: it must work when the event loop itself is stuck) --------------
     def _start_watchdog(self) -> None:
@@ -432,9 +491,14 @@ class CompanionApp:
         state = VehicleState(
             odo.position_ned, odo.velocity_ned, odo.R_body_to_ned, self.thrust.thrust_estimate_n
         )
+        if self.perception is not None and odo.time_usec * 1e-6 > self._last_pose_stamp:
+            self._last_pose_stamp = odo.time_usec * 1e-6
+            self.perception.add_pose(self._last_pose_stamp, odo.position_ned, odo.R_body_to_ned)
+        # No fresh perception: ignore the operator and brake to a hover until clouds return.
+        perception_ok = self._perception_fresh(now)
         command = (
             self.operator.fresh_command(now, self.settings.operator.command_timeout_s)
-            if in_control
+            if in_control and perception_ok
             else None
         )
         ref = self.reference.update(odo.position_ned, command, dt)

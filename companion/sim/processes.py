@@ -136,3 +136,27 @@ class AppProcess(Process):
 
     def velocity(self, ned: list[float]) -> None:
         assert self.request({"cmd": "velocity", "ned": ned})["ok"]
+
+
+class SimLidarProcess(Process):
+    def __init__(self, tmp: Path, scene: dict, mock_control_port: int, connect: str) -> None:
+        scene_path = tmp / "scene.yaml"
+        scene_path.write_text(yaml.safe_dump(scene))
+        super().__init__(
+            [
+                "sim-lidar",
+                "--scene",
+                str(scene_path),
+                "--mock-control-port",
+                str(mock_control_port),
+                "--connect",
+                connect,
+            ],
+            tmp / "lidar.log",
+        )
+
+
+def free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
