@@ -76,6 +76,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="SCHED_FIFO priority for the app's loop thread ('none': normal scheduling)",
     )
 
+    perception = bench_targets.add_parser("perception", help="the scan pipeline per scan")
+    perception.add_argument("--scans", type=int, default=60)
+    perception.add_argument("--json", type=Path, default=Path("bench-results/perception.json"))
+
     check = commands.add_parser("check-config", help="validate a configuration file")
     check.add_argument("file", type=Path)
 
@@ -124,6 +128,11 @@ def main(argv: list[str] | None = None) -> int:
             args.phase_lock_offset_s,
             args.realtime_priority,
         )
+        return 0
+    if args.command == "bench" and args.target == "perception":
+        from .bench import perception_bench
+
+        perception_bench.main(args.scans, args.json)
         return 0
     if args.command == "check-config":
         from .config import ConfigError, load_settings

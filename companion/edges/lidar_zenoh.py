@@ -121,10 +121,7 @@ class PerceptionWorker:
         world = sensor_to_world(cloud.points_sensor, self.extrinsics, position, R)
         R_ws = R @ self.extrinsics.R_body_sensor
         origin = R @ self.extrinsics.t_body_sensor_m + position
-        image = None
-        if cloud.ranges_m is not None:
-            image = self._image(payload_cloud=cloud)
-        self.map.integrate(world, origin, R_ws, cloud.ranges_m, image)
+        self.map.integrate(world, origin, R_ws, cloud.ranges_m, cloud.points_image)
         here = self.vehicle_position()
         nearest = self.map.nearest(position if here is None else here, self.count)
         obstacles = ObstacleSet.from_points(nearest, stamp_s=time.monotonic())
@@ -134,11 +131,3 @@ class PerceptionWorker:
         if len(self.stats.pipeline_s) > 10_000:
             del self.stats.pipeline_s[:5_000]
         return obstacles
-
-    @staticmethod
-    def _image(payload_cloud) -> np.ndarray:
-        """The organised sensor-frame points, rebuilt from the kept mask (others NaN)."""
-        c = payload_cloud
-        image = np.full((c.height, c.width, 3), np.nan)
-        image[c.organised_valid] = c.points_sensor
-        return image

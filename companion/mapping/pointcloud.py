@@ -44,6 +44,7 @@ class DecodedCloud:
     width: int
     organised_valid: np.ndarray | None  # (height, width) bool mask of kept returns
     ranges_m: np.ndarray | None  # (height, width) range image (inf where no return)
+    points_image: np.ndarray | None  # (height, width, 3) raw sensor-frame returns (organised)
     dropped_invalid: int
     dropped_range: int
     dropped_self: int
@@ -88,33 +89,29 @@ def decode_pointcloud2(payload: bytes | memoryview, cloud_filter: CloudFilter) -
         }
     )
     structured = np.ascontiguousarray(rows).view(dtype).reshape(height, width)
-    xyz = np.stack(
-        [
-            structured["x"].astype(np.float64),
-            structured["y"].astype(np.float64),
-            structured["z"].astype(np.float64),
-        ],
-        axis=-1,
-    )
+    # Component by component: numpy is several times faster on long rows than on (N, 3).
+    x = structured["x"].astype(np.float64)
+    y = structured["y"].astype(np.float64)
+    z = structured["z"].astype(np.float64)
     with np.errstate(invalid="ignore", over="ignore"):
-        rng = np.sqrt(np.einsum("...i,...i->...", xyz, xyz))
-    finite = np.isfinite(xyz).all(axis=-1) & np.isfinite(rng)
-    valid = finite & (rng > 1e-6)
-    in_range = valid & (rng >= cloud_filter.min_range_m) & (rng <= cloud_filter.max_range_m)
-    lo, hi = np.array(cloud_filter.self_box_min_m), np.array(cloud_filter.self_box_max_m)
-    with np.errstate(invalid="ignore"):
-        inside_self = ((xyz >= lo) & (xyz <= hi)).all(axis=-1)
+        rng = np.sqrt(x * x + y * y + z * z)  # NaN and inf in any component propagate
+        valid = np.isfinite(rng) & (rng > 1e-6)
+        in_range = valid & (rng >= cloud_filter.min_range_m) & (rng <= cloud_filter.max_range_m)
+        (lx, ly, lz), (hx, hy, hz) = cloud_filter.self_box_min_m, cloud_filter.self_box_max_m
+        inside_self = (x >= lx) & (x <= hx) & (y >= ly) & (y <= hy) & (z >= lz) & (z <= hz)
     keep = in_range & ~inside_self
+    xyz = np.stack((x, y, z), axis=-1) if height > 1 else None
     stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
     ranges = np.where(valid, rng, np.inf) if height > 1 else None
     return DecodedCloud(
         stamp_s=stamp,
         frame_id=str(msg.header.frame_id),
-        points_sensor=xyz[keep],
+        points_sensor=np.column_stack((x[keep], y[keep], z[keep])),
         height=height,
         width=width,
         organised_valid=keep if height > 1 else None,
         ranges_m=ranges,
+        points_image=xyz,
         dropped_invalid=int(n - np.count_nonzero(valid)),
         dropped_range=int(np.count_nonzero(valid & ~in_range)),
         dropped_self=int(np.count_nonzero(in_range & inside_self)),

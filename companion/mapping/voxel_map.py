@@ -11,7 +11,6 @@ keeps its evidence. Voxels outside a window around the vehicle are forgotten.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +19,7 @@ import open3d as o3d
 _BITS = 21
 _OFFSET = 1 << (_BITS - 1)
 _MASK = (1 << _BITS) - 1
+_ANGLE_REFRESH = 100
 
 
 @dataclass(frozen=True)
@@ -70,6 +70,8 @@ class VoxelMap:
         self.config = config or MapConfig()
         self.keys = np.empty(0, dtype=np.int64)
         self.evidence = np.empty(0)
+        self._angles: tuple[tuple[int, ...], np.ndarray, np.ndarray] | None = None
+        self._angle_age = 0
 
     def integrate(
         self,
@@ -112,16 +114,7 @@ class VoxelMap:
         ranges_m: np.ndarray,
         points_sensor_image: np.ndarray,
     ) -> np.ndarray:
-        p = points_sensor_image
-        valid = np.isfinite(ranges_m) & np.isfinite(p).all(axis=-1)
-        with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # all-invalid rows give NaN
-            elev = np.where(valid, np.arctan2(p[..., 2], np.hypot(p[..., 0], p[..., 1])), np.nan)
-            row_elev = np.nanmedian(elev, axis=1)
-            unit = np.where(valid, np.exp(1j * np.arctan2(p[..., 1], p[..., 0])), 0.0)
-            unit = np.where(np.isfinite(unit), unit, 0.0)
-            col_azim = np.angle(unit.sum(axis=0))
-            col_azim[~valid.any(axis=0)] = np.nan
+        row_elev, col_azim = self._beam_angles(points_sensor_image)
         rel = (voxel_centers(self.keys, self.config.voxel_m) - origin) @ R_world_sensor
         dist = np.linalg.norm(rel, axis=1)
         v_elev = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
@@ -136,6 +129,35 @@ class VoxelMap:
         in_fov = (v_elev >= np.nanmin(row_elev) - 0.02) & (v_elev <= np.nanmax(row_elev) + 0.02)
         measured = ranges_m[r_idx, c_idx]
         return in_fov & np.isfinite(measured) & (measured > dist + self.config.voxel_m)
+
+    def _beam_angles(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Elevation of each row and azimuth of each column of the organised image.
+
+        They are the sensor's beam geometry, the same in every scan: estimated from the
+        returns themselves, and re-estimated every ``_ANGLE_REFRESH`` scans (or when a row or
+        column was still unknown) rather than each time.
+        """
+        cached = self._angles
+        if (
+            cached is not None
+            and cached[0] == p.shape[:2]
+            and self._angle_age < _ANGLE_REFRESH
+            and np.isfinite(cached[1]).all()
+            and np.isfinite(cached[2]).all()
+        ):
+            self._angle_age += 1
+            return cached[1], cached[2]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            valid = np.isfinite(p).all(axis=-1) & (np.abs(p).sum(axis=-1) > 1e-6)
+            elev = np.where(valid, np.arctan2(p[..., 2], np.hypot(p[..., 0], p[..., 1])), 0.0)
+            counts_r = valid.sum(axis=1)
+            row_elev = np.where(counts_r > 0, elev.sum(axis=1) / np.maximum(counts_r, 1), np.nan)
+            unit = np.where(valid, np.exp(1j * np.arctan2(p[..., 1], p[..., 0])), 0.0)
+            col_azim = np.angle(unit.sum(axis=0))
+            col_azim[~valid.any(axis=0)] = np.nan
+        self._angles = (p.shape[:2], row_elev, col_azim)
+        self._angle_age = 0
+        return row_elev, col_azim
 
     def occupied_centers(self) -> np.ndarray:
         keys = self.keys[self.evidence >= self.config.occupied_threshold]

@@ -19,10 +19,8 @@ def scan_into(vmap: VoxelMap, scene: Scene, position=POSE[0], R=POSE[1]) -> None
     lidar = SimulatedLidar(scene, MODEL)
     raw = lidar.scan(position, R)
     cloud = decode_pointcloud2(encode_pointcloud2(raw, 0.0, "s", MODEL.beams), CloudFilter())
-    image = np.full((cloud.height, cloud.width, 3), np.nan)
-    image[cloud.organised_valid] = cloud.points_sensor
     world = sensor_to_world(cloud.points_sensor, Extrinsics.identity(), position, R)
-    vmap.integrate(world, position, R, cloud.ranges_m, image)
+    vmap.integrate(world, position, R, cloud.ranges_m, cloud.points_image)
 
 
 WALL = {"type": "box", "center": [4.0, 0.0, -1.5], "size": [0.4, 6.0, 3.0]}
