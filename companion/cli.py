@@ -70,6 +70,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="tick this long after odometry arrives ('none': free-running deadlines)",
     )
     loop.add_argument(
+        "--with-clouds",
+        action="store_true",
+        help="also stream simulated OS0-64 clouds at 10 Hz into the app's perception",
+    )
+    loop.add_argument(
         "--realtime-priority",
         type=lambda text: None if text == "none" else int(text),
         default=None,
@@ -127,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
             args.json,
             args.phase_lock_offset_s,
             args.realtime_priority,
+            args.with_clouds,
         )
         return 0
     if args.command == "bench" and args.target == "perception":

@@ -111,7 +111,6 @@ class CompanionApp:
         self.exit_code = 0
         self._stop_watchdog = False
         self.perception = None
-        self._zenoh = None
         self.perception_stale = False
         self._last_pose_stamp = -1.0
 
@@ -132,7 +131,7 @@ class CompanionApp:
             "filter_active": None if r is None else list(r.active),
             "perception_stale": self.perception_stale,
             "obstacles": self.obstacles.latest().count,
-            "clouds": None if self.perception is None else self.perception.stats.clouds,
+            "clouds": None if self.perception is None else self.perception.clouds,
         }
 
     def loop_stats(self, reset: bool) -> dict:
@@ -215,9 +214,6 @@ class CompanionApp:
         self._log_loop_summary()
         if self.perception is not None:
             self.perception.stop()
-        if self._zenoh is not None:
-            with contextlib.suppress(Exception):
-                self._zenoh.close()
         self.link.close()
 
     def _log_loop_summary(self) -> None:
@@ -238,31 +234,27 @@ class CompanionApp:
         )
 
     def _start_perception(self) -> None:
-        """Zenoh session and the map worker (imported here: Open3D is heavy to load)."""
-        import zenoh
-
-        from ..edges.lidar_zenoh import PerceptionWorker, zenoh_config
-        from ..mapping.pointcloud import CloudFilter
-        from ..mapping.transform import Extrinsics, PoseHistory
-        from ..mapping.voxel_map import MapConfig
+        """The Zenoh/map child process (see edges/perception_process.py for why a process)."""
+        from ..edges.perception_process import PerceptionProcess, PerceptionSettings
 
         pc = self.settings.perception
-        self._zenoh = zenoh.open(zenoh_config(pc.zenoh_mode, pc.listen, pc.connect))
-
-        def here() -> np.ndarray | None:
-            odo = self.link.odometry
-            return None if odo is None else odo.position_ned
-
-        self.perception = PerceptionWorker(
-            self._zenoh,
-            pc.key,
-            PoseHistory(),
+        self.perception = PerceptionProcess(
+            PerceptionSettings(
+                zenoh_mode=pc.zenoh_mode,
+                listen=list(pc.listen),
+                connect=list(pc.connect),
+                key=pc.key,
+                R_body_sensor=[list(row) for row in pc.sensor_rotation_body],
+                t_body_sensor_m=list(pc.sensor_translation_body_m),
+                min_range_m=pc.min_range_m,
+                max_range_m=pc.max_range_m,
+                self_box_min_m=tuple(pc.self_box_min_m),
+                self_box_max_m=tuple(pc.self_box_max_m),
+                voxel_m=pc.voxel_m,
+                window_m=pc.window_m,
+                obstacle_count=pc.obstacle_count,
+            ),
             self.obstacles.publish,
-            here,
-            Extrinsics(np.array(pc.sensor_rotation_body), np.array(pc.sensor_translation_body_m)),
-            CloudFilter(pc.min_range_m, pc.max_range_m, pc.self_box_min_m, pc.self_box_max_m),
-            MapConfig(voxel_m=pc.voxel_m, window_m=pc.window_m),
-            pc.obstacle_count,
         )
         self.perception.start()
         log.info(

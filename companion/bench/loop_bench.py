@@ -20,9 +20,22 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sim.processes import AppProcess, MockPx4Process, free_udp_port, wait_until
+from ..sim.processes import (
+    AppProcess,
+    MockPx4Process,
+    SimLidarProcess,
+    free_tcp_port,
+    free_udp_port,
+    wait_until,
+)
 from .common import machine_info, publish
 
+CLOUD_SCENE = {
+    "objects": [
+        {"type": "box", "center": [2.7, 0.0, -1.5], "size": [0.4, 4.0, 3.0]},
+        {"type": "plane", "z": 0.0},
+    ]
+}
 TARGETS = {"latency_p99_ms": 2.0, "period_error_p99_ms": 1.0, "cpu_share_100hz": 0.25}
 
 
@@ -37,27 +50,32 @@ def measure_rate(
     tmp: Path,
     phase_lock_offset_s: float | None = 0.0003,
     realtime_priority: int | None = None,
+    with_clouds: bool = False,
 ) -> dict:
     port = free_udp_port()
     # A real estimator's output is never bit-identical twice; without noise the hovering mock
     # settles to an exact equilibrium and real ticks would look like MAVSDK resends.
     mock = MockPx4Process(tmp, port, "--odometry-noise-m", "0.002")
-    app = None
+    app = lidar = None
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    overrides: dict = {
+        "loop": {
+            "rate_hz": rate_hz,
+            "phase_lock_offset_s": phase_lock_offset_s,
+            "realtime_priority": realtime_priority,
+        },
+        "px4": {"odometry_rate_hz": rate_hz},
+        "obstacles": {"static_points_ned": _wall()},
+    }
+    if with_clouds:
+        overrides["perception"] = {"enabled": True, "listen": [endpoint]}
     try:
-        app = AppProcess(
-            tmp,
-            port,
-            {
-                "loop": {
-                    "rate_hz": rate_hz,
-                    "phase_lock_offset_s": phase_lock_offset_s,
-                    "realtime_priority": realtime_priority,
-                },
-                "px4": {"odometry_rate_hz": rate_hz},
-                "obstacles": {"static_points_ned": _wall()},
-            },
-        )
+        app = AppProcess(tmp, port, overrides)
+        if with_clouds:
+            lidar = SimLidarProcess(tmp, CLOUD_SCENE, mock.control_port, endpoint)
         wait_until(lambda: app.status()["state"] == "flying", 60, "the app to fly")
+        if with_clouds:
+            wait_until(lambda: (app.status()["clouds"] or 0) > 5, 30, "clouds to arrive")
         time.sleep(1.0)
         mock.request({"cmd": "latency", "reset": True})
         app.request({"cmd": "loop_stats", "reset": True})
@@ -79,8 +97,12 @@ def measure_rate(
             "ticks": loop["ticks"],
             "filter_active": status["filter_active"],
             "late_ticks": loop.get("late_ticks", []),
+            "with_clouds": with_clouds,
+            "clouds": status.get("clouds"),
         }
     finally:
+        if lidar is not None:
+            lidar.stop()
         if app is not None:
             app.stop()
         mock.stop()
@@ -144,8 +166,9 @@ def format_report(result: dict) -> str:
     for r in result["rates"]:
         lat, per = r["latency_ms"], r["period_error_ms"]
         late, comp = r["lateness_us"], r["compute_us"]
+        tag = "+L" if r.get("with_clouds") else "  "
         lines.append(
-            f"{r['rate_hz']:>4.0f}Hz | {lat['p50']:>8.2f} /{lat['p99']:>8.2f} | "
+            f"{r['rate_hz']:>4.0f}Hz{tag} | {lat['p50']:>8.2f} /{lat['p99']:>8.2f} | "
             f"{per['p50']:>10.2f} /{per['p99']:>9.2f} | {late['p50']:>8.0f} /{late['p99']:>9.0f} | "
             f"{comp['p50']:>8.0f} /{comp['p99']:>8.0f} | {100 * r['cpu_share']:>5.1f}% | "
             f"{r['overruns']}"
@@ -183,6 +206,7 @@ def main(
     json_path: Path | None,
     phase_lock_offset_s: float | None = 0.0003,
     realtime_priority: int | None = None,
+    with_clouds: bool = False,
 ) -> dict:
     print(f"companion bench loop: rates {rates} Hz, {seconds:g} s each")
     with tempfile.TemporaryDirectory() as tmp_dir:
@@ -198,7 +222,9 @@ def main(
             sub.mkdir()
             print(f"  flying at {rate:g} Hz ...", flush=True)
             result["rates"].append(
-                measure_rate(rate, seconds, sub, phase_lock_offset_s, realtime_priority)
+                measure_rate(
+                    rate, seconds, sub, phase_lock_offset_s, realtime_priority, with_clouds
+                )
             )
         sub = tmp / "calls"
         sub.mkdir()
