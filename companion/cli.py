@@ -113,6 +113,12 @@ def build_parser() -> argparse.ArgumentParser:
     lidar.add_argument("--listen", nargs="*", default=[], help="zenoh endpoints, tcp/host:port")
     lidar.add_argument("--connect", nargs="*", default=[])
     lidar.add_argument("--rate-hz", type=float, default=10.0)
+    lidar.add_argument(
+        "--nice",
+        type=int,
+        default=10,
+        help="lower its CPU priority: on a test machine it shares the app's cores",
+    )
     return parser
 
 
@@ -159,8 +165,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "mock-px4":
         return _mock(args)
     if args.command == "sim-lidar":
+        import os
+
         from .sim.lidar_publisher import run as run_lidar
 
+        with contextlib.suppress(OSError):
+            os.nice(args.nice)
         with contextlib.suppress(KeyboardInterrupt):
             run_lidar(
                 args.scene,
