@@ -483,9 +483,6 @@ class CompanionApp:
         state = VehicleState(
             odo.position_ned, odo.velocity_ned, odo.R_body_to_ned, self.thrust.thrust_estimate_n
         )
-        if self.perception is not None and odo.time_usec * 1e-6 > self._last_pose_stamp:
-            self._last_pose_stamp = odo.time_usec * 1e-6
-            self.perception.add_pose(self._last_pose_stamp, odo.position_ned, odo.R_body_to_ned)
         # No fresh perception: ignore the operator and brake to a hover until clouds return.
         perception_ok = self._perception_fresh(now)
         command = (
@@ -505,6 +502,10 @@ class CompanionApp:
         self.link.send_rates_thrust(result.u_safe[:3], thrust.throttle)
         if in_control:
             self._adapt_hover(odo, thrust.throttle)
+        # After the setpoint is out: handing the pose over wakes a queue-feeder thread.
+        if self.perception is not None and odo.time_usec * 1e-6 > self._last_pose_stamp:
+            self._last_pose_stamp = odo.time_usec * 1e-6
+            self.perception.add_pose(self._last_pose_stamp, odo.position_ned, odo.R_body_to_ned)
 
     def _adapt_hover(self, odo, throttle: float) -> None:
         t = odo.received_s

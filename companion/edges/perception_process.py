@@ -45,6 +45,14 @@ class PerceptionSettings:
 
 def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
     """The child: Zenoh in, map, nearest points out (as plain arrays over the pipe)."""
+    import os
+
+    # One core for the map: Open3D's and BLAS' thread pools would otherwise spread over every
+    # core, including the one the control loop runs on.
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
+    with contextlib.suppress(OSError):
+        os.nice(5)
     import zenoh
 
     from ..mapping.pointcloud import CloudFilter

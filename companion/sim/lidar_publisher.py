@@ -36,7 +36,7 @@ def run(
 ) -> None:
     import zenoh
 
-    lidar = SimulatedLidar(Scene.load(scene_path), LidarModel())
+    lidar = SimulatedLidar(Scene.load(scene_path, threads=1), LidarModel())
     session = zenoh.open(zenoh_config("peer", listen, connect))
     publisher = session.declare_publisher(key)
     period = 1.0 / rate_hz

@@ -46,7 +46,10 @@ def _mesh(obj: dict, base: Path) -> o3d.geometry.TriangleMesh:
 
 
 class Scene:
-    def __init__(self, objects: list[dict], base: Path = Path(".")) -> None:
+    def __init__(self, objects: list[dict], base: Path = Path("."), threads: int = 0) -> None:
+        # threads=0 lets Open3D use every core; the simulated LiDAR on a test machine passes 1
+        # so that it does not take the cores the app's loop needs.
+        self.threads = threads
         self.raycasting = o3d.t.geometry.RaycastingScene()
         self.meshes = []
         for obj in objects:
@@ -55,16 +58,17 @@ class Scene:
             self.raycasting.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
 
     @staticmethod
-    def load(path: str | Path) -> Scene:
+    def load(path: str | Path, threads: int = 0) -> Scene:
         path = Path(path)
         data = yaml.safe_load(path.read_text())
         if not isinstance(data, dict) or not isinstance(data.get("objects"), list):
             raise SceneError(f"{path}: a scene is a mapping with a list of 'objects'")
-        return Scene(data["objects"], path.parent)
+        return Scene(data["objects"], path.parent, threads)
 
     def cast(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """Distance along each unit ray to the first surface (inf when none)."""
         rays = o3d.core.Tensor(
             np.hstack((origins, directions)).astype(np.float32), dtype=o3d.core.Dtype.Float32
         )
-        return self.raycasting.cast_rays(rays)["t_hit"].numpy().astype(np.float64)
+        hits = self.raycasting.cast_rays(rays, nthreads=self.threads)
+        return hits["t_hit"].numpy().astype(np.float64)
