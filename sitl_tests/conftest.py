@@ -37,6 +37,14 @@ def start_app(tmp_path, mavlink_port):
 def flying(mock_px4, start_app):
     """The app in auto engage, flying in Offboard at 1.3 m."""
     app = start_app({"operator": {"allow_fault_injection": True}})
-    wait_until(lambda: app.status()["state"] == "flying", 40, "the app to fly in Offboard")
-    wait_until(lambda: mock_px4.status()["mode"] == "OFFBOARD", 5, "PX4 in OFFBOARD")
+    try:
+        wait_until(lambda: app.status()["state"] == "flying", 60, "the app to fly in Offboard")
+        wait_until(lambda: mock_px4.status()["mode"] == "OFFBOARD", 5, "PX4 in OFFBOARD")
+    except AssertionError as exc:
+        # Seen once in a full CI run and never alone: keep what is needed to find out why.
+        alive = app.proc.poll() is None
+        raise AssertionError(
+            f"{exc}\napp alive: {alive}\n--- app log ---\n{app.log()[-4000:]}"
+            f"\n--- mock log ---\n{mock_px4.log()[-2000:]}"
+        ) from None
     return app, mock_px4
