@@ -195,7 +195,14 @@ class CompanionApp:
         px4 = self.settings.px4
         log.info("event=connecting url=%s", px4.connection_url)
         while not self.stop_event.is_set():
-            ok = await asyncio.to_thread(self.link.connect, px4.connect_timeout_s)
+            try:
+                ok = await asyncio.to_thread(self.link.connect, px4.connect_timeout_s)
+            except ConnectionError as exc:  # e.g. the port is taken, the serial device absent
+                log.error("event=px4_connection_failed error=%r retrying in 1 s", str(exc))
+                self.link.close()
+                with contextlib.suppress(asyncio.TimeoutError):
+                    await asyncio.wait_for(self.stop_event.wait(), 1.0)
+                continue
             if ok:
                 break
             log.warning("event=px4_not_found url=%s retrying", px4.connection_url)

@@ -90,6 +90,7 @@ class MockPX4:
             dialect="common",
         )
         self.mav: mav.MAVLink = self.link.mav
+        self._bind_source_port()
         self.control = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.control.bind(("127.0.0.1", config.control_port))
         self.control.setblocking(False)
@@ -126,6 +127,20 @@ class MockPX4:
         self.land_time: float | None = None
         self.min_altitude_in_offboard = math.inf
         self._after_ack: list = []
+
+    def _bind_source_port(self) -> None:
+        """Bind the sending socket now, and never to the app's own port: a port just freed
+        by the test harness is exactly what the kernel may hand out next as ephemeral."""
+        for _ in range(20):
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sock.bind(("127.0.0.1", 0))
+            if sock.getsockname()[1] != self.config.mavlink_port:
+                break
+            sock.close()
+        sock.setblocking(False)
+        self.link.port.close()
+        self.link.port = sock
+        self.link.fd = sock.fileno()
 
     # -- time and bookkeeping -------------------------------------------------------------
     def now(self) -> float:

@@ -1,0 +1,55 @@
+"""The app keeps trying when the PX4 link cannot be opened, and stops cleanly on request."""
+
+from __future__ import annotations
+
+import asyncio
+
+from companion.app.app import CompanionApp
+from companion.config import parse_settings
+from companion.edges.px4 import Px4Status
+
+
+class FlakyLink:
+    """Fails to open once (as when the port is taken), then connects."""
+
+    def __init__(self) -> None:
+        self.attempts = 0
+        self.closed = 0
+        self.odometry = None
+
+    def connect(self, timeout_s: float) -> bool:
+        self.attempts += 1
+        if self.attempts == 1:
+            raise ConnectionError("MAVSDK could not open udpin://127.0.0.1:1: 3")
+        return True
+
+    def request_rates(self, hz: float) -> None:
+        pass
+
+    def status(self) -> Px4Status:
+        return Px4Status(True, "HOLD", False, "ON_GROUND", True)
+
+    def hold(self) -> None:
+        pass
+
+    def close(self) -> None:
+        self.closed += 1
+
+
+def test_connection_errors_are_retried_not_fatal():
+    link = FlakyLink()
+    app = CompanionApp(parse_settings({}), link=link)
+
+    async def scenario() -> int:
+        task = asyncio.create_task(app.run())
+        for _ in range(100):
+            await asyncio.sleep(0.05)
+            if link.attempts >= 2 and app.stats.ticks > 5:
+                break
+        app.stop_event.set()
+        return await asyncio.wait_for(task, 10)
+
+    assert asyncio.run(scenario()) == 0
+    assert link.attempts == 2
+    assert app.state.value == "waiting_odometry"  # connected, and no odometry: no offboard
+    assert link.closed >= 2  # after the failed attempt, and at shutdown
