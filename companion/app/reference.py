@@ -1,8 +1,9 @@
 """Velocity commands (operator, script) to controller references, with an altitude hold.
 
-Horizontal: the position reference follows the vehicle (no wind-up when the filter holds it
-back at a wall); when the command stops, it holds where it was. Vertical: the hold altitude
-moves with the commanded climb rate, never more than ``max_altitude_lead_m`` from the vehicle.
+Horizontal: while a command is active only velocity is tracked (no position error, so no
+wind-up when the filter holds the vehicle back at a wall); when it stops, the vehicle holds
+where it was. Vertical: the hold altitude moves with the commanded climb rate, never more
+than ``max_altitude_lead_m`` from the vehicle.
 """
 
 from __future__ import annotations
@@ -66,4 +67,5 @@ class VelocityReference:
             velocity_ned=v,
             yaw_rad=self.yaw_rad,
             yaw_rate_rad_s=command.yaw_rate_rad_s,
+            position_axes=(False, False, True),
         )

@@ -44,6 +44,9 @@ class Reference:
     jerk_ned: np.ndarray | None = None
     yaw_rad: float | None = None
     yaw_rate_rad_s: float = 0.0
+    # Which NED axes of position_ned are tracked; e.g. (False, False, True) is an altitude hold
+    # under horizontal velocity commands (untracked axes have e_x = 0 and e_x' = 0 exactly).
+    position_axes: tuple[bool, bool, bool] = (True, True, True)
 
     def validate(self) -> None:
         for name in ("position_ned", "velocity_ned", "acceleration_ned", "jerk_ned"):
@@ -56,6 +59,9 @@ class Reference:
             value = getattr(self, name)
             if value is not None and not math.isfinite(value):
                 raise InvalidReferenceError(f"reference {name} must be finite: {value}")
+        axes = self.position_axes
+        if len(axes) != 3 or not all(isinstance(a, bool) for a in axes):
+            raise InvalidReferenceError(f"position_axes must be 3 booleans: {axes}")
 
 
 @dataclass(frozen=True)
@@ -115,8 +121,9 @@ def reference_control(
     e_v_dot = (a[0] - a_d[0], a[1] - a_d[1], a[2] - a_d[2])
     if ref.position_ned is not None:
         x_d = _vec(ref.position_ned)
-        e_x = (x[0] - x_d[0], x[1] - x_d[1], x[2] - x_d[2])
-        e_x_dot = e_v
+        m0, m1, m2 = (1.0 if tracked else 0.0 for tracked in ref.position_axes)
+        e_x = (m0 * (x[0] - x_d[0]), m1 * (x[1] - x_d[1]), m2 * (x[2] - x_d[2]))
+        e_x_dot = (m0 * e_v[0], m1 * e_v[1], m2 * e_v[2])
     else:
         e_x = e_x_dot = (0.0, 0.0, 0.0)
 

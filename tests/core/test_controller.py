@@ -122,3 +122,24 @@ def test_absent_yaw_holds_the_current_heading(yaw):
     state = VehicleState(np.zeros(3), np.zeros(3), R, HOVER_T)
     out = control(state, Reference(velocity_ned=np.zeros(3)))
     assert abs(out.u_ref[2]) < 1e-9
+
+
+def test_untracked_position_axes_have_no_effect():
+    state = VehicleState(np.array([0.3, -0.2, -1.3]), np.array([0.5, 0.1, 0.0]), np.eye(3), HOVER_T)
+    near = Reference(
+        position_ned=np.array([0.0, 0.0, -1.3]),
+        velocity_ned=np.array([1.0, 0, 0]),
+        yaw_rad=0.0,
+        position_axes=(False, False, True),
+    )
+    far = Reference(
+        position_ned=np.array([50.0, -40.0, -1.3]),
+        velocity_ned=np.array([1.0, 0, 0]),
+        yaw_rad=0.0,
+        position_axes=(False, False, True),
+    )
+    np.testing.assert_array_equal(control(state, near).u_ref, control(state, far).u_ref)
+    tracked = Reference(
+        position_ned=np.array([50.0, -40.0, -1.3]), velocity_ned=np.array([1.0, 0, 0]), yaw_rad=0.0
+    )
+    assert np.abs(control(state, tracked).u_ref - control(state, far).u_ref).max() > 0.1

@@ -93,3 +93,29 @@ def test_scans_without_a_pose_are_refused(sessions):
     assert worker.stats.no_pose == 1
     assert worker.process(b"not cdr") is None
     assert worker.stats.rejected == 2
+
+
+def test_client_mode_through_a_router():
+    """perception.zenoh_mode: client, connecting to a router (here a router-mode session)."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    router = zenoh.open(zenoh_config("router", [endpoint], []))
+    drone = zenoh.open(zenoh_config("client", [], [endpoint]))
+    sensor = zenoh.open(zenoh_config("client", [], [endpoint]))
+    try:
+        sub = drone.declare_subscriber("ouster/points", zenoh.handlers.RingChannel(1))
+        pub = sensor.declare_publisher("ouster/points")
+        other = sensor.declare_publisher("other/points")
+        time.sleep(0.5)
+        other.put(b"not for us")
+        pub.put(b"cloud")
+        end = time.monotonic() + 5
+        sample = None
+        while sample is None and time.monotonic() < end:
+            sample = sub.try_recv()
+            time.sleep(0.02)
+        assert sample is not None
+        assert sample.payload.to_bytes() == b"cloud"  # the other key never arrives here
+    finally:
+        sensor.close()
+        drone.close()
+        router.close()
