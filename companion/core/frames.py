@@ -60,3 +60,19 @@ def yaw_of(R: np.ndarray) -> float:
 def orthonormality_error(R: np.ndarray) -> float:
     """max |R^T R - I|, the distance of ``R`` from SO(3) ignoring the sign of det."""
     return float(np.max(np.abs(R.T @ R - np.eye(3))))
+
+
+def rotation_from_quaternion(w: float, x: float, y: float, z: float) -> np.ndarray:
+    """Body-to-NED rotation of a Hamilton quaternion [w, x, y, z], normalised here (PX4's may
+    drift by 1e-7); a zero or non-finite quaternion gives an all-NaN matrix."""
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not n > 0.0 or not math.isfinite(n):
+        return np.full((3, 3), np.nan)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )

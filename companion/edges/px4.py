@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.frames import rotation_from_quaternion
+
 log = logging.getLogger("companion.px4")
 
 
@@ -42,21 +44,6 @@ class Odometry:
             and np.isfinite(self.velocity_ned).all()
             and np.isfinite(self.R_body_to_ned).all()
         )
-
-
-def rotation_from_quaternion(w: float, x: float, y: float, z: float) -> np.ndarray:
-    """Body-to-NED rotation of a quaternion (normalised here: PX4's may drift by 1e-7)."""
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if not n > 0.0 or not math.isfinite(n):
-        return np.full((3, 3), np.nan)
-    w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def odometry_from_mavsdk(sample: object, received_s: float) -> Odometry:

@@ -552,6 +552,9 @@ class MockPX4:
             "q": p.q.tolist(),
             "thrust_n": p.thrust_n,
             "setpoint_count": self.setpoint_count,
+            "min_altitude_in_offboard_m": (
+                None if math.isinf(self.min_altitude_in_offboard) else self.min_altitude_in_offboard
+            ),
             "setpoint_age_s": None
             if self.setpoint_time is None
             else self.now() - self.setpoint_time,

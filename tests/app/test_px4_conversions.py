@@ -8,9 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from companion.core.frames import rotation_from_euler_frd
+from companion.core.frames import rotation_from_euler_frd, rotation_from_quaternion
 from companion.edges.operator import OperatorChannel
-from companion.edges.px4 import rotation_from_quaternion
 
 
 def test_quaternion_to_body_to_ned_rotation():
