@@ -43,3 +43,8 @@ def near_obstacle_offsets(draw: st.DrawFn, max_n: int = 100) -> np.ndarray:
     directions = rng.normal(size=(n, 3))
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     return directions * rng.uniform(0.6, 3.0, size=(n, 1))
+
+
+def state_args(state: VehicleState) -> tuple:
+    """(x, v, R, T) of a state, as the library functions take them."""
+    return state.position_ned, state.velocity_ned, state.R_body_to_ned, state.thrust_n

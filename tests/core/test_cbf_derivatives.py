@@ -10,7 +10,7 @@ from companion.core.cbf import composite_cbf, nu_chain
 from companion.core.model import VehicleState, propagate
 from companion.core.params import CBFParams
 
-from .strategies import near_obstacle_offsets, obstacle_arrays, states, u_input
+from .strategies import near_obstacle_offsets, obstacle_arrays, state_args, states, u_input
 
 PARAMS = CBFParams()
 
@@ -29,9 +29,7 @@ def time_derivative(fn, state: VehicleState, u: np.ndarray, params: CBFParams, d
 
 def h1_of(obstacles: np.ndarray, params: CBFParams):
     def fn(s: VehicleState) -> float:
-        return composite_cbf(
-            s.position_ned, s.velocity_ned, s.R_body_to_ned, s.thrust_n, obstacles, params
-        ).h
+        return composite_cbf(*state_args(s), obstacles, params).h
 
     return fn
 
@@ -59,10 +57,7 @@ def test_h1_derivative_matches_lie_derivatives(state, u, obstacles):
 def check_h1_derivative(state, u, points, params, dt=FD_STEP):
     """dh1/dt by finite differences against Lf h1 + Lg h1 u; returns (value, scale, floor)."""
     value = composite_cbf(
-        state.position_ned,
-        state.velocity_ned,
-        state.R_body_to_ned,
-        state.thrust_n,
+        *state_args(state),
         points,
         params,
     )
@@ -100,13 +95,11 @@ def test_h1_derivative_for_other_kappa_and_gamma(state, u, obstacles, kappa, gam
 def test_each_nu_follows_its_chain_definition(state, u, obstacles):
     """(14): nu0' = nu1 + p0 nu0, nu1' = nu2 + p1 nu1 (drift only), nu2' = Lf nu2 + Lg nu2 u."""
     p = PARAMS
-    chain = nu_chain(
-        state.position_ned, state.velocity_ned, state.R_body_to_ned, state.thrust_n, obstacles, p
-    )
+    chain = nu_chain(*state_args(state), obstacles, p)
 
     def nu(index: int):
         def fn(s: VehicleState) -> np.ndarray:
-            c = nu_chain(s.position_ned, s.velocity_ned, s.R_body_to_ned, s.thrust_n, obstacles, p)
+            c = nu_chain(*state_args(s), obstacles, p)
             return (c.nu0, c.nu1, c.nu2)[index]
 
         return fn

@@ -18,16 +18,13 @@ from companion.core.params import CBFParams
 from companion.safety import CBFParams as PublicCBFParams
 from companion.safety import composite_cbf as public_composite_cbf
 
-from .strategies import obstacle_arrays, states
+from .strategies import obstacle_arrays, state_args, states
 
 
 def reference(state, points, params):
     """h1, Lf h1, Lg h1 from the per-obstacle chain with scipy's log-sum-exp and softmax."""
     c = nu_chain(
-        state.position_ned,
-        state.velocity_ned,
-        state.R_body_to_ned,
-        state.thrust_n,
+        *state_args(state),
         points,
         params,
     )
@@ -39,10 +36,7 @@ def reference(state, points, params):
 
 def evaluate(state, points, params, workspace=None):
     return composite_cbf(
-        state.position_ned,
-        state.velocity_ned,
-        state.R_body_to_ned,
-        state.thrust_n,
+        *state_args(state),
         points,
         params,
         workspace,
