@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .native_threads import limit_native_threads
 
 
 def _sizes(text: str) -> tuple[int, ...]:
@@ -83,6 +84,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     perception = bench_targets.add_parser("perception", help="the scan pipeline per scan")
     perception.add_argument("--scans", type=int, default=60)
+    perception.add_argument(
+        "--loop-seconds",
+        type=float,
+        default=15.0,
+        help="measurement window per loop case while clouds stream (0: skip the loop)",
+    )
     perception.add_argument("--json", type=Path, default=Path("bench-results/perception.json"))
 
     check = commands.add_parser("check-config", help="validate a configuration file")
@@ -105,6 +112,13 @@ def build_parser() -> argparse.ArgumentParser:
     mock.add_argument("--motor-time-constant-s", type=float, default=0.02)
     mock.add_argument("--duration-s", type=float, default=None)
     mock.add_argument("--nice", type=int, default=0, help="lower the mock's CPU priority")
+    mock.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=None,
+        help="SCHED_FIFO for the mock: PX4 has a processor and an RTOS of its own, and a "
+        "benchmark of the app must not measure the mock's starvation on shared cores",
+    )
 
     lidar = commands.add_parser("sim-lidar", help="simulated OS0-64 publishing over Zenoh")
     lidar.add_argument("--scene", required=True, help="scene YAML (boxes, cylinders, planes)")
@@ -123,6 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    limit_native_threads()  # before numpy or Open3D loads; inherited by every child process
     args = build_parser().parse_args(argv)
     if args.command == "bench" and args.target == "cbf":
         from .bench import cbf_bench
@@ -144,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "bench" and args.target == "perception":
         from .bench import perception_bench
 
-        perception_bench.main(args.scans, args.json)
+        perception_bench.main(args.scans, args.json, args.loop_seconds)
         return 0
     if args.command == "check-config":
         from .config import ConfigError, load_settings
@@ -171,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
 
         with contextlib.suppress(OSError):
             os.nice(args.nice)
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
         with contextlib.suppress(KeyboardInterrupt):
             run_lidar(
                 args.scene,
@@ -233,6 +250,8 @@ def _mock(args: argparse.Namespace) -> int:
     # app's cores, and must not be what makes the app's loop late.
     with contextlib.suppress(OSError):
         os.nice(args.nice)
+    if args.realtime_priority is not None:  # before run() starts the receive thread
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.realtime_priority))
 
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     with contextlib.suppress(KeyboardInterrupt):

@@ -133,6 +133,7 @@ class PerceptionSection(_Section):
     window_m: Annotated[Num, Field(gt=0.0)] = 20.0
     obstacle_count: Annotated[StrictInt, Field(ge=1, le=100_000)] = 400
     stale_timeout_s: Annotated[Num, Field(gt=0.0)] = 0.5
+    cpu_policy: Literal["idle", "batch", "normal"] = "idle"
 
 
 class Settings(_Section):

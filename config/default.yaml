@@ -77,3 +77,5 @@ perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel
   window_m: 20.0
   obstacle_count: 400             # the N nearest occupied voxels feed the filter
   stale_timeout_s: 0.5            # no valid cloud for this long: brake to a hover and hold
+  cpu_policy: idle                # idle: the map only gets CPU the loop leaves (it goes stale,
+                                  # and the vehicle brakes, before it delays a tick); batch; normal

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
+from companion.bench.perception_bench import realtime_available
 from companion.sim.processes import SimLidarProcess, free_tcp_port
 
 from .harness import wait_until
@@ -19,9 +22,9 @@ SCENE = {
 }
 
 
-def start(tmp_path, mock_px4, start_app):
+def start(tmp_path, mock_px4, start_app, loop: dict | None = None):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    app = start_app({"perception": {"enabled": True, "listen": [endpoint]}})
+    app = start_app({"perception": {"enabled": True, "listen": [endpoint]}, "loop": loop or {}})
     lidar = SimLidarProcess(tmp_path, SCENE, mock_px4.control_port, endpoint)
     wait_until(lambda: app.status()["state"] == "flying", 60, "the app to fly")
     wait_until(lambda: (app.status()["clouds"] or 0) > 5, 20, "clouds to arrive")
@@ -58,3 +61,42 @@ def test_stale_perception_brakes_to_a_hover(tmp_path, mock_px4, start_app):
         time.sleep(0.05)
     assert max(speeds[-20:]) < 0.2
     assert "event=perception_stale" in app.log()
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        out += [int(c) for c in (task / "children").read_text().split()]
+    return out
+
+
+def test_the_map_yields_the_cpu_and_the_loop_takes_it(tmp_path, mock_px4, start_app):
+    """The perception child runs at SCHED_IDLE with one native thread; with
+    loop.realtime_priority every thread of the app (MAVSDK's included) is SCHED_FIFO."""
+    rt = realtime_available()
+    app, lidar = start(tmp_path, mock_px4, start_app, {"realtime_priority": 5} if rt else None)
+    try:
+        children = [c for c in _children(app.proc.pid) if b"spawn_main" in _cmdline(c)]
+        assert len(children) == 1, children
+        child = children[0]
+        assert os.sched_getscheduler(child) == os.SCHED_IDLE
+        environ = Path(f"/proc/{child}/environ").read_bytes().split(b"\0")
+        assert b"OPENBLAS_NUM_THREADS=1" in environ
+        assert b"OMP_NUM_THREADS=1" in environ
+        if rt:
+            tids = [int(t) for t in os.listdir(f"/proc/{app.proc.pid}/task")]
+            policies = {t: os.sched_getscheduler(t) & ~os.SCHED_RESET_ON_FORK for t in tids}
+            fifo = [t for t, p in policies.items() if p == os.SCHED_FIFO]
+            # Every thread that existed when the loop started; executor threads started later
+            # for blocking commands may be normal.
+            assert len(fifo) >= len(tids) - 2, policies
+            assert os.sched_getscheduler(app.proc.pid) & ~os.SCHED_RESET_ON_FORK == os.SCHED_FIFO
+    finally:
+        lidar.stop()
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""

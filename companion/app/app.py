@@ -260,6 +260,7 @@ class CompanionApp:
                 voxel_m=pc.voxel_m,
                 window_m=pc.window_m,
                 obstacle_count=pc.obstacle_count,
+                cpu_policy=pc.cpu_policy,
             ),
             self.obstacles.publish,
         )
@@ -319,12 +320,21 @@ class CompanionApp:
 
     @staticmethod
     def _set_realtime(priority: int | None) -> None:
-        """SCHED_FIFO for the loop's thread only: MAVSDK's threads can then never delay a tick
-        (on 2 shared cores the normal scheduler wakes it up to ~1 ms late)."""
+        """SCHED_FIFO for every thread of the app, as systemd's CPUSchedulingPolicy would set.
+
+        The loop thread alone is not enough: MAVSDK sends the setpoint and delivers odometry
+        from threads of its own, and on 2 shared cores the normal scheduler woke those up to
+        2 ms late (period error p99 2.2 ms on the wire with the loop itself on time). It is
+        set once every thread is up (MAVSDK's, perception's receiver), because the flag that
+        keeps child processes (perception) at normal scheduling resets new threads too.
+        """
         if priority is None:
             return
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            policy = os.SCHED_FIFO | os.SCHED_RESET_ON_FORK
+            for tid in sorted(int(t) for t in os.listdir("/proc/self/task")):
+                with contextlib.suppress(ProcessLookupError):  # a thread that just ended
+                    os.sched_setscheduler(tid, policy, os.sched_param(priority))
             log.info("event=realtime policy=SCHED_FIFO priority=%d", priority)
         except (OSError, AttributeError) as exc:
             log.warning("event=realtime_unavailable priority=%d error=%s", priority, exc)

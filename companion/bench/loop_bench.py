@@ -55,7 +55,14 @@ def measure_rate(
     port = free_udp_port()
     # A real estimator's output is never bit-identical twice; without noise the hovering mock
     # settles to an exact equilibrium and real ticks would look like MAVSDK resends.
-    mock = MockPx4Process(tmp, port, "--odometry-noise-m", "0.002")
+    # With the app at SCHED_FIFO the mock gets it too, one step below: PX4 has a processor of
+    # its own, and on shared cores the rig must not measure the mock's starvation.
+    rt = (
+        ()
+        if realtime_priority is None
+        else ("--realtime-priority", str(max(1, realtime_priority - 1)))
+    )
+    mock = MockPx4Process(tmp, port, "--odometry-noise-m", "0.002", *rt)
     app = lidar = None
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     overrides: dict = {

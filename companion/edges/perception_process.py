@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing as mp
+import os
 import queue
 import threading
 import time
@@ -41,18 +42,39 @@ class PerceptionSettings:
     voxel_m: float
     window_m: float
     obstacle_count: int
+    cpu_policy: str = "idle"
+
+
+CPU_POLICIES = {"idle": os.SCHED_IDLE, "batch": os.SCHED_BATCH, "normal": os.SCHED_OTHER}
+
+
+def _set_cpu_policy(name: str) -> None:
+    """The map's share of the CPU, set before Zenoh starts its threads (they inherit it).
+
+    "idle" (the default): the map runs only on CPU the control loop leaves, because a waking
+    normal task preempts a SCHED_IDLE one at once. On 2 shared cores, at nice 5 the map's 10 ms
+    updates still made ticks up to 2.6 ms late (p99); at SCHED_IDLE 0.27 ms. On a saturated
+    machine the map then falls behind, perception goes stale, and the vehicle brakes to a
+    hover, which is the order of priorities we want.
+    """
+    try:
+        os.sched_setscheduler(0, CPU_POLICIES[name], os.sched_param(0))
+    except OSError as exc:
+        log.warning("event=perception_cpu_policy_unavailable policy=%s error=%s", name, exc)
+    if name != "normal":
+        with contextlib.suppress(OSError):
+            os.nice(5)
 
 
 def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
     """The child: Zenoh in, map, nearest points out (as plain arrays over the pipe)."""
-    import os
+    from ..native_threads import limit_native_threads
 
-    # One core for the map: Open3D's and BLAS' thread pools would otherwise spread over every
-    # core, including the one the control loop runs on.
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
-    with contextlib.suppress(OSError):
-        os.nice(5)
+    # One core for the map: Open3D's thread pool would otherwise spread over every core,
+    # including the one the control loop runs on. (numpy is loaded by now; the CLI limits
+    # OpenBLAS for the whole process tree before it is.)
+    limit_native_threads()
+    _set_cpu_policy(settings.cpu_policy)
     import zenoh
 
     from ..mapping.pointcloud import CloudFilter
