@@ -38,7 +38,7 @@ loop:
   max_consecutive_overruns: 5     # this many late ticks in a row: Hold
   stall_timeout_s: 0.25           # the watchdog thread commands Hold if no tick ends for this long
   phase_lock_offset_s: 0.0003     # ticks fall this long after odometry arrives (null: free-running)
-  realtime_priority: null         # SCHED_FIFO priority of the loop thread (needs CAP_SYS_NICE)
+  realtime_priority: null         # SCHED_FIFO for every app thread (needs CAP_SYS_NICE)
 
 px4:
   connection_url: "udpin://0.0.0.0:14540"   # SITL; on the Orin: serial:///dev/ttyTHS1:921600
