@@ -101,7 +101,6 @@ class OperatorSection(_Section):
 
     bind_address: str = "127.0.0.1"
     port: Annotated[StrictInt, Field(ge=0, le=65535)] = 0  # 0: no operator channel
-    command_timeout_s: Annotated[Num, Field(gt=0.0)] = 0.5
     max_speed_m_s: Annotated[Num, Field(gt=0.0, le=20.0)] = 3.0
     # Test drills only: lets {"cmd": "inject_stall", "seconds": s} block the loop.
     allow_fault_injection: StrictBool = False
@@ -136,6 +135,53 @@ class PerceptionSection(_Section):
     cpu_policy: Literal["idle", "batch", "normal"] = "idle"
 
 
+class AxisSection(_Section):
+    code: str  # evdev axis name, e.g. ABS_RY
+    sign: Literal[1.0, -1.0] = 1.0
+
+
+class JoystickSection(_Section):
+    """Mode 2: right stick horizontal velocity, left stick climb rate and yaw rate."""
+
+    device: str = ""  # /dev/input/eventN, or part of the device's name
+    forward: AxisSection = AxisSection(code="ABS_RY", sign=-1.0)
+    right: AxisSection = AxisSection(code="ABS_RX", sign=1.0)
+    climb: AxisSection = AxisSection(code="ABS_Y", sign=-1.0)
+    yaw: AxisSection = AxisSection(code="ABS_X", sign=1.0)
+    deadband: Annotated[Num, Field(ge=0.0, lt=1.0)] = 0.08
+    expo: Annotated[Num, Field(ge=0.0, le=1.0)] = 0.3
+    max_horizontal_m_s: Annotated[Num, Field(gt=0.0, le=20.0)] = 2.0
+    max_climb_m_s: Annotated[Num, Field(gt=0.0, le=5.0)] = 1.0
+    max_yaw_rate_rad_s: Annotated[Num, Field(gt=0.0, le=5.0)] = 1.0
+    deadman_button: str | None = "BTN_TR"
+    engage_button: str | None = None
+
+
+class TeleopZenohSection(_Section):
+    mode: Literal["peer", "client"] = "peer"
+    listen: list[str] = []
+    connect: list[str] = []
+    key: str = "companion/teleop"
+
+
+class TeleopSection(_Section):
+    """Where velocity commands come from, how they are smoothed, when they stop counting."""
+
+    source: Literal["operator", "zenoh", "joystick"] = "operator"
+    timeout_s: Annotated[Num, Field(gt=0.0, le=5.0)] = 0.5
+    max_accel_m_s2: Annotated[Num, Field(gt=0.0, le=20.0)] = 2.0
+    max_jerk_m_s3: Annotated[Num, Field(gt=0.0, le=200.0)] = 6.0
+    zenoh: TeleopZenohSection = TeleopZenohSection()
+    joystick: JoystickSection = JoystickSection()
+
+
+class FlightLogSection(_Section):
+    """The MCAP flight log (odometry, references, u_ref/u_safe, CBF values, obstacles, events)."""
+
+    directory: str = ""  # "" : no log
+    obstacle_rate_hz: Annotated[Num, Field(gt=0.0, le=100.0)] = 2.0
+
+
 class Settings(_Section):
     vehicle: VehicleSection = VehicleSection()
     cbf: CBFSection = CBFSection()
@@ -147,6 +193,8 @@ class Settings(_Section):
     operator: OperatorSection = OperatorSection()
     obstacles: ObstaclesSection = ObstaclesSection()
     perception: PerceptionSection = PerceptionSection()
+    teleop: TeleopSection = TeleopSection()
+    flight_log: FlightLogSection = FlightLogSection()
 
 
 class CoreParams(BaseModel):

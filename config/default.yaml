@@ -54,7 +54,6 @@ px4:
 operator:                         # local JSON-over-UDP channel: engage, velocity commands
   bind_address: 127.0.0.1
   port: 0                         # 0: disabled
-  command_timeout_s: 0.5          # no command for this long: hover
   max_speed_m_s: 3.0
   allow_fault_injection: false    # drills only: {"cmd": "inject_stall"} freezes the loop
 
@@ -79,3 +78,31 @@ perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel
   stale_timeout_s: 0.5            # no valid cloud for this long: brake to a hover and hold
   cpu_policy: idle                # idle: the map only gets CPU the loop leaves (it goes stale,
                                   # and the vehicle brakes, before it delays a tick); batch; normal
+
+teleop:                           # the operator's velocity commands
+  source: operator                # operator (the local UDP channel) | zenoh | joystick
+  timeout_s: 0.5                  # no command for this long: hover (the log says why)
+  max_accel_m_s2: 2.0             # the reference follows a stick step with these limits
+  max_jerk_m_s3: 6.0
+  zenoh:                          # source zenoh: JSON messages from the ground station
+    mode: peer
+    listen: []
+    connect: []
+    key: companion/teleop
+  joystick:                       # source joystick: evdev, mode 2
+    device: ""                    # /dev/input/eventN, or part of the device's name
+    forward: {code: ABS_RY, sign: -1.0}
+    right: {code: ABS_RX, sign: 1.0}
+    climb: {code: ABS_Y, sign: -1.0}
+    yaw: {code: ABS_X, sign: 1.0}
+    deadband: 0.08
+    expo: 0.3
+    max_horizontal_m_s: 2.0
+    max_climb_m_s: 1.0
+    max_yaw_rate_rad_s: 1.0
+    deadman_button: BTN_TR        # held to fly; released: hover. null: no dead-man
+    engage_button: null           # e.g. BTN_START: engage Offboard (engage: operator)
+
+flight_log:
+  directory: ""                   # MCAP flight logs go here ("" : none)
+  obstacle_rate_hz: 2.0

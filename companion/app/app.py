@@ -29,11 +29,14 @@ from ..core.frames import yaw_of
 from ..core.model import VehicleState
 from ..core.obstacles import ObstacleSet
 from ..core.thrust import ThrustInterface
+from ..edges.flight_log import FlightLog
 from ..edges.operator import OperatorChannel
 from ..edges.px4 import Px4Link
+from ..teleop.mapping import AxisBinding, StickMapping
 from . import state_machine as sm
 from .clock import DeadlineClock
 from .reference import VelocityReference
+from .teleop_input import TeleopInput
 
 log = logging.getLogger("companion.app")
 SPIN_S = 0.0004
@@ -92,11 +95,20 @@ class CompanionApp:
             s.px4.thrust_estimate_time_constant_s,
             4.0 if s.px4.adapt_hover_throttle else None,
         )
-        self.reference = VelocityReference(s.operator.max_speed_m_s)
+        self.reference = VelocityReference(
+            s.operator.max_speed_m_s,
+            max_accel_m_s2=s.teleop.max_accel_m_s2,
+            max_jerk_m_s3=s.teleop.max_jerk_m_s3,
+        )
         self.obstacles = ObstacleSource(s.obstacles.static_points_ned)
         self.operator = OperatorChannel(
             self.status, s.operator.allow_fault_injection, self.loop_stats
         )
+        self.teleop = TeleopInput(
+            s.teleop.source, s.teleop.timeout_s, self.operator, mapping=_stick_mapping(s)
+        )
+        self.flight_log: FlightLog | None = None
+        self._last_obstacle_log = -math.inf
         self.stats = LoopStats()
         self.period_s = params.control_period_s
         self.stop_event = asyncio.Event()
@@ -132,6 +144,8 @@ class CompanionApp:
             "perception_stale": self.perception_stale,
             "obstacles": self.obstacles.latest().count,
             "clouds": None if self.perception is None else self.perception.clouds,
+            "teleop": self.teleop.reason,
+            "flight_log": None if self.flight_log is None else str(self.flight_log.path),
         }
 
     def loop_stats(self, reset: bool) -> dict:
@@ -174,6 +188,10 @@ class CompanionApp:
             transport, _ = await loop.create_datagram_endpoint(
                 lambda: self.operator, local_addr=(op.bind_address, op.port)
             )
+        self._open_edges()
+        tasks = []
+        if self.teleop.joystick is not None:
+            tasks.append(loop.create_task(self.teleop.joystick.run(self.stop_event)))
         try:
             await self._connect()
             if self.settings.perception.enabled and not self.stop_event.is_set():
@@ -183,9 +201,29 @@ class CompanionApp:
                 await self._control_loop()
         finally:
             await self._shutdown()
+            for task in tasks:
+                task.cancel()
             if transport is not None:
                 transport.close()
         return self.exit_code
+
+    def _open_edges(self) -> None:
+        """The teleop source and the flight log; the loop only ever polls them."""
+        s = self.settings
+        if s.teleop.source == "zenoh":
+            from ..teleop.zenoh_link import TeleopSubscriber
+
+            z = s.teleop.zenoh
+            self.teleop.subscriber = TeleopSubscriber(z.mode, z.listen, z.connect, z.key)
+            log.info("event=teleop_source source=zenoh key=%s", z.key)
+        elif s.teleop.source == "joystick":
+            from ..teleop.joystick import Joystick
+
+            self.teleop.joystick = Joystick(s.teleop.joystick.device)
+            log.info("event=teleop_source source=joystick device=%r", s.teleop.joystick.device)
+        if s.flight_log.directory:
+            self.flight_log = FlightLog(s.flight_log.directory)
+            self.flight_log.event(time.monotonic(), "start", config_mode=self.mode.value)
 
     def _on_signal(self, sig: signal.Signals) -> None:
         log.warning("event=signal signal=%s state=%s", sig.name, self.state.value)
@@ -221,6 +259,11 @@ class CompanionApp:
         self._log_loop_summary()
         if self.perception is not None:
             self.perception.stop()
+        if self.teleop.subscriber is not None:
+            self.teleop.subscriber.close()
+        if self.flight_log is not None:
+            self.flight_log.event(time.monotonic(), "stop", fault=self.fault)
+            self.flight_log.close()
         self.link.close()
 
     def _log_loop_summary(self) -> None:
@@ -427,7 +470,7 @@ class CompanionApp:
             px4_in_air=status.landed_state == "IN_AIR",
             px4_hold=status.flight_mode == "HOLD",
             streaming_s=streaming_s,
-            engage_requested=self.operator.engage_requested,
+            engage_requested=self._joystick_engage(),
             fault=self.fault,
             engage_pending=self.engage_pending,
         )
@@ -442,6 +485,10 @@ class CompanionApp:
                 result.reason,
             )
             self._on_transition(self.state, result.state, odo)
+            if self.flight_log is not None:
+                self.flight_log.event(
+                    now, "state", old=self.state.value, new=result.state.value, reason=result.reason
+                )
             self.state = result.state
         self._act(result.action)
         if self.state in COMMANDING and fresh and odo is not None:
@@ -502,11 +549,8 @@ class CompanionApp:
         )
         # No fresh perception: ignore the operator and brake to a hover until clouds return.
         perception_ok = self._perception_fresh(now)
-        command = (
-            self.operator.fresh_command(now, self.settings.operator.command_timeout_s)
-            if in_control and perception_ok
-            else None
-        )
+        yaw = yaw_of(odo.R_body_to_ned)
+        command = self.teleop.command(now, yaw) if in_control and perception_ok else None
         ref = self.reference.update(odo.position_ned, command, dt)
         u_ref = reference_control(
             state, ref, params.controller, params.cbf.mass, params.cbf.g
@@ -519,10 +563,58 @@ class CompanionApp:
         self.link.send_rates_thrust(result.u_safe[:3], thrust.throttle)
         if in_control:
             self._adapt_hover(odo, thrust.throttle)
+        if self.flight_log is not None:
+            self._log_tick(now, odo, ref, command, result, thrust)
         # After the setpoint is out: handing the pose over wakes a queue-feeder thread.
         if self.perception is not None and odo.time_usec * 1e-6 > self._last_pose_stamp:
             self._last_pose_stamp = odo.time_usec * 1e-6
             self.perception.add_pose(self._last_pose_stamp, odo.position_ned, odo.R_body_to_ned)
+
+    def _joystick_engage(self) -> bool:
+        """The engage request: the local operator channel's, or the joystick button's."""
+        if self.teleop.take_engage():
+            log.info("event=engage_requested source=joystick")
+            self.operator.engage_requested = True
+        return self.operator.engage_requested
+
+    def _log_tick(self, now: float, odo, ref, command, result, thrust) -> None:
+        """After the setpoint has left: one /control message, the obstacles now and then."""
+        self.flight_log.put(
+            "/control",
+            now,
+            {
+                "t_s": now,
+                "state": self.state.value,
+                "position_ned_m": odo.position_ned.tolist(),
+                "velocity_ned_m_s": odo.velocity_ned.tolist(),
+                "R_body_to_ned": odo.R_body_to_ned.ravel().tolist(),
+                "reference_velocity_ned_m_s": (
+                    [0.0, 0.0, 0.0] if ref.velocity_ned is None else ref.velocity_ned.tolist()
+                ),
+                "command_velocity_ned_m_s": (
+                    None if command is None else command.velocity_ned.tolist()
+                ),
+                "u_ref": result.u_ref.tolist(),
+                "u_safe": result.u_safe.tolist(),
+                "throttle": thrust.throttle,
+                "thrust_estimate_n": self.thrust.thrust_estimate_n,
+                "h1": result.h1,
+                "h2": result.h2,
+                "nu0_min": result.nu0_min,
+                "nu1_min": result.nu1_min,
+                "nu2_min": result.nu2_min,
+                "active": list(result.active),
+                "relaxed": list(result.relaxed),
+                "solver_status": result.solver_status,
+                "compute_us": result.compute_time_s * 1e6,
+                "n_obstacles": result.n_obstacles,
+            },
+        )
+        rate = self.settings.flight_log.obstacle_rate_hz
+        if now - self._last_obstacle_log >= 1.0 / rate:
+            self._last_obstacle_log = now
+            points = self.obstacles.latest().points_ned
+            self.flight_log.put("/obstacles", now, {"t_s": now, "points_ned_m": points.tolist()})
 
     def _adapt_hover(self, odo, throttle: float) -> None:
         t = odo.received_s
@@ -536,6 +628,23 @@ class CompanionApp:
                 )
         self.last_velocity = odo.velocity_ned
         self.last_velocity_time = t
+
+
+def _stick_mapping(s) -> StickMapping:
+    j = s.teleop.joystick
+    return StickMapping(
+        forward=AxisBinding(j.forward.code, j.forward.sign),
+        right=AxisBinding(j.right.code, j.right.sign),
+        climb=AxisBinding(j.climb.code, j.climb.sign),
+        yaw=AxisBinding(j.yaw.code, j.yaw.sign),
+        deadband=j.deadband,
+        expo=j.expo,
+        max_horizontal_m_s=j.max_horizontal_m_s,
+        max_climb_m_s=j.max_climb_m_s,
+        max_yaw_rate_rad_s=j.max_yaw_rate_rad_s,
+        deadman_button=j.deadman_button,
+        engage_button=j.engage_button,
+    )
 
 
 async def run_app(params: CoreParams) -> int:

@@ -1,9 +1,15 @@
-"""Velocity commands (operator, script) to controller references, with an altitude hold.
+"""Velocity commands (operator, script) to smooth controller references, with an altitude hold.
 
-Horizontal: while a command is active only velocity is tracked (no position error, so no
-wind-up when the filter holds the vehicle back at a wall); when it stops, the vehicle holds
-where it was. Vertical: the hold altitude moves with the commanded climb rate, never more
-than ``max_altitude_lead_m`` from the vehicle.
+The command is a step; the reference is not. ``SmoothVelocity`` follows it with the
+acceleration and the jerk limited, so that a stick slammed to one side (or a lost link that
+drops the command to zero) becomes a reference the vehicle can fly, and the controller's
+feedforward (acceleration) is consistent with it.
+
+Horizontal: while the vehicle moves only velocity is tracked (no position error, so no
+wind-up when the filter holds the vehicle back at a wall); when the command stops and the
+smoothed velocity has come to rest, the vehicle holds where it is. Vertical: the hold
+altitude moves with the smoothed climb rate, never more than ``max_altitude_lead_m`` from
+the vehicle.
 """
 
 from __future__ import annotations
@@ -14,6 +20,8 @@ import numpy as np
 
 from ..core.controller import Reference
 
+AT_REST_M_S = 0.02
+
 
 @dataclass
 class VelocityCommand:
@@ -22,10 +30,49 @@ class VelocityCommand:
     received_s: float
 
 
+def _clip_norm(x: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(x))
+    return x if n <= limit else x * (limit / n)
+
+
+class SmoothVelocity:
+    """A velocity that follows a target with |a| <= max_accel and |da/dt| <= max_jerk."""
+
+    def __init__(
+        self, max_accel_m_s2: float, max_jerk_m_s3: float, time_constant_s: float = 0.35
+    ) -> None:
+        if min(max_accel_m_s2, max_jerk_m_s3, time_constant_s) <= 0:
+            raise ValueError("smoothing limits and time constant must be > 0")
+        self.max_accel = max_accel_m_s2
+        self.max_jerk = max_jerk_m_s3
+        self.tau = time_constant_s
+        self.velocity = np.zeros(3)
+        self.acceleration = np.zeros(3)
+
+    def reset(self) -> None:
+        self.velocity = np.zeros(3)
+        self.acceleration = np.zeros(3)
+
+    def step(self, target_ned: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        wanted = _clip_norm((target_ned - self.velocity) / self.tau, self.max_accel)
+        self.acceleration = self.acceleration + _clip_norm(
+            wanted - self.acceleration, self.max_jerk * dt_s
+        )
+        self.velocity = self.velocity + self.acceleration * dt_s
+        return self.velocity.copy(), self.acceleration.copy()
+
+
 class VelocityReference:
-    def __init__(self, max_speed_m_s: float, max_altitude_lead_m: float = 1.0) -> None:
+    def __init__(
+        self,
+        max_speed_m_s: float,
+        max_altitude_lead_m: float = 1.0,
+        max_accel_m_s2: float = 2.0,
+        max_jerk_m_s3: float = 6.0,
+    ) -> None:
         self.max_speed = max_speed_m_s
         self.max_lead = max_altitude_lead_m
+        self.smooth = SmoothVelocity(max_accel_m_s2, max_jerk_m_s3)
         self.anchor_ned: np.ndarray | None = None
         self.yaw_rad: float | None = None
         self.moving = False
@@ -37,35 +84,45 @@ class VelocityReference:
             self.anchor_ned[2] = altitude_ned_z
         self.yaw_rad = yaw_rad
         self.moving = False
+        self.smooth.reset()
 
     def update(
         self, position_ned: np.ndarray, command: VelocityCommand | None, dt_s: float
     ) -> Reference:
         if self.anchor_ned is None or self.yaw_rad is None:
             raise RuntimeError("VelocityReference.update before reset")
-        if command is None or not np.any(command.velocity_ned):
-            if self.moving:
+        target = np.zeros(3)
+        yaw_rate = 0.0
+        if command is not None:
+            target = np.asarray(command.velocity_ned, dtype=float).copy()
+            target[:2] = _clip_norm(target[:2], self.max_speed)
+            target[2] = float(np.clip(target[2], -self.max_speed, self.max_speed))
+            yaw_rate = command.yaw_rate_rad_s
+        v, a = self.smooth.step(target, dt_s)
+        self.yaw_rad += yaw_rate * dt_s
+        at_rest = not np.any(target) and float(np.linalg.norm(v)) < AT_REST_M_S
+        if at_rest:
+            if self.moving:  # it has just come to rest: hold here
                 self.anchor_ned[:2] = position_ned[:2]
                 self.moving = False
+                self.smooth.reset()
             return Reference(
-                position_ned=self.anchor_ned.copy(), velocity_ned=np.zeros(3), yaw_rad=self.yaw_rad
+                position_ned=self.anchor_ned.copy(),
+                velocity_ned=np.zeros(3),
+                yaw_rad=self.yaw_rad,
+                yaw_rate_rad_s=yaw_rate,
             )
-        v = np.asarray(command.velocity_ned, dtype=float).copy()
-        speed = float(np.linalg.norm(v[:2]))
-        if speed > self.max_speed:
-            v[:2] *= self.max_speed / speed
-        v[2] = float(np.clip(v[2], -self.max_speed, self.max_speed))
         self.moving = True
         self.anchor_ned[:2] = position_ned[:2]
         z = self.anchor_ned[2] + v[2] * dt_s
         self.anchor_ned[2] = float(
             np.clip(z, position_ned[2] - self.max_lead, position_ned[2] + self.max_lead)
         )
-        self.yaw_rad += command.yaw_rate_rad_s * dt_s
         return Reference(
             position_ned=self.anchor_ned.copy(),
             velocity_ned=v,
+            acceleration_ned=a,
             yaw_rad=self.yaw_rad,
-            yaw_rate_rad_s=command.yaw_rate_rad_s,
+            yaw_rate_rad_s=yaw_rate,
             position_axes=(False, False, True),
         )

@@ -1,0 +1,190 @@
+"""The flight log: MCAP with JSON messages and JSON schemas, which Foxglove opens as it is.
+
+Topics:
+  /control    every tick: state, odometry, reference, u_ref, u_safe, throttle, h1, h2, nu0-2,
+              active and relaxed constraints, solver status, compute time
+  /obstacles  the filter's obstacle set, at ``flight_log.obstacle_rate_hz``
+  /events     state changes, faults, teleop and perception changes (text)
+
+The loop only puts a tuple on a bounded queue (after the setpoint has left); a writer thread
+serialises, writes, and ends the chunk in progress and fsyncs at least once a second, so that
+a SIGKILL or a power cut loses at most the last second. A full queue drops messages and counts
+them rather than ever blocking the loop.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import queue
+import threading
+import time
+from pathlib import Path
+
+log = logging.getLogger("companion.flight_log")
+
+FLUSH_PERIOD_S = 1.0
+
+_NUM = {"type": "number"}
+_VEC3 = {"type": "array", "items": _NUM, "minItems": 3, "maxItems": 3}
+_VEC4 = {"type": "array", "items": _NUM, "minItems": 4, "maxItems": 4}
+SCHEMAS: dict[str, dict] = {
+    "/control": {
+        "title": "companion.Control",
+        "type": "object",
+        "properties": {
+            "t_s": _NUM,
+            "state": {"type": "string"},
+            "position_ned_m": _VEC3,
+            "velocity_ned_m_s": _VEC3,
+            "R_body_to_ned": {"type": "array", "items": _NUM},
+            "reference_velocity_ned_m_s": _VEC3,
+            "command_velocity_ned_m_s": {"type": ["array", "null"], "items": _NUM},
+            "u_ref": _VEC4,
+            "u_safe": _VEC4,
+            "throttle": _NUM,
+            "thrust_estimate_n": _NUM,
+            "h1": _NUM,
+            "h2": _NUM,
+            "nu0_min": _NUM,
+            "nu1_min": _NUM,
+            "nu2_min": _NUM,
+            "active": {"type": "array", "items": {"type": "string"}},
+            "relaxed": {"type": "array", "items": {"type": "string"}},
+            "solver_status": {"type": "string"},
+            "compute_us": _NUM,
+            "n_obstacles": {"type": "integer"},
+        },
+    },
+    "/obstacles": {
+        "title": "companion.Obstacles",
+        "type": "object",
+        "properties": {"t_s": _NUM, "points_ned_m": {"type": "array", "items": _VEC3}},
+    },
+    "/events": {
+        "title": "companion.Event",
+        "type": "object",
+        "properties": {"t_s": _NUM, "event": {"type": "string"}, "detail": {"type": "object"}},
+    },
+}
+
+
+def _finite_or_none(obj):
+    """JSON has no inf/NaN: an empty obstacle set's h1 = inf is written as null."""
+    if isinstance(obj, float):
+        return obj if obj == obj and abs(obj) != float("inf") else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite_or_none(v) for v in obj]
+    return obj
+
+
+class FlightLog:
+    def __init__(self, directory: str | Path, prefix: str = "flight", max_queue: int = 4096):
+        from mcap.writer import Writer
+
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+        self.path = self.directory / f"{prefix}-{stamp}-{os.getpid()}.mcap"
+        self._file = open(self.path, "wb")  # noqa: SIM115 - owned by the writer thread
+        self._writer = Writer(self._file, chunk_size=256 * 1024)
+        self._writer.start(profile="", library="companion")
+        self._channels: dict[str, int] = {}
+        for topic, schema in SCHEMAS.items():
+            schema_id = self._writer.register_schema(
+                name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
+            )
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="json", schema_id=schema_id
+            )
+        self._writer.flush()
+        self._queue: queue.Queue = queue.Queue(maxsize=max_queue)
+        self.dropped = 0
+        self.written = 0
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="flight-log", daemon=True)
+        self._thread.start()
+        log.info("event=flight_log_open path=%s", self.path)
+
+    def put(self, topic: str, t_s: float, message: dict) -> None:
+        """From the loop: never blocks; a full queue drops and counts."""
+        try:
+            self._queue.put_nowait((topic, t_s, message))
+        except queue.Full:
+            self.dropped += 1
+
+    def event(self, t_s: float, name: str, **detail) -> None:
+        self.put("/events", t_s, {"t_s": t_s, "event": name, "detail": detail})
+
+    def _run(self) -> None:
+        last_flush = time.monotonic()
+        while True:
+            try:
+                item = self._queue.get(timeout=0.2)
+            except queue.Empty:
+                item = None
+            if item is not None:
+                if item is _STOP:
+                    break
+                topic, t_s, message = item
+                data = json.dumps(_finite_or_none(message), separators=(",", ":")).encode()
+                ns = int(t_s * 1e9)
+                self._writer.add_message(self._channels[topic], ns, data, ns)
+                self.written += 1
+            now = time.monotonic()
+            if now - last_flush >= FLUSH_PERIOD_S:
+                self._flush()
+                last_flush = now
+        self._writer.finish()
+        self._file.flush()
+        with contextlib.suppress(OSError):
+            os.fsync(self._file.fileno())
+        self._file.close()
+
+    def _flush(self) -> None:
+        self._writer.flush()  # ends the chunk in progress: readable up to here
+        with contextlib.suppress(OSError):
+            os.fsync(self._file.fileno())
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put(_STOP)
+        self._thread.join(timeout_s)
+        log.info(
+            "event=flight_log_closed path=%s messages=%d dropped=%d",
+            self.path,
+            self.written,
+            self.dropped,
+        )
+
+
+_STOP = object()
+
+
+def read_log(path: str | Path) -> dict[str, list[dict]]:
+    """Every message of a flight log, by topic, in the order written.
+
+    Read as a stream from the start rather than through the summary at the end, so that a
+    log cut short (SIGKILL, power loss) reads up to its last complete chunk.
+    """
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+
+    out: dict[str, list[dict]] = {topic: [] for topic in SCHEMAS}
+    topics: dict[int, str] = {}
+    with open(path, "rb") as f:
+        try:
+            for record in StreamReader(f).records:
+                if isinstance(record, Channel):
+                    topics[record.id] = record.topic
+                elif isinstance(record, Message) and record.channel_id in topics:
+                    out.setdefault(topics[record.channel_id], []).append(json.loads(record.data))
+        except Exception as exc:  # a truncated tail: keep what was complete
+            log.warning("event=flight_log_truncated path=%s error=%s", path, exc)
+    return out

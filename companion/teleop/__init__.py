@@ -1,0 +1,1 @@
+"""Teleop: the operator's velocity commands, from a joystick (evdev) or over Zenoh."""

@@ -1,0 +1,77 @@
+"""Teleop over Zenoh: the ground station publishes, the vehicle polls the newest message.
+
+The vehicle's side never runs a Python callback on Zenoh's threads: the loop polls a ring
+channel of one (newest wins) once per tick, which costs microseconds and takes no GIL from it.
+Messages that do not decode are rejected, counted and logged at most once a second.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from ..edges.lidar_zenoh import zenoh_config
+from .message import TeleopDecodeError, TeleopMessage, decode_teleop
+
+log = logging.getLogger("companion.teleop")
+
+
+class TeleopSubscriber:
+    def __init__(self, mode: str, listen: list[str], connect: list[str], key: str) -> None:
+        import zenoh
+
+        self.session = zenoh.open(zenoh_config(mode, listen, connect))
+        self.subscriber = self.session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        self.key = key
+        self.received = 0
+        self.rejected = 0
+        self._last_log = 0.0
+
+    def poll(self) -> TeleopMessage | None:
+        """The newest valid message since the last poll, if any."""
+        sample = self.subscriber.try_recv()
+        if sample is None:
+            return None
+        try:
+            message = decode_teleop(sample.payload.to_bytes())
+        except TeleopDecodeError as exc:
+            self.rejected += 1
+            now = time.monotonic()
+            if now - self._last_log >= 1.0:
+                self._last_log = now
+                log.warning(
+                    "event=teleop_rejected key=%s error=%s rejected_total=%d",
+                    sample.key_expr,
+                    exc,
+                    self.rejected,
+                )
+            return None
+        self.received += 1
+        return message
+
+    def close(self) -> None:
+        self.session.close()
+
+
+class TeleopPublisher:
+    def __init__(self, mode: str, listen: list[str], connect: list[str], key: str) -> None:
+        import zenoh
+
+        self.session = zenoh.open(zenoh_config(mode, listen, connect))
+        self.publisher = self.session.declare_publisher(key)
+        self.seq = 0
+
+    def put(self, message: TeleopMessage) -> None:
+        self.seq += 1
+        self.publisher.put(
+            TeleopMessage(
+                message.velocity_m_s,
+                message.yaw_rate_rad_s,
+                message.frame,
+                message.enable,
+                self.seq,
+            ).encode()
+        )
+
+    def close(self) -> None:
+        self.session.close()
