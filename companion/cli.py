@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import sys
 from pathlib import Path
 
@@ -111,6 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
     mock.add_argument("--rate-time-constant-s", type=float, default=0.03)
     mock.add_argument("--motor-time-constant-s", type=float, default=0.02)
     mock.add_argument("--duration-s", type=float, default=None)
+    mock.add_argument("--start", type=float, nargs=2, default=(0.0, 0.0), metavar=("NORTH", "EAST"))
+    mock.add_argument("--start-yaw-deg", type=float, default=0.0)
     mock.add_argument("--nice", type=int, default=0, help="lower the mock's CPU priority")
     mock.add_argument(
         "--realtime-priority",
@@ -133,6 +136,29 @@ def build_parser() -> argparse.ArgumentParser:
         default=10,
         help="lower its CPU priority: on a test machine it shares the app's cores",
     )
+    sim = commands.add_parser(
+        "sim", help="fly a scenario: mock PX4, simulated LiDAR, scripted operator, the real app"
+    )
+    sim.add_argument("scenario", help="a built-in scenario (hallway, forest) or a YAML file")
+    sim.add_argument("--out", type=Path, default=None, help="output folder (default sim-results/)")
+    sim.add_argument("--no-filter", action="store_true", help="send u_ref unfiltered (compare)")
+    sim.add_argument("--duration-s", type=float, default=None, help="override the duration")
+    sim.add_argument("--no-figures", action="store_true")
+
+    plot = commands.add_parser("plot", help="draw the paper-style figures from a flight log")
+    plot.add_argument("log", type=Path, help="an MCAP flight log")
+    plot.add_argument("--out", type=Path, default=None, help="folder (default: the log's)")
+
+    teleop = commands.add_parser(
+        "teleop", help="ground tool: a local joystick published as teleop over Zenoh"
+    )
+    teleop.add_argument("--config", type=Path, default=None, help="joystick mapping (teleop:)")
+    teleop.add_argument("--device", default=None, help="/dev/input/eventN or part of a name")
+    teleop.add_argument("--key", default="companion/teleop")
+    teleop.add_argument("--connect", nargs="*", default=[], help="the vehicle's endpoints")
+    teleop.add_argument("--listen", nargs="*", default=[])
+    teleop.add_argument("--mode", choices=("peer", "client"), default="peer")
+    teleop.add_argument("--rate-hz", type=float, default=20.0)
     return parser
 
 
@@ -198,7 +224,62 @@ def main(argv: list[str] | None = None) -> int:
                 args.rate_hz,
             )
         return 0
+    if args.command == "sim":
+        return _sim(args)
+    if args.command == "plot":
+        return _plot(args)
+    if args.command == "teleop":
+        return _teleop(args)
     raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
+
+
+def _sim(args: argparse.Namespace) -> int:
+    import time
+
+    from .sim.run_sim import format_summary, run_scenario
+    from .sim.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.duration_s is not None:
+        scenario = scenario.with_changes(duration_s=args.duration_s)
+    out = args.out or Path("sim-results") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    summary = run_scenario(scenario, out, not args.no_filter, figures=not args.no_figures)
+    print(format_summary(summary))
+    print(f"  summary              {out / 'summary.json'}")
+    return 1 if summary["collision"] else 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from .analysis.plots import plot_log
+    from .edges.flight_log import read_log
+
+    if not args.log.is_file():
+        print(f"error: no flight log at {args.log}", file=sys.stderr)
+        return 2
+    try:
+        paths = plot_log(read_log(args.log), args.out or args.log.parent, args.log.stem)
+    except ValueError as exc:
+        print(f"error: {args.log}: {exc}", file=sys.stderr)
+        return 2
+    for p in paths:
+        print(p)
+    return 0
+
+
+def _teleop(args: argparse.Namespace) -> int:
+    import asyncio
+    import logging
+
+    from .teleop.ground import run_ground_teleop
+
+    logging.basicConfig(level="INFO", format="%(asctime)s %(levelname)s %(name)s %(message)s")
+    with contextlib.suppress(KeyboardInterrupt):
+        return asyncio.run(run_ground_teleop(args))
+    return 0
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -241,6 +322,8 @@ def _mock(args: argparse.Namespace) -> int:
         odometry_noise_m=args.odometry_noise_m,
         odometry_delay_s=args.odometry_delay_s,
         duration_s=args.duration_s,
+        start_north_east_m=tuple(args.start),
+        start_yaw_rad=math.radians(args.start_yaw_deg),
     )
     mock = MockPX4(config)
     import os

@@ -66,6 +66,10 @@ class FilterSection(_Section):
     thrust_limits_n: tuple[Num, Num] | None = None
     constraint_tolerance: Num = 1e-6
     max_qp_iterations: StrictInt = 4000
+    # Simulation only: false sends u_ref unfiltered (the filter still runs and is logged), for
+    # the "same runs without the filter" of `companion campaign`. The app refuses it unless
+    # the link is a simulator's (a udp URL on the loopback).
+    enabled: StrictBool = True
 
 
 class ControllerSection(_Section):
@@ -289,9 +293,18 @@ def core_params(settings: Settings) -> CoreParams:
         },
         errors,
     )
+    if not s.filter.enabled and not _is_loopback_udp(s.px4.connection_url):
+        errors.append(
+            f"filter.enabled = False: only allowed against a simulator on the loopback "
+            f"(px4.connection_url is {s.px4.connection_url!r})"
+        )
     if errors or cbf is None or filt is None or gains is None:
         raise ConfigError("\n".join(errors))
     return CoreParams(settings=settings, cbf=cbf, filter=filt, controller=gains)
+
+
+def _is_loopback_udp(url: str) -> bool:
+    return url.startswith(("udpin://127.0.0.1:", "udp://127.0.0.1:", "udpout://127.0.0.1:"))
 
 
 def _format_validation_error(exc: ValidationError) -> list[str]:

@@ -26,6 +26,7 @@ filter:                  # the QP (23)
   thrust_limits_n: null           # e.g. [2.0, 50.0] on the next commanded thrust
   constraint_tolerance: 1.0e-6    # the answer meets every kept constraint to this margin
   max_qp_iterations: 4000
+  enabled: true                   # false (simulation on the loopback only): u_ref unfiltered
 
 controller:              # geometric reference controller (10a)-(10c)
   K_x: [7.0, 7.0, 10.0]  # N/m per NED axis

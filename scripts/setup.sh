@@ -12,6 +12,12 @@ command -v "$PYTHON" >/dev/null 2>&1 || need_apt+=(python3)
 if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
   need_apt+=(libusb-1.0-0)
 fi
+# evdev (the joystick) compiles against the kernel's input headers and Python's.
+command -v gcc >/dev/null 2>&1 || need_apt+=(gcc)
+[ -f /usr/include/linux/input.h ] || need_apt+=(linux-libc-dev)
+if ! "$PYTHON" -c 'import os, sysconfig; assert os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h"))' >/dev/null 2>&1; then
+  need_apt+=(python3-dev)
+fi
 if ! "$PYTHON" -c 'import venv, ensurepip' >/dev/null 2>&1; then
   need_apt+=(python3-venv python3-pip)
 fi

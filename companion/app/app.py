@@ -108,6 +108,9 @@ class CompanionApp:
             s.teleop.source, s.teleop.timeout_s, self.operator, mapping=_stick_mapping(s)
         )
         self.flight_log: FlightLog | None = None
+        self.filter_enabled = s.filter.enabled
+        if not self.filter_enabled:
+            log.warning("event=filter_disabled reason=config (simulation only): u_ref is sent")
         self._last_obstacle_log = -math.inf
         self.stats = LoopStats()
         self.period_s = params.control_period_s
@@ -559,8 +562,9 @@ class CompanionApp:
         self.last_result = result
         if result.active:
             self.stats.filter_active_ticks += 1
-        thrust = self.thrust.command(float(result.u_safe[3]), dt)
-        self.link.send_rates_thrust(result.u_safe[:3], thrust.throttle)
+        u_sent = result.u_safe if self.filter_enabled else result.u_ref
+        thrust = self.thrust.command(float(u_sent[3]), dt)
+        self.link.send_rates_thrust(u_sent[:3], thrust.throttle)
         if in_control:
             self._adapt_hover(odo, thrust.throttle)
         if self.flight_log is not None:

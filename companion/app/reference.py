@@ -20,7 +20,7 @@ import numpy as np
 
 from ..core.controller import Reference
 
-AT_REST_M_S = 0.02
+AT_REST_M_S = 0.005  # below this the velocity reference snaps to 0 and the hold takes over
 
 
 @dataclass

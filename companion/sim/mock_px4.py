@@ -75,6 +75,8 @@ class MockConfig:
     takeoff_altitude_m: float = 2.5  # MIS_TAKEOFF_ALT
     setpoint_fresh_s: float = 0.5  # a stream older than this cannot enter OFFBOARD
     duration_s: float | None = None
+    start_north_east_m: tuple[float, float] = (0.0, 0.0)  # on the ground (NED z = 0)
+    start_yaw_rad: float = 0.0
 
 
 class MockPX4:
@@ -83,6 +85,10 @@ class MockPX4:
     def __init__(self, config: MockConfig) -> None:
         self.config = config
         self.physics = VehiclePhysics(config.vehicle)
+        north, east = config.start_north_east_m
+        self.physics.position_ned = np.array([north, east, 0.0])
+        half = config.start_yaw_rad / 2
+        self.physics.q = np.array([math.cos(half), 0.0, 0.0, math.sin(half)])
         self.link = mavutil.mavlink_connection(
             f"udpout:127.0.0.1:{config.mavlink_port}",
             source_system=1,
@@ -109,8 +115,8 @@ class MockPX4:
             "freeze_odometry": False,
             "refuse_arming": False,
         }
-        self.hold_target = np.zeros(3)
-        self.hold_yaw = 0.0
+        self.hold_target = self.physics.position_ned.copy()
+        self.hold_yaw = config.start_yaw_rad
         self.setpoint_time: float | None = None
         self.setpoint_rates = np.zeros(3)
         self.setpoint_throttle = 0.0

@@ -72,3 +72,14 @@ class Scene:
         )
         hits = self.raycasting.cast_rays(rays, nthreads=self.threads)
         return hits["t_hit"].numpy().astype(np.float64)
+
+    def distance(self, points_ned: np.ndarray) -> np.ndarray:
+        """Distance from each point to the nearest surface of the scene (metres)."""
+        query = o3d.core.Tensor(np.asarray(points_ned, dtype=np.float32).reshape(-1, 3))
+        return self.raycasting.compute_distance(query, nthreads=self.threads).numpy().astype(float)
+
+    def closest_point(self, point_ned: np.ndarray) -> np.ndarray:
+        """The point of the scene's surfaces nearest to ``point_ned``."""
+        query = o3d.core.Tensor(np.asarray(point_ned, dtype=np.float32).reshape(1, 3))
+        found = self.raycasting.compute_closest_points(query, nthreads=self.threads)
+        return found["points"].numpy().astype(float)[0]

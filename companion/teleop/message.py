@@ -50,7 +50,10 @@ class TeleopMessage:
 def _finite(value: object, name: str, limit: float) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise TeleopDecodeError(f"{name} must be a number, got {value!r}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer with hundreds of digits
+        raise TeleopDecodeError(f"{name} must be within +-{limit:g}") from None
     if not math.isfinite(x) or abs(x) > limit:
         raise TeleopDecodeError(f"{name} must be finite and within +-{limit:g}, got {value!r}")
     return x

@@ -1,0 +1,1 @@
+"""Flight-log analysis: the summary numbers and the paper-style figures, from any flight log."""

@@ -1,0 +1,69 @@
+"""The numbers of a flight: CBF minima, how much and how hard the filter intervened, how well
+the velocity command was tracked, from a flight log's /control messages (and, in simulation,
+the true distance to the scene)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+INTERVENTION_THRESHOLD = 1e-3  # ||u_safe - u_ref|| above this counts as an intervention
+
+
+def _min(values: list) -> float | None:
+    finite = [v for v in values if v is not None and math.isfinite(v)]
+    return min(finite) if finite else None
+
+
+def _percentiles(a: np.ndarray) -> dict:
+    if a.size == 0:
+        return {"mean": None, "p50": None, "p95": None, "max": None}
+    return {
+        "mean": float(a.mean()),
+        "p50": float(np.median(a)),
+        "p95": float(np.percentile(a, 95)),
+        "max": float(a.max()),
+    }
+
+
+def flying_ticks(control: list[dict], since_s: float = -math.inf) -> list[dict]:
+    return [m for m in control if m.get("state") == "flying" and m["t_s"] >= since_s]
+
+
+def intervention_norms(ticks: list[dict]) -> np.ndarray:
+    if not ticks:
+        return np.zeros(0)
+    u_safe = np.array([m["u_safe"] for m in ticks], dtype=float)
+    u_ref = np.array([m["u_ref"] for m in ticks], dtype=float)
+    return np.linalg.norm(u_safe - u_ref, axis=1)
+
+
+def velocity_errors(ticks: list[dict]) -> np.ndarray:
+    """||v - v_command|| on the ticks where a command was in force."""
+    rows = [
+        np.subtract(m["velocity_ned_m_s"], m["command_velocity_ned_m_s"])
+        for m in ticks
+        if m.get("command_velocity_ned_m_s") is not None
+    ]
+    return np.linalg.norm(np.array(rows), axis=1) if rows else np.zeros(0)
+
+
+def summarize_log(control: list[dict], since_s: float = -math.inf) -> dict:
+    ticks = flying_ticks(control, since_s)
+    norms = intervention_norms(ticks)
+    errors = velocity_errors(ticks)
+    return {
+        "ticks": len(ticks),
+        "duration_s": (ticks[-1]["t_s"] - ticks[0]["t_s"]) if ticks else 0.0,
+        "min_h1": _min([m.get("h1") for m in ticks]),
+        "min_h2": _min([m.get("h2") for m in ticks]),
+        "min_nu0": _min([m.get("nu0_min") for m in ticks]),
+        "min_nu1": _min([m.get("nu1_min") for m in ticks]),
+        "min_nu2": _min([m.get("nu2_min") for m in ticks]),
+        "intervention_share": float(np.mean(norms > INTERVENTION_THRESHOLD)) if norms.size else 0.0,
+        "intervention_norm": _percentiles(norms),
+        "velocity_error_m_s": _percentiles(errors),
+        "compute_us": _percentiles(np.array([m.get("compute_us", 0.0) for m in ticks])),
+        "relaxed_ticks": sum(1 for m in ticks if m.get("relaxed")),
+    }

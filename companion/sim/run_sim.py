@@ -1,0 +1,212 @@
+"""``companion sim SCENARIO``: the real application, unchanged, against the simulation.
+
+It starts the mocked PX4 (MAVLink over UDP), the simulated OS0-64 (Zenoh), a scripted
+operator that publishes teleop over Zenoh like a ground station, and the app with LiDAR
+perception and Zenoh teleop, exactly as on the vehicle. While it flies it samples the true
+pose from the mock and measures the true distance to the scene; at the end it reads the app's
+flight log and writes ``summary.json``, ``truth.csv`` and the figures into the output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.plots import plot_log
+from ..analysis.summary import summarize_log
+from ..edges.flight_log import read_log
+from ..teleop.zenoh_link import TeleopPublisher
+from .operators import ScriptedOperator
+from .processes import (
+    AppProcess,
+    MockPx4Process,
+    SimLidarProcess,
+    free_tcp_port,
+    free_udp_port,
+    wait_until,
+)
+from .scenario import Scenario
+from .scene import Scene
+
+TELEOP_KEY = "companion/teleop"
+HOVER_SPEED_M_S = 0.15  # "came to a hover": slower than this over the last HOVER_WINDOW_S
+HOVER_WINDOW_S = 3.0
+
+
+def _mock_args(s: Scenario) -> list[str]:
+    return [
+        "--mass-kg", str(s.truth.mass_kg),
+        "--hover-throttle", str(s.truth.hover_throttle),
+        "--wind", *(str(w) for w in s.wind_ned_m_s),
+        "--gust-std", str(s.gust_std_m_s),
+        "--start", *(str(c) for c in s.start.north_east_m),
+        "--start-yaw-deg", str(s.start.yaw_deg),
+        "--odometry-noise-m", "0.002",
+    ]  # fmt: skip
+
+
+def _app_overrides(s: Scenario, lidar_endpoint: str, teleop_endpoint: str, out: Path, filt: bool):
+    overrides: dict = {
+        "px4": {"takeoff_altitude_m": s.altitude_m},
+        "perception": {"enabled": True, "listen": [lidar_endpoint]},
+        "teleop": {"source": "zenoh", "zenoh": {"listen": [teleop_endpoint], "key": TELEOP_KEY}},
+        "flight_log": {"directory": str(out)},
+        "filter": {"enabled": filt},
+    }
+    for section, values in s.app.items():
+        overrides.setdefault(section, {}).update(values)
+    return overrides
+
+
+def run_scenario(
+    scenario: Scenario,
+    out_dir: str | Path,
+    filter_enabled: bool = True,
+    progress: Callable[[str], None] | None = print,
+    figures: bool = True,
+) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda _msg: None)
+    scene = Scene(scenario.scene, threads=1)
+    operator = ScriptedOperator(scenario.operator, scene)
+    mavlink_port = free_udp_port()
+    mock = MockPx4Process(out, mavlink_port, *_mock_args(scenario))
+    app = lidar = publisher = None
+    truth: list[tuple[float, float, float, float, float, float, float, float]] = []
+    collided_at: float | None = None
+    try:
+        lidar_endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+        teleop_endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+        app = AppProcess(
+            out,
+            mavlink_port,
+            _app_overrides(scenario, lidar_endpoint, teleop_endpoint, out, filter_enabled),
+        )
+        lidar = SimLidarProcess(out, {"objects": scenario.scene}, mock.control_port, lidar_endpoint)
+        publisher = TeleopPublisher("peer", [], [teleop_endpoint], TELEOP_KEY)
+        say(f"{scenario.name}: taking off (filter {'on' if filter_enabled else 'OFF'}) ...")
+        wait_until(lambda: app.status()["state"] == "flying", 90, "the app to fly")
+        wait_until(lambda: (app.status()["clouds"] or 0) > 3, 30, "LiDAR clouds to arrive")
+        app.request({"cmd": "loop_stats", "reset": True})
+        start = time.monotonic()
+        period = 1.0 / scenario.operator.rate_hz
+        next_tick, next_report = start, start
+        while (now := time.monotonic()) - start < scenario.duration_s:
+            status = mock.status()
+            p = np.array(status["position_ned"])
+            v = np.array(status["velocity_ned"])
+            d = float(scene.distance(p)[0])
+            truth.append((now, *p, *v, d))
+            if d < scenario.vehicle_radius_m and collided_at is None:
+                collided_at = now - start
+                say(f"  COLLISION at t={collided_at:.1f} s: {d:.2f} m from a surface")
+            message = operator.command(now - start, p)
+            if message is not None:
+                publisher.put(message)
+            if now >= next_report:
+                next_report += 1.0
+                a = app.status()
+                say(
+                    f"  t={now - start:5.1f}s pos=({p[0]:6.2f},{p[1]:6.2f},{p[2]:6.2f}) "
+                    f"|v|={np.linalg.norm(v):4.2f} m/s dist={d:5.2f} m "
+                    f"min={min(t[-1] for t in truth):5.2f} m {a['state']} {operator.phase}"
+                )
+            if collided_at is not None and now - start > collided_at + 1.0:
+                break  # no collision physics in the mock: the rest would mean nothing
+            next_tick += period
+            time.sleep(max(0.0, next_tick - time.monotonic()))
+        loop = app.request({"cmd": "loop_stats"})
+        log_path = Path(app.status()["flight_log"])
+    finally:
+        if publisher is not None:
+            publisher.close()
+        if lidar is not None:
+            lidar.stop()
+        if app is not None:
+            app.stop()  # SIGTERM: Hold, then the flight log is closed
+        mock.stop()
+    summary = _summary(scenario, truth, log_path, start, loop, collided_at, filter_enabled)
+    np.savetxt(
+        out / "truth.csv",
+        np.array(truth),
+        delimiter=",",
+        header="t_s,north_m,east_m,down_m,v_north_m_s,v_east_m_s,v_down_m_s,distance_m",
+    )
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    if figures:
+        summary["figures"] = [str(p) for p in plot_log(read_log(log_path), out, scenario.name)]
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def _summary(scenario, truth, log_path, start, loop, collided_at, filter_enabled) -> dict:
+    t = np.array(truth)
+    log = read_log(log_path)
+    flight = summarize_log(log["/control"], since_s=start)
+    hover = None
+    if t.size:
+        recent = t[t[:, 0] >= t[-1, 0] - HOVER_WINDOW_S]
+        hover_speed = float(np.linalg.norm(recent[:, 4:7], axis=1).max())
+        hover = {"max_speed_last_s_m_s": hover_speed, "hovering": hover_speed < HOVER_SPEED_M_S}
+    min_distance = float(t[:, 7].min()) if t.size else math.nan
+    return {
+        "scenario": scenario.name,
+        "filter_enabled": filter_enabled,
+        "collision": collided_at is not None,
+        "collision_time_s": collided_at,
+        "min_distance_m": min_distance,
+        "vehicle_radius_m": scenario.vehicle_radius_m,
+        "eps_m": 0.5,
+        "final_position_ned_m": t[-1, 1:4].tolist() if t.size else None,
+        "hover_at_end": hover,
+        **flight,
+        "loop": {
+            "lateness_us": loop.get("lateness_us"),
+            "compute_us": loop.get("compute_us"),
+            "overruns": loop.get("overruns"),
+            "cpu_share": loop.get("cpu_share"),
+        },
+        "flight_log": str(log_path),
+    }
+
+
+def format_summary(summary: dict) -> str:
+    def f(x, spec=".3f"):
+        return "n/a" if x is None else format(x, spec)
+
+    iv, ve = summary["intervention_norm"], summary["velocity_error_m_s"]
+    lines = [
+        f"Scenario {summary['scenario']} (filter {'on' if summary['filter_enabled'] else 'OFF'}):",
+        f"  collision            {'YES' if summary['collision'] else 'no'}",
+        f"  min distance         {f(summary['min_distance_m'])} m to a surface "
+        f"(eps {summary['eps_m']} m, vehicle radius {summary['vehicle_radius_m']} m)",
+        f"  min h1 / h2          {f(summary['min_h1'])} / {f(summary['min_h2'])}",
+        f"  min nu0 / nu1 / nu2  {f(summary['min_nu0'])} / {f(summary['min_nu1'])} / "
+        f"{f(summary['min_nu2'])}",
+        f"  filter intervened    {100 * summary['intervention_share']:.1f}% of ticks; "
+        f"||u_safe - u_ref|| p50 {f(iv['p50'])}, p95 {f(iv['p95'])}, max {f(iv['max'])}",
+        f"  velocity error       mean {f(ve['mean'])}, p95 {f(ve['p95'])} m/s",
+    ]
+    hover = summary.get("hover_at_end")
+    if hover:
+        lines.append(
+            f"  at the end           max speed over the last {HOVER_WINDOW_S:g} s "
+            f"{hover['max_speed_last_s_m_s']:.2f} m/s "
+            f"({'hovering' if hover['hovering'] else 'moving'})"
+        )
+    late = (summary["loop"].get("lateness_us") or {}).get("p99")
+    comp = (summary["loop"].get("compute_us") or {}).get("p99")
+    lines.append(
+        f"  loop                 tick lateness p99 {f(late, '.0f')} us, "
+        f"compute p99 {f(comp, '.0f')} us, overruns {summary['loop'].get('overruns')}"
+    )
+    lines.append(f"  flight log           {summary['flight_log']}")
+    for fig in summary.get("figures", []):
+        lines.append(f"  figure               {fig}")
+    return "\n".join(lines)

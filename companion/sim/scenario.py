@@ -1,0 +1,93 @@
+"""Scenario files: the scene, the start pose, the operator, the duration, wind and model
+mismatch. ``hallway`` (experiment A) and ``forest`` (experiment B) are built in
+(``companion/sim/scenarios/``); any YAML file with the same keys is a scenario too.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+BUILT_IN = Path(__file__).resolve().parent / "scenarios"
+
+Vec3 = tuple[float, float, float]
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class StartSpec(_Spec):
+    north_east_m: tuple[float, float] = (0.0, 0.0)
+    yaw_deg: float = 0.0
+
+
+class OperatorSpec(_Spec):
+    """constant: one NED velocity throughout (experiment A). adversarial: steers at the
+    nearest obstacle surface, then the ground, then the ceiling, switching every
+    ``switch_s`` (experiment B). none: no teleop at all (the vehicle must hover)."""
+
+    type: Literal["constant", "adversarial", "none"] = "constant"
+    velocity_ned_m_s: Vec3 = (1.0, 0.0, 0.0)
+    speed_m_s: Annotated[float, Field(gt=0.0, le=10.0)] = 1.5
+    switch_s: Annotated[float, Field(gt=0.0)] = 6.0
+    rate_hz: Annotated[float, Field(gt=0.0, le=100.0)] = 20.0
+
+
+class TruthSpec(_Spec):
+    """The simulated vehicle's truth, which the app does not know (model mismatch)."""
+
+    mass_kg: Annotated[float, Field(gt=0.0)] = 2.58
+    hover_throttle: Annotated[float, Field(gt=0.05, lt=0.95)] = 0.5
+
+
+class Scenario(_Spec):
+    name: str
+    description: str = ""
+    duration_s: Annotated[float, Field(gt=0.0, le=3600.0)]
+    altitude_m: Annotated[float, Field(gt=0.2, le=50.0)] = 1.3
+    start: StartSpec = StartSpec()
+    operator: OperatorSpec = OperatorSpec()
+    wind_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
+    gust_std_m_s: Annotated[float, Field(ge=0.0)] = 0.0
+    truth: TruthSpec = TruthSpec()
+    vehicle_radius_m: Annotated[float, Field(gt=0.0)] = 0.25  # closer to a surface: collision
+    expect_hover_at_end: bool = False
+    scene: list[dict]
+    app: dict = {}  # overrides of the app's configuration, section by section
+    seed: int = 0
+
+    def with_changes(self, **changes) -> Scenario:
+        return self.model_copy(update=changes)
+
+
+class ScenarioError(ValueError):
+    pass
+
+
+def built_in_names() -> list[str]:
+    return sorted(p.stem for p in BUILT_IN.glob("*.yaml"))
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    path = Path(name_or_path)
+    if not path.is_file():
+        path = BUILT_IN / f"{name_or_path}.yaml"
+    if not path.is_file():
+        raise ScenarioError(
+            f"no scenario {name_or_path!r}: not a file, and the built-in ones are "
+            f"{', '.join(built_in_names())}"
+        )
+    try:
+        data = yaml.safe_load(path.read_text())
+        return Scenario.model_validate(data)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{path}: not YAML: {exc}") from None
+    except ValidationError as exc:
+        problems = "; ".join(
+            f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors()
+        )
+        raise ScenarioError(f"{path}: {problems}") from None

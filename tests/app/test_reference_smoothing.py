@@ -1,0 +1,75 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from companion.app.reference import (
+    AT_REST_M_S,
+    SmoothVelocity,
+    VelocityCommand,
+    VelocityReference,
+)
+
+DT = 0.01
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-1, 1)), min_size=1, max_size=6
+    ),
+    st.floats(0.5, 5.0),
+    st.floats(1.0, 20.0),
+)
+def test_acceleration_and_jerk_stay_within_their_limits(targets, max_accel, max_jerk) -> None:
+    s = SmoothVelocity(max_accel, max_jerk)
+    previous_a = np.zeros(3)
+    for target in targets:  # steps, as a stick slammed from one side to the other
+        for _ in range(80):
+            _v, a = s.step(np.array(target), DT)
+            assert np.linalg.norm(a) <= max_accel + 1e-9
+            assert np.linalg.norm(a - previous_a) <= max_jerk * DT + 1e-9
+            previous_a = a
+
+
+def test_it_reaches_the_command_and_comes_back_to_rest() -> None:
+    s = SmoothVelocity(2.0, 6.0)
+    for _ in range(400):
+        v, _a = s.step(np.array([1.0, 0.0, 0.0]), DT)
+    assert v == pytest.approx([1.0, 0.0, 0.0], abs=0.01)
+    for _ in range(400):
+        v, _a = s.step(np.zeros(3), DT)
+    assert np.linalg.norm(v) < 0.01
+
+
+def test_a_lost_command_brakes_smoothly_then_holds_where_it_stopped() -> None:
+    ref = VelocityReference(3.0, max_accel_m_s2=2.0, max_jerk_m_s3=6.0)
+    x = np.array([0.0, 0.0, -1.3])
+    ref.reset(x, 0.0, None)
+    for _ in range(300):
+        r = ref.update(x, VelocityCommand(np.array([1.5, 0.0, 0.0]), 0.0, 0.0), DT)
+        x = x + r.velocity_ned * DT
+    assert r.position_axes == (False, False, True)  # velocity flown, altitude held
+    speeds = []
+    for _ in range(300):
+        r = ref.update(x, None, DT)  # the command is gone
+        speeds.append(float(np.linalg.norm(r.velocity_ned)))
+        x = x + r.velocity_ned * DT
+    decel = -np.diff(speeds) / DT
+    snap = int(np.argmax(np.array(speeds) == 0.0))  # where the hold takes over
+    assert decel[: snap - 1].max() <= 2.0 + 1e-6  # no step to zero...
+    assert speeds[snap - 1] <= AT_REST_M_S + 2.0 * DT  # ...but the last sliver of speed
+    assert speeds[-1] == 0.0
+    assert r.position_axes == (True, True, True)
+    assert r.position_ned[:2] == pytest.approx(x[:2], abs=0.02)  # holds where it came to rest
+
+
+def test_altitude_hold_moves_with_the_climb_command_within_its_lead() -> None:
+    ref = VelocityReference(3.0, max_altitude_lead_m=1.0)
+    x = np.array([0.0, 0.0, -1.3])
+    ref.reset(x, 0.0, None)
+    for _ in range(500):  # a climb command while the vehicle does not move (held back)
+        r = ref.update(x, VelocityCommand(np.array([0.0, 0.0, -1.0]), 0.0, 0.0), DT)
+    assert r.position_ned[2] == pytest.approx(-2.3)
