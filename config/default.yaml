@@ -79,6 +79,8 @@ perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel
   stale_timeout_s: 0.5            # no valid cloud for this long: brake to a hover and hold
   cpu_policy: idle                # idle: the map only gets CPU the loop leaves (it goes stale,
                                   # and the vehicle brakes, before it delays a tick); batch; normal
+  blind_cone_half_fov_deg: 45.0   # half the vertical FOV: surfaces seen at the edge of the blind
+                                  # cones above/below are assumed to continue across them
 
 teleop:                           # the operator's velocity commands
   source: operator                # operator (the local UDP channel) | zenoh | joystick

@@ -307,6 +307,7 @@ class CompanionApp:
                 window_m=pc.window_m,
                 obstacle_count=pc.obstacle_count,
                 cpu_policy=pc.cpu_policy,
+                blind_cone_half_fov_deg=pc.blind_cone_half_fov_deg,
             ),
             self.obstacles.publish,
         )

@@ -52,12 +52,22 @@ class ThrustInterface:
         return clipped, clipped != raw
 
     def command(self, tau_n_s: float, dt_s: float) -> ThrustCommand:
-        """The thrust sent this tick, ``T_est + tau dt``, and T_est's update toward it."""
-        thrust = self.thrust_estimate_n + tau_n_s * dt_s
+        """The thrust sent this tick, and T_est's update toward it.
+
+        T_est is the previous commands low-passed (the paper, Sec. V), i.e. a first-order
+        model of how thrust follows a command. Sent as it is, ``T_est + tau dt`` makes that
+        modelled thrust move by only ``a tau dt`` per tick (a = dt / time constant): at
+        100 Hz with 0.05 s, a fifth of the thrust rate the filter asked for, so the barrier's
+        braking in thrust came five times too slowly (the forest scenario flew into the
+        canopy). The command leads by ``tau dt / a`` instead, so that the modelled thrust
+        rate is exactly tau, as model (9) assumes; with a time constant of one tick or less
+        this is ``T_est + tau dt``.
+        """
+        a = min(dt_s / self.tau_est_s, 1.0)
+        thrust = self.thrust_estimate_n + tau_n_s * dt_s / a
         throttle, saturated = self.throttle_of(thrust)
         # What PX4 can actually deliver is the clipped command: estimate from that.
         delivered = throttle * self.mass_kg * self.g / self.hover_throttle
-        a = min(dt_s / self.tau_est_s, 1.0)
         self.thrust_estimate_n += a * (delivered - self.thrust_estimate_n)
         return ThrustCommand(thrust, throttle, saturated)
 

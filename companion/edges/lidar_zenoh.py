@@ -20,9 +20,10 @@ import numpy as np
 import zenoh
 
 from ..core.obstacles import ObstacleSet
+from ..mapping.blind_cone import blind_cone_points
 from ..mapping.pointcloud import CloudDecodeError, CloudFilter, decode_pointcloud2
 from ..mapping.transform import Extrinsics, PoseHistory, sensor_to_world
-from ..mapping.voxel_map import MapConfig, VoxelMap
+from ..mapping.voxel_map import MapConfig, VoxelMap, nearest_points
 
 log = logging.getLogger("companion.lidar")
 
@@ -58,6 +59,7 @@ class PerceptionWorker:
         cloud_filter: CloudFilter,
         map_config: MapConfig,
         obstacle_count: int,
+        blind_cone_half_fov_rad: float | None = None,
     ) -> None:
         self.subscriber = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
         self.poses = poses
@@ -68,6 +70,7 @@ class PerceptionWorker:
         self.filter = cloud_filter
         self.map = VoxelMap(map_config)
         self.count = obstacle_count
+        self.blind_cone_half_fov_rad = blind_cone_half_fov_rad
         self.stats = PerceptionStats()
         self._stop = False
         self._last_log = 0.0
@@ -122,8 +125,12 @@ class PerceptionWorker:
         R_ws = R @ self.extrinsics.R_body_sensor
         origin = R @ self.extrinsics.t_body_sensor_m + position
         self.map.integrate(world, origin, R_ws, cloud.ranges_m, cloud.points_image)
-        here = self.vehicle_position()
-        nearest = self.map.nearest(position if here is None else here, self.count)
+        here = position if self.vehicle_position() is None else self.vehicle_position()
+        occupied = self.map.occupied_centers()
+        if self.blind_cone_half_fov_rad is not None:
+            virtual = blind_cone_points(occupied, here, self.blind_cone_half_fov_rad)
+            occupied = np.vstack((occupied, virtual))
+        nearest = nearest_points(occupied, here, self.count)
         obstacles = ObstacleSet.from_points(nearest, stamp_s=time.monotonic())
         self.publish(obstacles)
         self.stats.clouds += 1

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import multiprocessing as mp
 import os
 import queue
@@ -43,6 +44,7 @@ class PerceptionSettings:
     window_m: float
     obstacle_count: int
     cpu_policy: str = "idle"
+    blind_cone_half_fov_deg: float | None = 45.0
 
 
 CPU_POLICIES = {"idle": os.SCHED_IDLE, "batch": os.SCHED_BATCH, "normal": os.SCHED_OTHER}
@@ -100,6 +102,7 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
         CloudFilter(s.min_range_m, s.max_range_m, s.self_box_min_m, s.self_box_max_m),
         MapConfig(voxel_m=s.voxel_m, window_m=s.window_m),
         s.obstacle_count,
+        None if s.blind_cone_half_fov_deg is None else math.radians(s.blind_cone_half_fov_deg),
     )
 
     def take_poses() -> None:

@@ -165,8 +165,12 @@ class VoxelMap:
 
     def nearest(self, position_ned: np.ndarray, count: int) -> np.ndarray:
         """The ``count`` occupied voxel centres closest to ``position_ned``."""
-        centers = self.occupied_centers()
-        if centers.shape[0] <= count:
-            return centers
-        d = np.einsum("ij,ij->i", centers - position_ned, centers - position_ned)
-        return centers[np.argpartition(d, count)[:count]]
+        return nearest_points(self.occupied_centers(), position_ned, count)
+
+
+def nearest_points(points: np.ndarray, position_ned: np.ndarray, count: int) -> np.ndarray:
+    """The ``count`` rows of ``points`` closest to ``position_ned``."""
+    if points.shape[0] <= count:
+        return points
+    d = np.einsum("ij,ij->i", points - position_ned, points - position_ned)
+    return points[np.argpartition(d, count)[:count]]

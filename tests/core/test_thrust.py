@@ -26,12 +26,23 @@ def test_saturation_is_reported_and_t_est_follows_what_was_deliverable():
     assert cmd.throttle == 0.0
 
 
-def test_command_is_t_est_plus_tau_dt():
-    t = ThrustInterface(M, G, 0.5)
+def test_command_with_a_one_tick_estimate_is_t_est_plus_tau_dt():
+    t = ThrustInterface(M, G, 0.5, estimate_time_constant_s=0.01)
     t.reset(20.0)
     cmd = t.command(100.0, 0.01)
     assert cmd.thrust_n == pytest.approx(21.0)
     assert cmd.throttle == pytest.approx(0.5 * 21.0 / (M * G))
+
+
+@pytest.mark.parametrize("time_constant_s", [0.01, 0.03, 0.05, 0.2])
+def test_the_modelled_thrust_moves_at_the_commanded_rate(time_constant_s):
+    """Model (9) has T' = tau: whatever the estimate's time constant, T_est must move by
+    tau dt per tick (the command leads it), not a fraction of that."""
+    t = ThrustInterface(M, G, 0.5, estimate_time_constant_s=time_constant_s)
+    t.reset(20.0)
+    for _ in range(50):
+        t.command(40.0, 0.01)
+    assert t.thrust_estimate_n == pytest.approx(20.0 + 40.0 * 0.5)
 
 
 def test_adaptation_finds_the_true_hover_throttle():

@@ -1,0 +1,45 @@
+"""The paper's experiments end to end: the real app over MAVLink and Zenoh, the simulated
+LiDAR, a scripted operator publishing teleop over Zenoh; the truth comes from the mock."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from companion.analysis.plots import plot_log
+from companion.edges.flight_log import read_log
+from companion.sim.run_sim import run_scenario
+from companion.sim.scenario import load_scenario
+
+EPS_M = 0.5
+
+
+def test_hallway_reaches_the_dead_end_and_hovers_with_no_collision(tmp_path) -> None:
+    s = run_scenario(load_scenario("hallway"), tmp_path, progress=None, figures=False)
+    assert not s["collision"]
+    assert s["min_distance_m"] >= EPS_M
+    assert s["final_position_ned_m"][0] > 15.0  # it went down the hallway...
+    assert s["hover_at_end"]["hovering"]  # ...and hovers at the dead end
+    assert s["min_nu0"] > 0.0
+    assert s["intervention_share"] > 0.1  # the filter did the work
+    # The log round-trips into the figures.
+    log = read_log(s["flight_log"])
+    assert len(log["/control"]) > 1000
+    assert log["/obstacles"]
+    paths = plot_log(log, tmp_path / "figures", "hallway")
+    assert all(p.stat().st_size > 10_000 for p in paths)
+
+
+def test_the_adversary_in_the_forest_cannot_make_it_collide(tmp_path) -> None:
+    s = run_scenario(load_scenario("forest"), tmp_path, progress=None, figures=False)
+    assert not s["collision"], s
+    assert s["min_distance_m"] >= EPS_M - 0.1  # wind, gusts and mass mismatch: a margin
+    assert s["min_nu0"] > -0.1
+
+
+def test_without_the_filter_the_same_operator_collides(tmp_path) -> None:
+    wall = load_scenario("hallway").with_changes(duration_s=14.0, expect_hover_at_end=False)
+    s = run_scenario(wall, tmp_path, filter_enabled=False, progress=None, figures=False)
+    assert s["collision"]
+    assert s["min_distance_m"] < 0.25
+    truth = np.loadtxt(tmp_path / "truth.csv", delimiter=",")
+    assert truth.shape[1] == 8

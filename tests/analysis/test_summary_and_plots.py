@@ -1,0 +1,59 @@
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from companion.analysis.plots import plot_log
+from companion.analysis.summary import summarize_log
+
+
+def _tick(t: float, state: str = "flying", h1: float = 1.0, deviation: float = 0.0) -> dict:
+    return {
+        "t_s": t,
+        "state": state,
+        "position_ned_m": [t, 0.0, -1.3],
+        "velocity_ned_m_s": [0.8, 0.0, 0.0],
+        "command_velocity_ned_m_s": [1.0, 0.0, 0.0],
+        "u_ref": [0.0, 0.0, 0.0, 0.0],
+        "u_safe": [deviation, 0.0, 0.0, 0.0],
+        "h1": h1,
+        "h2": 10.0,
+        "nu0_min": 2.0 - t,
+        "nu1_min": 3.0,
+        "nu2_min": 4.0,
+        "compute_us": 100.0,
+        "relaxed": [],
+    }
+
+
+def test_summary_numbers() -> None:
+    control = [_tick(0.0, state="engaging", h1=-5.0)]
+    control += [_tick(0.01 * i, h1=None if i == 1 else 1.0 - 0.01 * i) for i in range(1, 101)]
+    control[50]["u_safe"] = [0.5, 0.0, 0.0, 0.0]
+    s = summarize_log(control)
+    assert s["ticks"] == 100  # the engaging tick is not flight
+    assert s["min_h1"] == pytest.approx(0.0)  # None (an empty set's inf) is skipped
+    assert s["min_nu0"] == pytest.approx(1.0)
+    assert s["intervention_share"] == pytest.approx(0.01)
+    assert s["intervention_norm"]["max"] == pytest.approx(0.5)
+    assert s["velocity_error_m_s"]["mean"] == pytest.approx(0.2)
+    assert summarize_log(control, since_s=0.5)["ticks"] == 51
+    assert math.isclose(summarize_log([])["intervention_share"], 0.0)
+
+
+def test_plots_from_a_log(tmp_path) -> None:
+    log = {
+        "/control": [_tick(0.01 * i, deviation=0.01 * i) for i in range(200)],
+        "/obstacles": [{"t_s": 0.0, "points_ned_m": [[1.0, 1.0, -1.3], [2.0, -1.0, -1.2]]}],
+    }
+    paths = plot_log(log, tmp_path, "test")
+    assert [p.name for p in paths] == ["path.png", "constraints.png"]
+    for p in paths:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert p.stat().st_size > 10_000
+
+
+def test_a_log_without_flight_is_refused(tmp_path) -> None:
+    with pytest.raises(ValueError, match="nothing to plot"):
+        plot_log({"/control": [_tick(0.0, state="connecting")]}, tmp_path)
