@@ -10,7 +10,10 @@ footprint directly above (below) the vehicle at the height of the nearest such v
 points would not do: the composite barrier is a soft minimum, and a handful of points above
 weighs little against hundreds of ground points the vehicle is climbing away from.
 
-Conservative on purpose: a branch seen at the cone's edge also stops a climb beneath it.
+Above only, by default: the ground below was in view while the vehicle flew towards where
+it is, and filling the lower cone as well made the hallway scenario climb away from its own
+floor (1.3 m to 2.5 m) and stall. Conservative on purpose: a branch seen at the cone's edge
+also stops a climb beneath it.
 Elevation is measured in the world frame (the sensor is assumed mounted level, as the
 default extrinsics are).
 """
@@ -37,6 +40,7 @@ def blind_cone_points(
     margin_rad: float = math.radians(10.0),
     max_height_m: float = 10.0,
     max_radius_m: float = 2.0,
+    sides: tuple[str, ...] = ("above",),
 ) -> np.ndarray:
     """(K, 3) virtual points filling the blind cones' footprints, above and/or below.
 
@@ -53,7 +57,9 @@ def blind_cone_points(
     elevation = np.arctan2(np.abs(up), rho)
     at_edge = (elevation >= half_fov_rad - margin_rad) & (np.abs(up) <= max_height_m)
     patches = []
-    for side in (1.0, -1.0):  # above, below
+    for name, side in (("above", 1.0), ("below", -1.0)):
+        if name not in sides:
+            continue
         mask = at_edge & (side * up > 0)
         if not np.any(mask):
             continue
