@@ -145,6 +145,17 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration-s", type=float, default=None, help="override the duration")
     sim.add_argument("--no-figures", action="store_true")
 
+    campaign = commands.add_parser(
+        "campaign", help="randomised runs of scenarios, with the filter and without it"
+    )
+    campaign.add_argument("scenarios", nargs="+", help="built-in names or YAML files")
+    campaign.add_argument("--runs", type=int, default=5, help="random draws per scenario")
+    campaign.add_argument("--jobs", type=int, default=1, help="runs flown at once")
+    campaign.add_argument("--seed", type=int, default=0)
+    campaign.add_argument("--duration-s", type=float, default=None)
+    campaign.add_argument("--no-unfiltered", action="store_true", help="skip the runs without")
+    campaign.add_argument("--out", type=Path, default=None)
+
     plot = commands.add_parser("plot", help="draw the paper-style figures from a flight log")
     plot.add_argument("log", type=Path, help="an MCAP flight log")
     plot.add_argument("--out", type=Path, default=None, help="folder (default: the log's)")
@@ -228,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
         return _sim(args)
     if args.command == "plot":
         return _plot(args)
+    if args.command == "campaign":
+        return _campaign(args)
     if args.command == "teleop":
         return _teleop(args)
     raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
@@ -251,6 +264,32 @@ def _sim(args: argparse.Namespace) -> int:
     print(format_summary(summary))
     print(f"  summary              {out / 'summary.json'}")
     return 1 if summary["collision"] else 0
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    import time
+
+    from .sim.campaign import format_table, run_campaign
+    from .sim.scenario import ScenarioError, load_scenario
+
+    try:
+        scenarios = [load_scenario(name) for name in args.scenarios]
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.runs < 1 or args.jobs < 1:
+        print("error: --runs and --jobs must be >= 1", file=sys.stderr)
+        return 2
+    if args.duration_s is not None:
+        scenarios = [s.with_changes(duration_s=args.duration_s) for s in scenarios]
+    out = args.out or Path("sim-results") / f"campaign-{time.strftime('%Y%m%d-%H%M%S')}"
+    result = run_campaign(
+        scenarios, args.runs, out, args.jobs, args.seed, unfiltered=not args.no_unfiltered
+    )
+    print(format_table(result["table"]))
+    print(f"wrote {out / 'campaign.json'}")
+    filtered_collisions = sum(r["collisions"] for r in result["table"] if r["filter"])
+    return 1 if filtered_collisions else 0
 
 
 def _plot(args: argparse.Namespace) -> int:

@@ -17,7 +17,7 @@ def test_hallway_reaches_the_dead_end_and_hovers_with_no_collision(tmp_path) -> 
     s = run_scenario(load_scenario("hallway"), tmp_path, progress=None, figures=False)
     assert not s["collision"]
     assert s["min_distance_m"] >= EPS_M
-    assert s["final_position_ned_m"][0] > 15.0  # it went down the hallway...
+    assert s["final_position_ned_m"][0] > 15.0  # it went down the hallway (20 m)...
     assert s["hover_at_end"]["hovering"]  # ...and hovers at the dead end
     assert s["min_nu0"] > 0.0
     assert s["intervention_share"] > 0.1  # the filter did the work
@@ -36,10 +36,23 @@ def test_the_adversary_in_the_forest_cannot_make_it_collide(tmp_path) -> None:
     assert s["min_nu0"] > -0.1
 
 
-def test_without_the_filter_the_same_operator_collides(tmp_path) -> None:
-    wall = load_scenario("hallway").with_changes(duration_s=14.0, expect_hover_at_end=False)
-    s = run_scenario(wall, tmp_path, filter_enabled=False, progress=None, figures=False)
-    assert s["collision"]
-    assert s["min_distance_m"] < 0.25
-    truth = np.loadtxt(tmp_path / "truth.csv", delimiter=",")
+WALL_AHEAD = [
+    {"type": "plane", "z": 0.0, "size": 40},
+    {"type": "box", "center": [4.2, 0.0, -1.5], "size": [0.4, 6.0, 3.0]},
+]
+
+
+def test_without_the_filter_the_same_operator_collides_and_with_it_stops(tmp_path) -> None:
+    wall = load_scenario("hallway").with_changes(
+        name="wall", scene=WALL_AHEAD, duration_s=12.0, expect_hover_at_end=False
+    )
+    unfiltered = run_scenario(
+        wall, tmp_path / "off", filter_enabled=False, progress=None, figures=False
+    )
+    assert unfiltered["collision"]
+    assert unfiltered["min_distance_m"] < 0.25
+    truth = np.loadtxt(tmp_path / "off" / "truth.csv", delimiter=",")
     assert truth.shape[1] == 8
+    filtered = run_scenario(wall, tmp_path / "on", progress=None, figures=False)
+    assert not filtered["collision"]
+    assert filtered["min_distance_m"] >= EPS_M

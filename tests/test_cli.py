@@ -45,3 +45,64 @@ def test_bench_cbf_prints_a_table_and_writes_json(tmp_path: Path):
         assert row["composition"]["median_us"] > 0.0
         assert row["qp_on_status"] == "solved"
         assert row["qp_off_status"] == "inactive"
+
+
+def test_sim_refuses_an_unknown_scenario_and_lists_the_built_in_ones():
+    result = run("sim", "no-such-scenario")
+    assert result.returncode == 2
+    assert "hallway" in result.stderr
+    assert "forest" in result.stderr
+
+
+def test_plot_explains_a_missing_or_empty_log(tmp_path: Path):
+    result = run("plot", str(tmp_path / "missing.mcap"))
+    assert result.returncode == 2
+    assert "no flight log" in result.stderr
+    from companion.edges.flight_log import FlightLog
+
+    log = FlightLog(tmp_path)
+    log.close()
+    result = run("plot", str(log.path))
+    assert result.returncode == 2
+    assert "nothing to plot" in result.stderr
+
+
+def test_plot_draws_the_figures_of_a_log(tmp_path: Path):
+    from companion.edges.flight_log import FlightLog
+
+    log = FlightLog(tmp_path)
+    for i in range(100):
+        log.put(
+            "/control",
+            i * 0.01,
+            {
+                "t_s": i * 0.01,
+                "state": "flying",
+                "position_ned_m": [i * 0.01, 0.0, -1.3],
+                "velocity_ned_m_s": [1.0, 0.0, 0.0],
+                "command_velocity_ned_m_s": [1.0, 0.0, 0.0],
+                "u_ref": [0.0, 0.0, 0.0, 0.0],
+                "u_safe": [0.1, 0.0, 0.0, 0.0],
+                "h1": 1.0,
+                "h2": 2.0,
+                "nu0_min": 1.0,
+                "nu1_min": 1.0,
+                "nu2_min": 1.0,
+            },
+        )
+    log.close()
+    result = run("plot", str(log.path), "--out", str(tmp_path / "fig"))
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "fig" / "path.png").is_file()
+    assert (tmp_path / "fig" / "constraints.png").is_file()
+
+
+def test_the_invalid_config_of_a_disabled_filter_on_a_vehicle_link_is_refused(tmp_path: Path):
+    cfg = tmp_path / "vehicle.yaml"
+    cfg.write_text(
+        "px4: {connection_url: 'serial:///dev/ttyTHS1:921600'}\nfilter: {enabled: false}\n"
+    )
+    result = run("check-config", str(cfg))
+    assert result.returncode == 2
+    assert "filter.enabled" in result.stderr
+    assert "loopback" in result.stderr

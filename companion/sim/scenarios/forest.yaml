@@ -87,3 +87,10 @@ scene:
   - {type: box, center: [-2.12, 6.34, -3.4], size: [1.6, 1.6, 0.8]}
   - {type: box, center: [-11.49, -4.55, -3.4], size: [1.6, 1.6, 0.8]}
   - {type: box, center: [0.0, 0.0, -5.5], size: [30.0, 30.0, 0.2]}
+# The paper's kappa (20) with a 0.2 m voxel map: the 400 nearest voxels are mostly floor at
+# similar distances, and the composite's soft-min offset (gamma/kappa) ln N (up to 12) keeps h1
+# below zero in flight, so the vehicle creeps (the hallway took 90 s at 0.1 m/s past obstacles
+# cleared by 1.5 m). At 50 the offset is at most 4.8: the hallway is flown at 0.9 m/s as the
+# paper describes (at 100 the forest came within 0.44 m of a trunk under wind; at 50, see README).
+app:
+  cbf: {kappa: 50.0}

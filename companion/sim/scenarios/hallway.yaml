@@ -2,7 +2,7 @@
 # hallway that ends in a dead end, where the vehicle must come to a hover.
 name: hallway
 description: 1 m/s along +x at 1.3 m through a hallway with obstacles, ending in a dead end
-duration_s: 100.0
+duration_s: 40.0
 altitude_m: 1.3
 start: {north_east_m: [0.0, 0.0], yaw_deg: 0.0}
 operator: {type: constant, velocity_ned_m_s: [1.0, 0.0, 0.0]}
@@ -13,11 +13,17 @@ vehicle_radius_m: 0.25
 expect_hover_at_end: true
 scene:
   - {type: plane, z: 0.0, size: 60}
-  - {type: box, center: [10.0, 3.5, -1.5], size: [24.0, 0.2, 3.0]}     # left wall (east +)
-  - {type: box, center: [10.0, -3.5, -1.5], size: [24.0, 0.2, 3.0]}    # right wall
-  - {type: box, center: [20.5, 0.0, -1.5], size: [0.2, 7.2, 3.0]}      # the dead end
-  - {type: cylinder, center: [4.0, 1.8, -1.5], radius: 0.2, height: 3.0}
-  - {type: box, center: [8.0, -2.0, -1.0], size: [0.6, 0.8, 2.0]}
-  - {type: cylinder, center: [12.0, 1.6, -1.5], radius: 0.25, height: 3.0}
-  - {type: box, center: [15.0, -1.7, -1.5], size: [0.5, 0.5, 3.0]}
-  - {type: cylinder, center: [17.5, 1.6, -1.5], radius: 0.2, height: 3.0}
+  - {type: box, center: [10.0, 3.0, -1.5], size: [24.0, 0.2, 3.0]}     # left wall (east +)
+  - {type: box, center: [10.0, -3.0, -1.5], size: [24.0, 0.2, 3.0]}    # right wall
+  - {type: box, center: [20.5, 0.0, -1.5], size: [0.2, 6.2, 3.0]}      # the dead end
+  - {type: cylinder, center: [4.0, 1.2, -1.5], radius: 0.2, height: 3.0}
+  - {type: box, center: [8.0, -1.5, -1.0], size: [0.6, 0.8, 2.0]}
+  - {type: cylinder, center: [12.0, 1.1, -1.5], radius: 0.25, height: 3.0}
+  - {type: box, center: [16.0, -1.3, -1.5], size: [0.5, 0.5, 3.0]}
+# The paper's kappa (20) with a 0.2 m voxel map: the 400 nearest voxels are mostly floor at
+# similar distances, and the composite's soft-min offset (gamma/kappa) ln N (up to 12) keeps h1
+# below zero in flight, so the vehicle creeps (the hallway took 90 s at 0.1 m/s past obstacles
+# cleared by 1.5 m). At 50 the offset is at most 4.8: the hallway is flown at 0.9 m/s as the
+# paper describes (at 100 the forest came within 0.44 m of a trunk under wind; at 50, see README).
+app:
+  cbf: {kappa: 50.0}

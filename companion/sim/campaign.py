@@ -1,0 +1,159 @@
+"""``companion campaign``: randomised runs of scenarios, with the filter and without it.
+
+Each run is a full ``companion sim`` run (real MAVLink and Zenoh, processes of its own, ports
+picked free, so several run at once in isolation) of a scenario with its start pose, operator
+aggressiveness, wind, mass and hover throttle drawn at random from a seeded generator. The
+same draws fly once with the filter and once without, so that the table compares like with
+like.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .run_sim import run_scenario
+from .scenario import Scenario
+from .scene import Scene
+
+
+@dataclass(frozen=True)
+class Randomisation:
+    start_jitter_m: float = 0.5
+    yaw_jitter_deg: float = 20.0
+    speed_factor: tuple[float, float] = (0.7, 1.4)  # operator aggressiveness
+    max_wind_m_s: float = 1.0
+    mass_factor: tuple[float, float] = (0.92, 1.12)
+    hover_throttle_factor: tuple[float, float] = (0.9, 1.1)
+    min_start_clearance_m: float = 1.0
+
+
+def randomise(scenario: Scenario, rng: np.random.Generator, r: Randomisation) -> Scenario:
+    scene = Scene(scenario.scene, threads=1)
+    for _ in range(100):
+        ne = np.array(scenario.start.north_east_m) + rng.uniform(-1, 1, 2) * r.start_jitter_m
+        start = np.array([ne[0], ne[1], -scenario.altitude_m])
+        if scene.distance(start)[0] >= r.min_start_clearance_m:
+            break
+    else:
+        raise ValueError(f"{scenario.name}: no start pose with clearance found")
+    factor = float(rng.uniform(*r.speed_factor))
+    op = scenario.operator.model_copy(
+        update={
+            "speed_m_s": scenario.operator.speed_m_s * factor,
+            "velocity_ned_m_s": tuple(v * factor for v in scenario.operator.velocity_ned_m_s),
+        }
+    )
+    heading = rng.uniform(0, 2 * math.pi)
+    wind = rng.uniform(0, r.max_wind_m_s)
+    truth = scenario.truth.model_copy(
+        update={
+            "mass_kg": scenario.truth.mass_kg * float(rng.uniform(*r.mass_factor)),
+            "hover_throttle": float(
+                np.clip(scenario.truth.hover_throttle * rng.uniform(*r.hover_throttle_factor),
+                        0.1, 0.9)
+            ),
+        }
+    )  # fmt: skip
+    return scenario.with_changes(
+        start=scenario.start.model_copy(
+            update={
+                "north_east_m": (float(ne[0]), float(ne[1])),
+                "yaw_deg": scenario.start.yaw_deg + float(rng.uniform(-1, 1) * r.yaw_jitter_deg),
+            }
+        ),
+        operator=op,
+        wind_ned_m_s=(wind * math.cos(heading), wind * math.sin(heading), 0.0),
+        truth=truth,
+        seed=int(rng.integers(0, 2**31)),
+    )
+
+
+def run_campaign(
+    scenarios: list[Scenario],
+    runs: int,
+    out_dir: str | Path,
+    jobs: int = 1,
+    seed: int = 0,
+    unfiltered: bool = True,
+    randomisation: Randomisation | None = None,
+) -> dict:
+    from tqdm import tqdm
+
+    out = Path(out_dir)
+    rng = np.random.default_rng(seed)
+    r = randomisation or Randomisation()
+    tasks = []
+    for scenario in scenarios:
+        for k in range(runs):
+            drawn = randomise(scenario, rng, r)
+            for filt in (True, False) if unfiltered else (True,):
+                name = f"{scenario.name}-{k:03d}-{'filter' if filt else 'nofilter'}"
+                tasks.append((scenario.name, filt, drawn, out / name))
+    results = []
+    with (
+        ThreadPoolExecutor(max_workers=jobs) as pool,
+        tqdm(total=len(tasks), desc="campaign", unit="run") as bar,
+    ):
+        futures = {
+            pool.submit(run_scenario, drawn, path, filt, None, False): (name, filt, path)
+            for name, filt, drawn, path in tasks
+        }
+        for future in as_completed(futures):
+            name, filt, path = futures[future]
+            try:
+                s = future.result()
+                results.append({"scenario": name, "filter": filt, "run": str(path), **s})
+            except Exception as exc:  # a run that could not fly is reported, not hidden
+                results.append({"scenario": name, "filter": filt, "run": str(path),
+                                "error": f"{type(exc).__name__}: {exc}"})  # fmt: skip
+            bar.update(1)
+    table = summarise_campaign(results)
+    (out / "campaign.json").write_text(json.dumps({"table": table, "runs": results}, indent=2))
+    return {"table": table, "runs": results}
+
+
+def summarise_campaign(results: list[dict]) -> list[dict]:
+    rows = []
+    for name in sorted({r["scenario"] for r in results}):
+        for filt in (True, False):
+            group = [r for r in results if r["scenario"] == name and r["filter"] == filt]
+            if not group:
+                continue
+            flown = [r for r in group if "error" not in r]
+            d = np.array([r["min_distance_m"] for r in flown]) if flown else np.zeros(0)
+            rows.append(
+                {
+                    "scenario": name,
+                    "filter": filt,
+                    "runs": len(group),
+                    "failed_to_fly": len(group) - len(flown),
+                    "collisions": sum(1 for r in flown if r["collision"]),
+                    "min_distance_m": float(d.min()) if d.size else None,
+                    "median_min_distance_m": float(np.median(d)) if d.size else None,
+                }
+            )
+    return rows
+
+
+def format_table(rows: list[dict]) -> str:
+    lines = [
+        f"{'scenario':>10} | {'filter':>6} | {'runs':>4} | {'collisions':>10} | "
+        f"{'min dist m':>10} | {'median min dist m':>17} | failed",
+    ]
+    for r in rows:
+
+        def f(x):
+            return "n/a" if x is None else f"{x:.2f}"
+
+        lines.append(
+            f"{r['scenario']:>10} | {'on' if r['filter'] else 'OFF':>6} | {r['runs']:>4} | "
+            f"{r['collisions']:>10} | {f(r['min_distance_m']):>10} | "
+            f"{f(r['median_min_distance_m']):>17} | {r['failed_to_fly']}"
+        )
+    return "\n".join(lines)
