@@ -56,3 +56,28 @@ def test_without_the_filter_the_same_operator_collides_and_with_it_stops(tmp_pat
     filtered = run_scenario(wall, tmp_path / "on", progress=None, figures=False)
     assert not filtered["collision"]
     assert filtered["min_distance_m"] >= EPS_M
+
+
+def test_a_campaign_compares_the_same_draws_with_and_without_the_filter(tmp_path) -> None:
+    import json
+    import subprocess
+    import sys
+
+    import yaml
+
+    wall = load_scenario("hallway").model_dump(mode="json")
+    wall.update(name="wall", scene=WALL_AHEAD, duration_s=10.0, expect_hover_at_end=False)
+    path = tmp_path / "wall.yaml"
+    path.write_text(yaml.safe_dump(wall))
+    out = tmp_path / "campaign"
+    proc = subprocess.run(
+        [sys.executable, "-m", "companion.cli", "campaign", str(path), "--runs", "1",
+         "--out", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr  # no collision with the filter
+    table = json.loads((out / "campaign.json").read_text())["table"]
+    on = next(r for r in table if r["filter"])
+    off = next(r for r in table if not r["filter"])
+    assert (on["collisions"], off["collisions"]) == (0, 1)
+    assert "collisions" in proc.stdout

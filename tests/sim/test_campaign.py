@@ -1,0 +1,42 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from companion.sim.campaign import Randomisation, format_table, randomise, summarise_campaign
+from companion.sim.scenario import load_scenario
+from companion.sim.scene import Scene
+
+
+def test_draws_are_seeded_within_their_ranges_and_start_clear_of_obstacles() -> None:
+    base = load_scenario("forest")
+    r = Randomisation()
+    a = [randomise(base, np.random.default_rng(3), r) for _ in range(2)]
+    assert a[0] == a[1]  # same seed, same draw
+    rng = np.random.default_rng(4)
+    scene = Scene(base.scene, threads=1)
+    for _ in range(10):
+        s = randomise(base, rng, r)
+        start = np.array([*s.start.north_east_m, -s.altitude_m])
+        assert scene.distance(start)[0] >= r.min_start_clearance_m
+        assert np.linalg.norm(s.wind_ned_m_s) <= r.max_wind_m_s + 1e-9
+        ratio = s.operator.speed_m_s / base.operator.speed_m_s
+        assert r.speed_factor[0] <= ratio <= r.speed_factor[1]
+        assert r.mass_factor[0] <= s.truth.mass_kg / base.truth.mass_kg <= r.mass_factor[1]
+
+
+def test_the_table_counts_collisions_per_scenario_and_filter() -> None:
+    results = [
+        {"scenario": "wall", "filter": True, "collision": False, "min_distance_m": 0.9},
+        {"scenario": "wall", "filter": True, "collision": False, "min_distance_m": 0.7},
+        {"scenario": "wall", "filter": False, "collision": True, "min_distance_m": 0.01},
+        {"scenario": "wall", "filter": False, "error": "RuntimeError: no autopilot"},
+    ]
+    rows = summarise_campaign(results)
+    on, off = rows
+    assert (on["runs"], on["collisions"], on["min_distance_m"]) == (2, 0, pytest.approx(0.7))
+    assert on["median_min_distance_m"] == pytest.approx(0.8)
+    assert (off["runs"], off["collisions"], off["failed_to_fly"]) == (2, 1, 1)
+    text = format_table(rows)
+    assert "OFF" in text
+    assert "0.70" in text
