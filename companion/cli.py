@@ -144,6 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--no-filter", action="store_true", help="send u_ref unfiltered (compare)")
     sim.add_argument("--duration-s", type=float, default=None, help="override the duration")
     sim.add_argument("--no-figures", action="store_true")
+    sim.add_argument(
+        "--fast", action="store_true", help="one process on a simulated clock (no sockets)"
+    )
 
     campaign = commands.add_parser(
         "campaign", help="randomised runs of scenarios, with the filter and without it"
@@ -155,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument("--duration-s", type=float, default=None)
     campaign.add_argument("--no-unfiltered", action="store_true", help="skip the runs without")
     campaign.add_argument("--out", type=Path, default=None)
+    campaign.add_argument(
+        "--fast", action="store_true", help="one process per run on a simulated clock"
+    )
 
     plot = commands.add_parser("plot", help="draw the paper-style figures from a flight log")
     plot.add_argument("log", type=Path, help="an MCAP flight log")
@@ -260,7 +266,17 @@ def _sim(args: argparse.Namespace) -> int:
     if args.duration_s is not None:
         scenario = scenario.with_changes(duration_s=args.duration_s)
     out = args.out or Path("sim-results") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    summary = run_scenario(scenario, out, not args.no_filter, figures=not args.no_figures)
+    if args.fast:
+        from .analysis.plots import plot_log
+        from .edges.flight_log import read_log
+        from .sim.fast import run_fast
+
+        summary = run_fast(scenario, out, not args.no_filter)
+        if not args.no_figures:
+            figures = plot_log(read_log(summary["flight_log"]), out, scenario.name)
+            summary["figures"] = [str(p) for p in figures]
+    else:
+        summary = run_scenario(scenario, out, not args.no_filter, figures=not args.no_figures)
     print(format_summary(summary))
     print(f"  summary              {out / 'summary.json'}")
     return 1 if summary["collision"] else 0
@@ -284,7 +300,13 @@ def _campaign(args: argparse.Namespace) -> int:
         scenarios = [s.with_changes(duration_s=args.duration_s) for s in scenarios]
     out = args.out or Path("sim-results") / f"campaign-{time.strftime('%Y%m%d-%H%M%S')}"
     result = run_campaign(
-        scenarios, args.runs, out, args.jobs, args.seed, unfiltered=not args.no_unfiltered
+        scenarios,
+        args.runs,
+        out,
+        args.jobs,
+        args.seed,
+        unfiltered=not args.no_unfiltered,
+        fast=args.fast,
     )
     print(format_table(result["table"]))
     print(f"wrote {out / 'campaign.json'}")

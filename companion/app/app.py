@@ -108,6 +108,9 @@ class CompanionApp:
             s.teleop.source, s.teleop.timeout_s, self.operator, mapping=_stick_mapping(s)
         )
         self.flight_log: FlightLog | None = None
+        # How blocking PX4 commands run: in a worker thread; the fast simulation, whose link
+        # answers at once, runs them inline so that simulated time stays deterministic.
+        self.blocking = asyncio.to_thread
         self.filter_enabled = s.filter.enabled
         if not self.filter_enabled:
             log.warning("event=filter_disabled reason=config (simulation only): u_ref is sent")
@@ -529,7 +532,7 @@ class CompanionApp:
 
     async def _run_blocking(self, name: str, fn, *args) -> None:
         try:
-            await asyncio.to_thread(fn, *args)
+            await self.blocking(fn, *args)
             log.info("event=px4_request name=%s result=ok", name)
         except Exception as exc:
             log.error("event=px4_request name=%s result=failed error=%s", name, exc)

@@ -50,7 +50,7 @@ class PerceptionStats:
 class PerceptionWorker:
     def __init__(
         self,
-        session: zenoh.Session,
+        session: zenoh.Session | None,
         key: str,
         poses: PoseHistory,
         publish: Callable[[ObstacleSet], None],
@@ -60,8 +60,15 @@ class PerceptionWorker:
         map_config: MapConfig,
         obstacle_count: int,
         blind_cone_half_fov_rad: float | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        self.subscriber = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        # No session: clouds are handed to process() directly (the fast simulation).
+        self.subscriber = (
+            None
+            if session is None
+            else session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        )
+        self.clock = clock
         self.poses = poses
         self.poses_lock = threading.Lock()
         self.publish = publish
@@ -131,7 +138,7 @@ class PerceptionWorker:
             virtual = blind_cone_points(occupied, here, self.blind_cone_half_fov_rad)
             occupied = np.vstack((occupied, virtual))
         nearest = nearest_points(occupied, here, self.count)
-        obstacles = ObstacleSet.from_points(nearest, stamp_s=time.monotonic())
+        obstacles = ObstacleSet.from_points(nearest, stamp_s=self.clock())
         self.publish(obstacles)
         self.stats.clouds += 1
         self.stats.pipeline_s.append(time.perf_counter() - t0)

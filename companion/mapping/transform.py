@@ -63,6 +63,9 @@ def slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
     return (math.sin((1 - a) * theta) * q0 + math.sin(a * theta) * q1) / math.sin(theta)
 
 
+STAMP_TOLERANCE_S = 1e-6
+
+
 class PoseHistory:
     """The last ``horizon_s`` of poses (stamp, position NED, body->NED quaternion)."""
 
@@ -86,8 +89,11 @@ class PoseHistory:
     def at(self, stamp_s: float) -> tuple[np.ndarray, np.ndarray] | None:
         """(position, R) at ``stamp_s``, or None outside the history."""
         t = self._t
-        if not t or stamp_s < t[0] or stamp_s > t[-1]:
+        if not t or stamp_s < t[0] - STAMP_TOLERANCE_S or stamp_s > t[-1] + STAMP_TOLERANCE_S:
             return None
+        # A stamp a hair past an end (CDR keeps nanoseconds; a float time does not round-trip
+        # through them exactly) is that end's pose.
+        stamp_s = min(max(stamp_s, t[0]), t[-1])
         i = bisect.bisect_left(t, stamp_s)
         if t[i] == stamp_s:
             return self._x[i], rot_from_quat(self._q[i])

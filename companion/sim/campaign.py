@@ -82,8 +82,16 @@ def run_campaign(
     seed: int = 0,
     unfiltered: bool = True,
     randomisation: Randomisation | None = None,
+    fast: bool = False,
 ) -> dict:
+    """``fast``: each run on the simulated clock in a process of its own (``jobs`` at once),
+    instead of the full MAVLink/Zenoh setup."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
     from tqdm import tqdm
+
+    from .fast import run_fast
 
     out = Path(out_dir)
     rng = np.random.default_rng(seed)
@@ -96,14 +104,18 @@ def run_campaign(
                 name = f"{scenario.name}-{k:03d}-{'filter' if filt else 'nofilter'}"
                 tasks.append((scenario.name, filt, drawn, out / name))
     results = []
-    with (
-        ThreadPoolExecutor(max_workers=jobs) as pool,
-        tqdm(total=len(tasks), desc="campaign", unit="run") as bar,
-    ):
-        futures = {
-            pool.submit(run_scenario, drawn, path, filt, None, False): (name, filt, path)
-            for name, filt, drawn, path in tasks
-        }
+    if fast:  # CPU-bound: processes, not threads (the GIL); spawned, not forked
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
+    else:  # each full run is a set of processes of its own; a thread only supervises it
+        pool = ThreadPoolExecutor(max_workers=jobs)
+    with pool, tqdm(total=len(tasks), desc="campaign", unit="run") as bar:
+        futures = {}
+        for name, filt, drawn, path in tasks:
+            if fast:
+                future = pool.submit(run_fast, drawn, path, filt)
+            else:
+                future = pool.submit(run_scenario, drawn, path, filt, None, False)
+            futures[future] = (name, filt, path)
         for future in as_completed(futures):
             name, filt, path = futures[future]
             try:

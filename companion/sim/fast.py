@@ -1,0 +1,256 @@
+"""The fast mode of ``companion sim``/``campaign``: the same application code in one process,
+on a simulated clock, with no sockets, faster than real time.
+
+What is the same: the app's tick (state machine, teleop source, reference, controller,
+safety filter, thrust interface, flight log) is ``CompanionApp._tick``, unchanged, and the
+perception pipeline (CDR decode, transform at the scan stamp, voxel map, blind cones,
+nearest N) is ``PerceptionWorker.process``, fed the simulated OS0's PointCloud2 bytes.
+What stands in: ``SimLink`` replaces MAVSDK and the mocked PX4 (the same vehicle physics and
+position controller, PX4's modes reduced to what the app uses: takeoff, Hold, Offboard with
+its setpoint-loss failsafe), and the clock is simulated. Not exercised here: MAVLink,
+Zenoh, the loop's real-time scheduling; the full mode covers those.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..app.app import CompanionApp
+from ..app.reference import VelocityCommand
+from ..app.state_machine import State
+from ..app.teleop_input import to_ned
+from ..config import parse_settings
+from ..edges.lidar_zenoh import PerceptionWorker
+from ..edges.px4 import Odometry, Px4Status
+from ..mapping.pointcloud import CloudFilter, encode_pointcloud2
+from ..mapping.transform import Extrinsics, PoseHistory
+from ..mapping.voxel_map import MapConfig
+from .autopilot_control import hold_position
+from .lidar import LidarModel, SimulatedLidar
+from .operators import ScriptedOperator
+from .scenario import Scenario
+from .scene import Scene
+from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot
+
+PHYSICS_RATE_HZ = 500.0
+SETPOINT_LOSS_S = 1.0  # COM_OF_LOSS_T
+
+
+class SimLink:
+    """The Px4Link interface over in-process physics and a reduced PX4 mode logic."""
+
+    def __init__(self, scenario: Scenario, clock: list[float], noise_m: float = 0.002) -> None:
+        s = scenario
+        self.clock = clock
+        self.physics = VehiclePhysics(
+            VehicleConfig(
+                mass_kg=s.truth.mass_kg,
+                hover_throttle=s.truth.hover_throttle,
+                wind_ned_m_s=tuple(s.wind_ned_m_s),
+                gust_std_m_s=s.gust_std_m_s,
+                seed=s.seed,
+            )
+        )
+        north, east = s.start.north_east_m
+        self.physics.position_ned = np.array([north, east, 0.0])
+        yaw = math.radians(s.start.yaw_deg)
+        self.physics.q = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+        self.mode = "READY"
+        self.armed = False
+        self.takeoff_altitude_m = 2.5
+        self.hold_target = self.physics.position_ned.copy()
+        self.hold_yaw = yaw
+        self.setpoint: tuple[np.ndarray, float] | None = None
+        self.setpoint_s = -math.inf
+        self.rng = np.random.default_rng(s.seed)
+        self.noise_m = noise_m
+        self.odometry: Odometry | None = None
+
+    # -- Px4Link ----------------------------------------------------------------------------
+    def connect(self, timeout_s: float) -> bool:
+        return True
+
+    def request_rates(self, odometry_hz: float) -> None:
+        pass
+
+    def status(self) -> Px4Status:
+        landed = "ON_GROUND" if self.physics.on_ground else "IN_AIR"
+        return Px4Status(True, self.mode, self.armed, landed, True)
+
+    def arm_and_take_off(self, altitude_m: float) -> None:
+        self.armed = True
+        self.takeoff_altitude_m = altitude_m
+        self.hold_target = self.physics.position_ned.copy()
+        self.hold_target[2] = -altitude_m
+        self.mode = "TAKEOFF"
+
+    def start_offboard(self) -> None:
+        if self.clock[0] - self.setpoint_s > 0.5:
+            raise RuntimeError("Offboard refused: no setpoint stream")
+        self.mode = "OFFBOARD"
+
+    def hold(self) -> None:
+        self.hold_target = self.physics.position_ned.copy()
+        self.mode = "HOLD"
+
+    def send_rates_thrust(self, rates_frd_rad_s: np.ndarray, throttle: float) -> None:
+        self.setpoint = (np.array(rates_frd_rad_s, dtype=float), float(throttle))
+        self.setpoint_s = self.clock[0]
+
+    def close(self) -> None:
+        pass
+
+    # -- the simulated autopilot ------------------------------------------------------------
+    def step(self, dt_s: float) -> None:
+        p, now = self.physics, self.clock[0]
+        rates, throttle = np.zeros(3), 0.0
+        if self.armed:
+            if self.mode == "OFFBOARD" and now - self.setpoint_s > SETPOINT_LOSS_S:
+                self.hold()  # PX4's offboard-loss failsafe
+            if self.mode == "OFFBOARD" and self.setpoint is not None:
+                rates, throttle = self.setpoint
+            else:
+                rates, throttle = hold_position(p, self.hold_target, self.hold_yaw)
+                if self.mode == "TAKEOFF" and abs(p.position_ned[2] - self.hold_target[2]) < 0.1:
+                    self.mode = "HOLD"
+        p.step(dt_s, rates, throttle, self.armed)
+
+    def publish_odometry(self) -> None:
+        p = self.physics
+        noise = self.rng.normal(0.0, self.noise_m, 3) if self.noise_m > 0 else np.zeros(3)
+        self.odometry = Odometry(
+            received_s=self.clock[0],
+            time_usec=int(self.clock[0] * 1e6),
+            position_ned=p.position_ned + noise,
+            velocity_ned=p.velocity_ned.copy(),
+            R_body_to_ned=quat_to_rot(p.q),
+            rates_frd_rad_s=p.rates_frd.copy(),
+        )
+
+
+async def _inline(fn, *args):
+    return fn(*args)
+
+
+def _settings(scenario: Scenario, filter_enabled: bool, log_dir: Path):
+    config: dict = {
+        # A loopback URL: the app treats this as a simulator (the filter may be bypassed).
+        "px4": {"connection_url": "udpin://127.0.0.1:1", "engage": "auto",
+                "takeoff_altitude_m": scenario.altitude_m},
+        "filter": {"enabled": filter_enabled},
+        "teleop": {"source": "operator"},
+        "flight_log": {"directory": str(log_dir)},
+    }  # fmt: skip
+    for section, values in scenario.app.items():
+        config.setdefault(section, {}).update(values)
+    return parse_settings(config, f"scenario {scenario.name}")
+
+
+def run_fast(
+    scenario: Scenario,
+    out_dir: str | Path | None = None,
+    filter_enabled: bool = True,
+    lidar_model: LidarModel | None = None,
+    takeoff_timeout_s: float = 30.0,
+) -> dict:
+    """One run on the simulated clock; returns the same summary as the full mode."""
+    return asyncio.run(_run(scenario, out_dir, filter_enabled, lidar_model, takeoff_timeout_s))
+
+
+async def _run(scenario, out_dir, filter_enabled, lidar_model, takeoff_timeout_s) -> dict:
+    from .run_sim import _summary
+
+    tmp = None
+    if out_dir is None:
+        tmp = tempfile.TemporaryDirectory()
+        out_dir = tmp.name
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    params = _settings(scenario, filter_enabled, out)
+    clock = [0.0]
+    link = SimLink(scenario, clock)
+    app = CompanionApp(params, link)
+    app.blocking = _inline
+    app._open_edges()  # the flight log; the teleop source is the operator channel
+    app.state = State.WAITING_ODOMETRY  # connected: the link is in-process
+    pc = params.settings.perception
+    scene = Scene(scenario.scene, threads=1)
+    lidar = SimulatedLidar(scene, lidar_model or LidarModel(), seed=scenario.seed)
+    worker = PerceptionWorker(
+        None,
+        pc.key,
+        PoseHistory(),
+        app.obstacles.publish,
+        lambda: None if link.odometry is None else link.odometry.position_ned,
+        Extrinsics(np.array(pc.sensor_rotation_body), np.array(pc.sensor_translation_body_m)),
+        CloudFilter(pc.min_range_m, pc.max_range_m, pc.self_box_min_m, pc.self_box_max_m),
+        MapConfig(voxel_m=pc.voxel_m, window_m=pc.window_m),
+        pc.obstacle_count,
+        None if pc.blind_cone_half_fov_deg is None else math.radians(pc.blind_cone_half_fov_deg),
+        clock=lambda: clock[0],
+    )
+    operator = ScriptedOperator(scenario.operator, scene)
+    physics_dt = 1.0 / PHYSICS_RATE_HZ
+    tick_every = round(PHYSICS_RATE_HZ / params.settings.loop.rate_hz)
+    scan_every = round(PHYSICS_RATE_HZ / 10.0)
+    operator_every = round(PHYSICS_RATE_HZ / scenario.operator.rate_hz)
+    truth: list[tuple] = []
+    collided_at = None
+    start = None
+    step = 0
+    try:
+        while True:
+            clock[0] = step * physics_dt
+            link.step(physics_dt)
+            if step % tick_every == 0:
+                link.publish_odometry()
+                odo = link.odometry
+                worker.add_pose(odo.time_usec * 1e-6, odo.position_ned, odo.R_body_to_ned)
+                app._tick(clock[0])
+                await asyncio.sleep(0)  # let an engage request (inline) complete
+                await asyncio.sleep(0)
+            p = link.physics.position_ned
+            if step % scan_every == 0 and link.odometry is not None:
+                R = quat_to_rot(link.physics.q)
+                points = lidar.scan(p.copy(), R)
+                stamp = link.odometry.time_usec * 1e-6  # the autopilot's clock, as on the wire
+                worker.process(encode_pointcloud2(points, stamp, "os_sensor", 64))
+            if start is None:
+                if app.state == State.FLYING and worker.stats.clouds > 3:
+                    start = clock[0]
+                elif clock[0] > takeoff_timeout_s:
+                    state = app.state.value
+                    raise RuntimeError(
+                        f"{scenario.name}: not flying after {takeoff_timeout_s:g} s ({state})"
+                    )
+            elif step % operator_every == 0 or step % tick_every == 0:
+                t = clock[0] - start
+                if step % tick_every == 0:
+                    d = float(scene.distance(p)[0])
+                    truth.append((clock[0], *p, *link.physics.velocity_ned, d))
+                    if d < scenario.vehicle_radius_m and collided_at is None:
+                        collided_at = t
+                if step % operator_every == 0:
+                    message = operator.command(t, p.copy())
+                    if message is not None:
+                        yaw = math.atan2(*quat_to_rot(link.physics.q)[[1, 0], [0, 0]])
+                        app.operator.command = VelocityCommand(
+                            to_ned(message, yaw), message.yaw_rate_rad_s, clock[0]
+                        )
+                if t >= scenario.duration_s or (collided_at is not None and t > collided_at + 1):
+                    break
+            step += 1
+    finally:
+        app.flight_log.close()
+    summary = _summary(scenario, truth, app.flight_log.path, start, {}, collided_at, filter_enabled)
+    summary["mode"] = "fast"
+    summary["simulated_s"] = clock[0]
+    if tmp is not None:
+        tmp.cleanup()
+        summary["flight_log"] = None
+    return summary

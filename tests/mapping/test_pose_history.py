@@ -1,0 +1,17 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from companion.mapping.transform import PoseHistory
+
+
+def test_a_stamp_a_nanosecond_past_the_newest_pose_is_that_pose() -> None:
+    h = PoseHistory()
+    h.add(1.0, np.zeros(3), np.eye(3))
+    h.add(1.1, np.array([1.0, 0.0, 0.0]), np.eye(3))
+    x, _R = h.at(1.1 + 1e-9)  # what a CDR nanosecond stamp gives back
+    assert x == pytest.approx([1.0, 0.0, 0.0])
+    assert h.at(1.05)[0] == pytest.approx([0.5, 0.0, 0.0])
+    assert h.at(1.2) is None  # truly newer than anything known: no pose
+    assert h.at(0.9) is None

@@ -1,0 +1,63 @@
+"""The fast mode: the app's own tick and perception code on a simulated clock."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import yaml
+
+from companion.edges.flight_log import read_log
+from companion.sim.fast import run_fast
+from companion.sim.scenario import load_scenario
+
+EPS_M = 0.5
+WALL_AHEAD = [
+    {"type": "plane", "z": 0.0, "size": 40},
+    {"type": "box", "center": [4.2, 0.0, -1.5], "size": [0.4, 6.0, 3.0]},
+]
+
+
+def _wall(duration_s: float = 10.0):
+    return load_scenario("hallway").with_changes(
+        name="wall", scene=WALL_AHEAD, duration_s=duration_s, expect_hover_at_end=False
+    )
+
+
+def test_the_hallway_on_a_simulated_clock(tmp_path) -> None:
+    s = run_fast(load_scenario("hallway").with_changes(duration_s=15.0), tmp_path)
+    assert s["mode"] == "fast"
+    assert not s["collision"]
+    assert s["min_distance_m"] >= EPS_M
+    assert s["final_position_ned_m"][0] > 8.0  # it flew down the hallway
+    assert s["min_nu0"] > 0.0
+    control = read_log(s["flight_log"])["/control"]
+    assert len(control) > 1500  # 100 Hz of simulated time
+    assert any(m["active"] for m in control)  # the filter acted on LiDAR obstacles
+
+
+def test_the_wall_stops_it_with_the_filter_and_not_without(tmp_path) -> None:
+    on = run_fast(_wall(), tmp_path / "on")
+    off = run_fast(_wall(), tmp_path / "off", filter_enabled=False)
+    assert not on["collision"]
+    assert on["min_distance_m"] >= EPS_M
+    assert on["hover_at_end"]["hovering"]
+    assert off["collision"]
+
+
+def test_a_fast_campaign_from_the_command_line(tmp_path) -> None:
+    path = tmp_path / "wall.yaml"
+    path.write_text(yaml.safe_dump(_wall(8.0).model_dump(mode="json")))
+    out = tmp_path / "campaign"
+    proc = subprocess.run(
+        [sys.executable, "-m", "companion.cli", "campaign", str(path), "--runs", "2",
+         "--jobs", "2", "--fast", "--out", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    table = json.loads((out / "campaign.json").read_text())["table"]
+    on = next(r for r in table if r["filter"])
+    off = next(r for r in table if not r["filter"])
+    assert (on["runs"], on["collisions"], on["failed_to_fly"]) == (2, 0, 0)
+    assert off["collisions"] == 2
