@@ -25,6 +25,7 @@ def test_hallway_reaches_the_dead_end_and_hovers_with_no_collision(tmp_path) -> 
     log = read_log(s["flight_log"])
     assert len(log["/control"]) > 1000
     assert log["/obstacles"]
+    assert len(log["/cloud"]) >= 20  # decimated scans from the perception process
     paths = plot_log(log, tmp_path / "figures", "hallway")
     assert all(p.stat().st_size > 10_000 for p in paths)
 

@@ -311,8 +311,10 @@ class CompanionApp:
                 obstacle_count=pc.obstacle_count,
                 cpu_policy=pc.cpu_policy,
                 blind_cone_half_fov_deg=pc.blind_cone_half_fov_deg,
+                log_clouds=self.flight_log is not None,
             ),
             self.obstacles.publish,
+            self.log_cloud,
         )
         self.perception.start()
         log.info(
@@ -577,6 +579,16 @@ class CompanionApp:
         if self.perception is not None and odo.time_usec * 1e-6 > self._last_pose_stamp:
             self._last_pose_stamp = odo.time_usec * 1e-6
             self.perception.add_pose(self._last_pose_stamp, odo.position_ned, odo.R_body_to_ned)
+
+    def log_cloud(self, points_ned: np.ndarray, stamp_s: float) -> None:
+        """A decimated scan (about once a second) for the flight log; from perception's side."""
+        if self.flight_log is not None:
+            t = time.monotonic()
+            self.flight_log.put(
+                "/cloud",
+                t,
+                {"t_s": t, "scan_stamp_s": stamp_s, "points_ned_m": points_ned.tolist()},
+            )
 
     def _joystick_engage(self) -> bool:
         """The engage request: the local operator channel's, or the joystick button's."""

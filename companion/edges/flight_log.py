@@ -4,6 +4,7 @@ Topics:
   /control    every tick: state, odometry, reference, u_ref, u_safe, throttle, h1, h2, nu0-2,
               active and relaxed constraints, solver status, compute time
   /obstacles  the filter's obstacle set, at ``flight_log.obstacle_rate_hz``
+  /cloud      about once a second, the LiDAR scan in the world frame, decimated to 0.4 m
   /events     state changes, faults, teleop and perception changes (text)
 
 The loop only puts a tuple on a bounded queue (after the setpoint has left); a writer thread
@@ -62,6 +63,15 @@ SCHEMAS: dict[str, dict] = {
         "title": "companion.Obstacles",
         "type": "object",
         "properties": {"t_s": _NUM, "points_ned_m": {"type": "array", "items": _VEC3}},
+    },
+    "/cloud": {
+        "title": "companion.Cloud",
+        "type": "object",
+        "properties": {
+            "t_s": _NUM,
+            "scan_stamp_s": _NUM,
+            "points_ned_m": {"type": "array", "items": _VEC3},
+        },
     },
     "/events": {
         "title": "companion.Event",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -47,6 +48,17 @@ class PerceptionStats:
     pipeline_s: list[float] = field(default_factory=list)
 
 
+LOG_CLOUD_VOXEL_M = 0.4
+
+
+def decimate(points: np.ndarray, voxel_m: float) -> np.ndarray:
+    """One point (the voxel's centre) per occupied voxel of side ``voxel_m``."""
+    if points.shape[0] == 0:
+        return points.reshape(0, 3)
+    keys = np.unique(np.floor(points / voxel_m).astype(np.int64), axis=0)
+    return ((keys + 0.5) * voxel_m).astype(np.float32)
+
+
 class PerceptionWorker:
     def __init__(
         self,
@@ -61,6 +73,8 @@ class PerceptionWorker:
         obstacle_count: int,
         blind_cone_half_fov_rad: float | None = None,
         clock: Callable[[], float] = time.monotonic,
+        cloud_sink: Callable[[np.ndarray, float], None] | None = None,
+        cloud_period_s: float = 1.0,
     ) -> None:
         # No session: clouds are handed to process() directly (the fast simulation).
         self.subscriber = (
@@ -69,6 +83,10 @@ class PerceptionWorker:
             else session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
         )
         self.clock = clock
+        # For the flight log: now and then, the scan in the world frame, decimated.
+        self.cloud_sink = cloud_sink
+        self.cloud_period_s = cloud_period_s
+        self._last_cloud_s = -math.inf
         self.poses = poses
         self.poses_lock = threading.Lock()
         self.publish = publish
@@ -132,6 +150,10 @@ class PerceptionWorker:
         R_ws = R @ self.extrinsics.R_body_sensor
         origin = R @ self.extrinsics.t_body_sensor_m + position
         self.map.integrate(world, origin, R_ws, cloud.ranges_m, cloud.points_image)
+        now = self.clock()
+        if self.cloud_sink is not None and now - self._last_cloud_s >= self.cloud_period_s:
+            self._last_cloud_s = now
+            self.cloud_sink(decimate(world, LOG_CLOUD_VOXEL_M), cloud.stamp_s)
         here = position if self.vehicle_position() is None else self.vehicle_position()
         occupied = self.map.occupied_centers()
         if self.blind_cone_half_fov_rad is not None:

@@ -45,6 +45,7 @@ class PerceptionSettings:
     obstacle_count: int
     cpu_policy: str = "idle"
     blind_cone_half_fov_deg: float | None = 45.0
+    log_clouds: bool = False
 
 
 CPU_POLICIES = {"idle": os.SCHED_IDLE, "batch": os.SCHED_BATCH, "normal": os.SCHED_OTHER}
@@ -90,7 +91,11 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
     latest_position: list[np.ndarray | None] = [None]
 
     def publish(obstacles: ObstacleSet) -> None:
-        results.send((obstacles.points_ned, worker.stats.clouds + 1, worker.stats.rejected))
+        results.send(("obstacles", obstacles.points_ned, worker.stats.clouds + 1,
+                      worker.stats.rejected))  # fmt: skip
+
+    def publish_cloud(points: np.ndarray, stamp_s: float) -> None:
+        results.send(("cloud", points, stamp_s, 0))
 
     worker = PerceptionWorker(
         session,
@@ -103,6 +108,7 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
         MapConfig(voxel_m=s.voxel_m, window_m=s.window_m),
         s.obstacle_count,
         None if s.blind_cone_half_fov_deg is None else math.radians(s.blind_cone_half_fov_deg),
+        cloud_sink=publish_cloud if s.log_clouds else None,
     )
 
     def take_poses() -> None:
@@ -122,7 +128,12 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
 
 
 class PerceptionProcess:
-    def __init__(self, settings: PerceptionSettings, publish: Callable[[ObstacleSet], None]):
+    def __init__(
+        self,
+        settings: PerceptionSettings,
+        publish: Callable[[ObstacleSet], None],
+        publish_cloud: Callable[[np.ndarray, float], None] | None = None,
+    ):
         ctx = mp.get_context("spawn")  # no fork of a process with MAVSDK threads
         self._poses: mp.Queue = ctx.Queue(maxsize=1000)
         receive, send = ctx.Pipe(duplex=False)
@@ -131,6 +142,7 @@ class PerceptionProcess:
             target=_child, args=(settings, self._poses, send), name="perception", daemon=True
         )
         self._publish = publish
+        self._publish_cloud = publish_cloud
         self.clouds = 0
         self.rejected = 0
         self._stop = False
@@ -147,11 +159,15 @@ class PerceptionProcess:
     def _receive_results(self) -> None:
         while not self._stop:
             try:
-                points, clouds, rejected = self._receive.recv()
+                kind, points, a, b = self._receive.recv()
             except (EOFError, OSError):
                 log.error("event=perception_process_gone")
                 return
-            self.clouds, self.rejected = clouds, rejected
+            if kind == "cloud":
+                if self._publish_cloud is not None:
+                    self._publish_cloud(points, a)
+                continue
+            self.clouds, self.rejected = a, b
             self._publish(ObstacleSet.from_points(points, stamp_s=time.monotonic()))
 
     def stop(self) -> None:

@@ -193,6 +193,11 @@ async def _run(scenario, out_dir, filter_enabled, lidar_model, takeoff_timeout_s
         pc.obstacle_count,
         None if pc.blind_cone_half_fov_deg is None else math.radians(pc.blind_cone_half_fov_deg),
         clock=lambda: clock[0],
+        cloud_sink=lambda points, stamp: app.flight_log.put(
+            "/cloud",
+            clock[0],
+            {"t_s": clock[0], "scan_stamp_s": stamp, "points_ned_m": points.tolist()},
+        ),
     )
     operator = ScriptedOperator(scenario.operator, scene)
     physics_dt = 1.0 / PHYSICS_RATE_HZ

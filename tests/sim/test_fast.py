@@ -32,7 +32,10 @@ def test_the_hallway_on_a_simulated_clock(tmp_path) -> None:
     assert s["min_distance_m"] >= EPS_M
     assert s["final_position_ned_m"][0] > 8.0  # it flew down the hallway
     assert s["min_nu0"] > 0.0
-    control = read_log(s["flight_log"])["/control"]
+    log = read_log(s["flight_log"])
+    assert len(log["/cloud"]) >= 10  # a decimated scan about once a second
+    assert max(len(c["points_ned_m"]) for c in log["/cloud"]) > 100
+    control = log["/control"]
     assert len(control) > 1500  # 100 Hz of simulated time
     assert any(m["active"] for m in control)  # the filter acted on LiDAR obstacles
 
