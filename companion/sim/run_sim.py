@@ -19,6 +19,7 @@ import numpy as np
 
 from ..analysis.plots import plot_log
 from ..analysis.summary import summarize_log
+from ..config import Settings
 from ..edges.flight_log import read_log
 from ..teleop.zenoh_link import TeleopPublisher
 from .operators import ScriptedOperator
@@ -162,7 +163,7 @@ def _summary(scenario, truth, log_path, start, loop, collided_at, filter_enabled
         "collision_time_s": collided_at,
         "min_distance_m": min_distance,
         "vehicle_radius_m": scenario.vehicle_radius_m,
-        "eps_m": 0.5,
+        "eps_m": scenario.app.get("cbf", {}).get("eps_m", Settings().cbf.eps_m),
         "final_position_ned_m": t[-1, 1:4].tolist() if t.size else None,
         "hover_at_end": hover,
         **flight,
