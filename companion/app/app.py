@@ -32,11 +32,10 @@ from ..core.thrust import ThrustInterface
 from ..edges.flight_log import FlightLog
 from ..edges.operator import OperatorChannel
 from ..edges.px4 import Px4Link
-from ..teleop.mapping import AxisBinding, StickMapping
 from . import state_machine as sm
 from .clock import DeadlineClock
 from .reference import VelocityReference
-from .teleop_input import TeleopInput
+from .teleop_input import TeleopInput, stick_mapping
 
 log = logging.getLogger("companion.app")
 SPIN_S = 0.0004
@@ -66,7 +65,7 @@ class LoopStats:
 class ObstacleSource:
     """The one interface through which the filter gets obstacles: an immutable set + stamp.
 
-    Static points from the config for now; the LiDAR map replaces ``latest`` unchanged.
+    Static points from the config, until perception publishes the LiDAR map's nearest voxels.
     """
 
     def __init__(self, points_ned: list) -> None:
@@ -105,7 +104,7 @@ class CompanionApp:
             self.status, s.operator.allow_fault_injection, self.loop_stats
         )
         self.teleop = TeleopInput(
-            s.teleop.source, s.teleop.timeout_s, self.operator, mapping=_stick_mapping(s)
+            s.teleop.source, s.teleop.timeout_s, self.operator, mapping=stick_mapping(s)
         )
         self.flight_log: FlightLog | None = None
         # How blocking PX4 commands run: in a worker thread; the fast simulation, whose link
@@ -648,23 +647,6 @@ class CompanionApp:
                 )
         self.last_velocity = odo.velocity_ned
         self.last_velocity_time = t
-
-
-def _stick_mapping(s) -> StickMapping:
-    j = s.teleop.joystick
-    return StickMapping(
-        forward=AxisBinding(j.forward.code, j.forward.sign),
-        right=AxisBinding(j.right.code, j.right.sign),
-        climb=AxisBinding(j.climb.code, j.climb.sign),
-        yaw=AxisBinding(j.yaw.code, j.yaw.sign),
-        deadband=j.deadband,
-        expo=j.expo,
-        max_horizontal_m_s=j.max_horizontal_m_s,
-        max_climb_m_s=j.max_climb_m_s,
-        max_yaw_rate_rad_s=j.max_yaw_rate_rad_s,
-        deadman_button=j.deadman_button,
-        engage_button=j.engage_button,
-    )
 
 
 async def run_app(params: CoreParams) -> int:

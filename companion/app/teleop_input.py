@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ..teleop.mapping import StickMapping, stick_command
+from ..teleop.mapping import AxisBinding, StickMapping, stick_command
 from ..teleop.message import TeleopMessage
 from .reference import VelocityCommand
 
@@ -104,3 +104,21 @@ class TeleopInput:
         pressed = down and not self._engage_was_down
         self._engage_was_down = down
         return pressed
+
+
+def stick_mapping(s) -> StickMapping:
+    """The ``teleop.joystick`` section of validated settings as a StickMapping."""
+    j = s.teleop.joystick
+    return StickMapping(
+        forward=AxisBinding(j.forward.code, j.forward.sign),
+        right=AxisBinding(j.right.code, j.right.sign),
+        climb=AxisBinding(j.climb.code, j.climb.sign),
+        yaw=AxisBinding(j.yaw.code, j.yaw.sign),
+        deadband=j.deadband,
+        expo=j.expo,
+        max_horizontal_m_s=j.max_horizontal_m_s,
+        max_climb_m_s=j.max_climb_m_s,
+        max_yaw_rate_rad_s=j.max_yaw_rate_rad_s,
+        deadman_button=j.deadman_button,
+        engage_button=j.engage_button,
+    )

@@ -24,7 +24,13 @@ from ..core.obstacles import ObstacleSet
 from ..mapping.blind_cone import blind_cone_points
 from ..mapping.pointcloud import CloudDecodeError, CloudFilter, decode_pointcloud2
 from ..mapping.transform import Extrinsics, PoseHistory, sensor_to_world
-from ..mapping.voxel_map import MapConfig, VoxelMap, nearest_points
+from ..mapping.voxel_map import (
+    MapConfig,
+    VoxelMap,
+    nearest_points,
+    voxel_centers,
+    voxel_keys,
+)
 
 log = logging.getLogger("companion.lidar")
 
@@ -53,10 +59,8 @@ LOG_CLOUD_VOXEL_M = 0.4
 
 def decimate(points: np.ndarray, voxel_m: float) -> np.ndarray:
     """One point (the voxel's centre) per occupied voxel of side ``voxel_m``."""
-    if points.shape[0] == 0:
-        return points.reshape(0, 3)
-    keys = np.unique(np.floor(points / voxel_m).astype(np.int64), axis=0)
-    return ((keys + 0.5) * voxel_m).astype(np.float32)
+    keys = np.unique(voxel_keys(points.reshape(-1, 3), voxel_m))
+    return voxel_centers(keys, voxel_m).astype(np.float32)
 
 
 class PerceptionWorker:

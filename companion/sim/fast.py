@@ -163,7 +163,7 @@ def run_fast(
 
 
 async def _run(scenario, out_dir, filter_enabled, lidar_model, takeoff_timeout_s) -> dict:
-    from .run_sim import _summary
+    from .run_sim import summarize_run
 
     tmp = None
     if out_dir is None:
@@ -252,7 +252,9 @@ async def _run(scenario, out_dir, filter_enabled, lidar_model, takeoff_timeout_s
             step += 1
     finally:
         app.flight_log.close()
-    summary = _summary(scenario, truth, app.flight_log.path, start, {}, collided_at, filter_enabled)
+    summary = summarize_run(
+        scenario, truth, app.flight_log.path, start, {}, collided_at, filter_enabled
+    )
     summary["mode"] = "fast"
     summary["simulated_s"] = clock[0]
     if tmp is not None:

@@ -132,7 +132,7 @@ def run_scenario(
         if app is not None:
             app.stop()  # SIGTERM: Hold, then the flight log is closed
         mock.stop()
-    summary = _summary(scenario, truth, log_path, start, loop, collided_at, filter_enabled)
+    summary = summarize_run(scenario, truth, log_path, start, loop, collided_at, filter_enabled)
     np.savetxt(
         out / "truth.csv",
         np.array(truth),
@@ -146,7 +146,9 @@ def run_scenario(
     return summary
 
 
-def _summary(scenario, truth, log_path, start, loop, collided_at, filter_enabled) -> dict:
+def summarize_run(scenario, truth, log_path, start, loop, collided_at, filter_enabled) -> dict:
+    """The run's summary: truth (distance, collision, hover at the end) and the flight log's
+    numbers since the operator started; shared by the full and the fast mode."""
     t = np.array(truth)
     log = read_log(log_path)
     flight = summarize_log(log["/control"], since_s=start)

@@ -18,7 +18,7 @@ log = logging.getLogger("companion.teleop")
 
 
 async def run_ground_teleop(args: argparse.Namespace) -> int:
-    from ..app.app import _stick_mapping
+    from ..app.teleop_input import stick_mapping
     from ..config import ConfigError, load_settings
 
     try:
@@ -26,7 +26,7 @@ async def run_ground_teleop(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         log.error("event=config_invalid error=%s", exc)
         return 2
-    mapping = _stick_mapping(settings)
+    mapping = stick_mapping(settings)
     device = args.device or settings.teleop.joystick.device
     if not device:
         log.error("event=no_joystick reason='give --device or teleop.joystick.device'")
