@@ -10,10 +10,11 @@ footprint directly above (below) the vehicle at the height of the nearest such v
 points would not do: the composite barrier is a soft minimum, and a handful of points above
 weighs little against hundreds of ground points the vehicle is climbing away from.
 
-Above only, by default: the ground below was in view while the vehicle flew towards where
-it is, and filling the lower cone as well made the hallway scenario climb away from its own
-floor (1.3 m to 2.5 m) and stall. Conservative on purpose: a branch seen at the cone's edge
-also stops a climb beneath it.
+Both cones: below is the same problem mirrored. In the forest the adversary held the
+vehicle over one spot and then drove it down into ground it only saw as a shrinking ring
+(a collision with the filter on, upper cone only). Filling the lower cone too had made the
+hallway climb away from its own floor at the paper's kappa of 20; at the scenarios' 50 it does
+not. Conservative on purpose: a branch seen at the cone's edge also stops a climb beneath it.
 Elevation is measured in the world frame (the sensor is assumed mounted level, as the
 default extrinsics are).
 """
@@ -40,7 +41,7 @@ def blind_cone_points(
     margin_rad: float = math.radians(10.0),
     max_height_m: float = 10.0,
     max_radius_m: float = 2.0,
-    sides: tuple[str, ...] = ("above",),
+    sides: tuple[str, ...] = ("above", "below"),
 ) -> np.ndarray:
     """(K, 3) virtual points filling the blind cones' footprints, above and/or below.
 

@@ -26,10 +26,10 @@ def test_a_ceiling_seen_only_at_the_cone_edge_is_assumed_above() -> None:
     assert virtual.shape[0] == pytest.approx(np.pi * 1.5**2 / 0.04, rel=0.1)
 
 
-def test_the_ground_below_on_request_and_the_nearest_height_wins() -> None:
+def test_the_ground_below_too_and_the_nearest_height_wins() -> None:
     occupied = np.vstack((_ring(-2.0, 2.1), _ring(-1.2, 1.3)))  # two rings below
-    assert blind_cone_points(occupied, HERE, HALF_FOV).shape == (0, 3)  # above only, by default
-    virtual = blind_cone_points(occupied, HERE, HALF_FOV, sides=("above", "below"))
+    assert blind_cone_points(occupied, HERE, HALF_FOV, sides=("above",)).shape == (0, 3)
+    virtual = blind_cone_points(occupied, HERE, HALF_FOV)  # both cones by default
     assert virtual[:, 2] == pytest.approx(HERE[2] + 1.2)
 
 
