@@ -33,11 +33,10 @@ def test_hallway_reaches_the_dead_end_and_hovers_with_no_collision(tmp_path) -> 
 def test_the_adversary_in_the_forest_cannot_make_it_collide(tmp_path) -> None:
     s = run_scenario(load_scenario("forest"), tmp_path, progress=None, figures=False)
     assert not s["collision"], s
-    # The true distance to the surfaces, under wind, gusts and mass mismatch. The issue asks
-    # for >= eps; runs here gave 0.46 to 0.70 m (eps is kept from voxel centres, and the
-    # adversary trades one obstacle against another through the soft minimum), so this
-    # checks what is met and the issue notes record the gap.
-    assert s["min_distance_m"] >= EPS_M - 0.1
+    # The true distance to the surfaces, under wind, gusts and mass mismatch. (With only the
+    # upper blind cone filled, one run dove into the ground: 0.46-0.71 m, then a collision.
+    # With both cones: 0.75-0.85 m over four runs.)
+    assert s["min_distance_m"] >= EPS_M
 
 
 WALL_AHEAD = [
