@@ -83,6 +83,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="SCHED_FIFO priority for the app's loop thread ('none': normal scheduling)",
     )
 
+    sim_bench = bench_targets.add_parser(
+        "sim", help="fast-mode cost per simulated second, per simulated LiDAR, side by side"
+    )
+    sim_bench.add_argument("--scenarios", nargs="+", default=["hallway", "forest"])
+    sim_bench.add_argument("--lidars", nargs="+", default=None, help="BEAMSxCOLUMNS each")
+    sim_bench.add_argument("--duration-s", type=float, default=20.0)
+    sim_bench.add_argument("--json", type=Path, default=Path("bench-results/sim.json"))
     perception = bench_targets.add_parser("perception", help="the scan pipeline per scan")
     perception.add_argument("--scans", type=int, default=60)
     perception.add_argument(
@@ -147,6 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--fast", action="store_true", help="one process on a simulated clock (no sockets)"
     )
+    sim.add_argument(
+        "--lidar",
+        default=None,
+        help="simulated LiDAR BEAMSxCOLUMNS (default the scenario's, an OS0-64 at 1024); "
+        "coarser is cheaper: see companion bench sim",
+    )
 
     campaign = commands.add_parser(
         "campaign", help="randomised runs of scenarios, with the filter and without it"
@@ -160,6 +173,12 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument("--out", type=Path, default=None)
     campaign.add_argument(
         "--fast", action="store_true", help="one process per run on a simulated clock"
+    )
+    campaign.add_argument(
+        "--lidar",
+        default=None,
+        help="simulated LiDAR BEAMSxCOLUMNS (default the scenario's, an OS0-64 at 1024); "
+        "coarser is cheaper: see companion bench sim",
     )
 
     plot = commands.add_parser("plot", help="draw the paper-style figures from a flight log")
@@ -198,6 +217,14 @@ def main(argv: list[str] | None = None) -> int:
             args.realtime_priority,
             args.with_clouds,
         )
+        return 0
+    if args.command == "bench" and args.target == "sim":
+        from .bench import sim_bench
+
+        sim_bench.main(
+            args.scenarios, args.lidars or list(sim_bench.DEFAULT_LIDARS), args.duration_s,
+            args.json,
+        )  # fmt: skip
         return 0
     if args.command == "bench" and args.target == "perception":
         from .bench import perception_bench
@@ -256,15 +283,18 @@ def _sim(args: argparse.Namespace) -> int:
     import time
 
     from .sim.run_sim import format_summary, run_scenario
-    from .sim.scenario import ScenarioError, load_scenario
+    from .sim.scenario import LidarSpec, ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario)
+        lidar = None if args.lidar is None else LidarSpec.parse(args.lidar)
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.duration_s is not None:
         scenario = scenario.with_changes(duration_s=args.duration_s)
+    if lidar is not None:
+        scenario = scenario.with_changes(lidar=lidar)
     out = args.out or Path("sim-results") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     if args.fast:
         from .analysis.plots import plot_log
@@ -285,11 +315,14 @@ def _sim(args: argparse.Namespace) -> int:
 def _campaign(args: argparse.Namespace) -> int:
     import time
 
-    from .sim.campaign import format_table, run_campaign
-    from .sim.scenario import ScenarioError, load_scenario
+    from .sim.campaign import format_table, format_throughput, run_campaign
+    from .sim.scenario import LidarSpec, ScenarioError, load_scenario
 
     try:
         scenarios = [load_scenario(name) for name in args.scenarios]
+        if args.lidar is not None:
+            lidar = LidarSpec.parse(args.lidar)
+            scenarios = [s.with_changes(lidar=lidar) for s in scenarios]
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -309,6 +342,7 @@ def _campaign(args: argparse.Namespace) -> int:
         fast=args.fast,
     )
     print(format_table(result["table"]))
+    print(format_throughput(result["throughput"]))
     print(f"wrote {out / 'campaign.json'}")
     filtered_collisions = sum(r["collisions"] for r in result["table"] if r["filter"])
     return 1 if filtered_collisions else 0

@@ -47,6 +47,26 @@ def test_bench_cbf_prints_a_table_and_writes_json(tmp_path: Path):
         assert row["qp_off_status"] == "inactive"
 
 
+def test_bench_sim_compares_lidars_side_by_side(tmp_path: Path):
+    out = tmp_path / "sim.json"
+    result = run(
+        "bench", "sim", "--scenarios", "hallway", "--lidars", "32x512", "16x256",
+        "--duration-s", "2", "--json", str(out),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "ms / sim s" in result.stdout
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["lidar"] for r in rows] == ["32x512", "16x256"]
+    assert rows[0]["ratio_to_first"] == 1.0
+    assert all(r["ms_per_simulated_s"] > 0 and r["campaign_minutes"] > 0 for r in rows)
+
+
+def test_sim_refuses_a_malformed_lidar():
+    result = run("sim", "hallway", "--fast", "--lidar", "64by1024")
+    assert result.returncode == 2
+    assert "BEAMSxCOLUMNS" in result.stderr
+
+
 def test_sim_refuses_an_unknown_scenario_and_lists_the_built_in_ones():
     result = run("sim", "no-such-scenario")
     assert result.returncode == 2

@@ -37,6 +37,10 @@ def voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
     return (idx[:, 0] << (2 * _BITS)) | (idx[:, 1] << _BITS) | idx[:, 2]
 
 
+def _wrap_pi(angle_rad: np.ndarray) -> np.ndarray:
+    return (angle_rad + np.pi) % (2 * np.pi) - np.pi
+
+
 def _nearest_sorted(values: np.ndarray, queries: np.ndarray, wrap: bool) -> np.ndarray:
     """Index into ``values`` of the entry nearest each query (angles wrap when ``wrap``)."""
     order = np.argsort(values)
@@ -53,8 +57,8 @@ def _nearest_sorted(values: np.ndarray, queries: np.ndarray, wrap: bool) -> np.n
     best = np.where(d_left <= d_right, pos - 1, pos)
     if wrap:  # beyond the last column comes the first one
         d_best = np.minimum(d_left, d_right)
-        d_first = np.abs(np.angle(np.exp(1j * (queries - v[0]))))
-        d_last = np.abs(np.angle(np.exp(1j * (queries - v[-1]))))
+        d_first = np.abs(_wrap_pi(queries - v[0]))
+        d_last = np.abs(_wrap_pi(queries - v[-1]))
         best = np.where(d_first < d_best, 0, best)
         best = np.where((d_last < d_best) & (d_last <= d_first), len(v) - 1, best)
     return order[best]
@@ -68,8 +72,11 @@ def voxel_centers(keys: np.ndarray, voxel_m: float) -> np.ndarray:
 class VoxelMap:
     def __init__(self, config: MapConfig | None = None) -> None:
         self.config = config or MapConfig()
+        # Sorted keys, and for each its evidence and its centre (kept so that a scan does not
+        # recompute every centre of a forest's 60k voxels).
         self.keys = np.empty(0, dtype=np.int64)
         self.evidence = np.empty(0)
+        self.centers = np.empty((0, 3))
         self._angles: tuple[tuple[int, ...], np.ndarray, np.ndarray] | None = None
         self._angle_age = 0
 
@@ -96,16 +103,25 @@ class VoxelMap:
                 sensor_origin_ned, R_world_sensor, ranges_m, points_sensor_image
             )
             self.evidence[seen_free] -= c.miss
-        keys = np.union1d(self.keys, hits)
-        evidence = np.zeros(keys.size)
-        if self.keys.size:
-            evidence[np.searchsorted(keys, self.keys)] = self.evidence
-        evidence[np.searchsorted(keys, hits)] += c.hit
-        np.clip(evidence, 0.0, c.max_evidence, out=evidence)
-        centers = voxel_centers(keys, c.voxel_m)
-        near = np.abs(centers - sensor_origin_ned).max(axis=1) <= c.window_m
-        alive = (evidence > 0.0) & near
-        self.keys, self.evidence = keys[alive], evidence[alive]
+        self._add_hits(hits)
+        np.clip(self.evidence, 0.0, c.max_evidence, out=self.evidence)
+        near = np.abs(self.centers - sensor_origin_ned).max(axis=1) <= c.window_m
+        alive = (self.evidence > 0.0) & near
+        self.keys, self.evidence = self.keys[alive], self.evidence[alive]
+        self.centers = self.centers[alive]
+
+    def _add_hits(self, hits: np.ndarray) -> None:
+        """Merge the sorted unique ``hits`` into the sorted map (no re-sort of the map)."""
+        pos = np.searchsorted(self.keys, hits)
+        known = np.zeros(hits.size, dtype=bool)
+        inside = pos < self.keys.size
+        known[inside] = self.keys[pos[inside]] == hits[inside]
+        new, at = hits[~known], pos[~known]
+        if new.size:
+            self.keys = np.insert(self.keys, at, new)
+            self.evidence = np.insert(self.evidence, at, 0.0)
+            self.centers = np.insert(self.centers, at, voxel_centers(new, self.config.voxel_m), 0)
+        self.evidence[np.searchsorted(self.keys, hits)] += self.config.hit
 
     def _seen_free(
         self,
@@ -115,7 +131,7 @@ class VoxelMap:
         points_sensor_image: np.ndarray,
     ) -> np.ndarray:
         row_elev, col_azim = self._beam_angles(points_sensor_image)
-        rel = (voxel_centers(self.keys, self.config.voxel_m) - origin) @ R_world_sensor
+        rel = (self.centers - origin) @ R_world_sensor
         dist = np.linalg.norm(rel, axis=1)
         v_elev = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
         v_azim = np.arctan2(rel[:, 1], rel[:, 0])
@@ -160,8 +176,7 @@ class VoxelMap:
         return row_elev, col_azim
 
     def occupied_centers(self) -> np.ndarray:
-        keys = self.keys[self.evidence >= self.config.occupied_threshold]
-        return voxel_centers(keys, self.config.voxel_m)
+        return self.centers[self.evidence >= self.config.occupied_threshold]
 
     def nearest(self, position_ned: np.ndarray, count: int) -> np.ndarray:
         """The ``count`` occupied voxel centres closest to ``position_ned``."""

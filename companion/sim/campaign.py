@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -104,6 +105,7 @@ def run_campaign(
                 name = f"{scenario.name}-{k:03d}-{'filter' if filt else 'nofilter'}"
                 tasks.append((scenario.name, filt, drawn, out / name))
     results = []
+    started = time.monotonic()
     if fast:  # CPU-bound: processes, not threads (the GIL); spawned, not forked
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
     else:  # each full run is a set of processes of its own; a thread only supervises it
@@ -126,8 +128,26 @@ def run_campaign(
                                 "error": f"{type(exc).__name__}: {exc}"})  # fmt: skip
             bar.update(1)
     table = summarise_campaign(results)
-    (out / "campaign.json").write_text(json.dumps({"table": table, "runs": results}, indent=2))
-    return {"table": table, "runs": results}
+    throughput = {
+        "runs": len(results),
+        "jobs": jobs,
+        "mode": "fast" if fast else "full",
+        "wall_s": time.monotonic() - started,
+        "flown_s": sum(r.get("flown_s", 0.0) for r in results),
+        "simulated_s": sum(r.get("simulated_s", 0.0) for r in results),  # fast mode only
+    }
+    result = {"table": table, "throughput": throughput, "runs": results}
+    (out / "campaign.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def format_throughput(t: dict) -> str:
+    """One line: how long the campaign took against what it flew."""
+    flown_per_wall = t["flown_s"] / t["wall_s"] if t["wall_s"] > 0 else math.nan
+    return (
+        f"{t['runs']} runs ({t['mode']} mode, {t['jobs']} at once): {t['flown_s']:.0f} s flown "
+        f"in {t['wall_s']:.0f} s, {flown_per_wall:.1f} flight-seconds per second"
+    )
 
 
 def summarise_campaign(results: list[dict]) -> list[dict]:

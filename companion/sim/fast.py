@@ -31,7 +31,7 @@ from ..mapping.pointcloud import CloudFilter, encode_pointcloud2
 from ..mapping.transform import Extrinsics, PoseHistory
 from ..mapping.voxel_map import MapConfig
 from .autopilot_control import hold_position
-from .lidar import LidarModel, SimulatedLidar
+from .lidar import SimulatedLidar, lidar_model_of
 from .operators import ScriptedOperator
 from .scenario import Scenario
 from .scene import Scene
@@ -155,14 +155,13 @@ def run_fast(
     scenario: Scenario,
     out_dir: str | Path | None = None,
     filter_enabled: bool = True,
-    lidar_model: LidarModel | None = None,
     takeoff_timeout_s: float = 30.0,
 ) -> dict:
     """One run on the simulated clock; returns the same summary as the full mode."""
-    return asyncio.run(_run(scenario, out_dir, filter_enabled, lidar_model, takeoff_timeout_s))
+    return asyncio.run(_run(scenario, out_dir, filter_enabled, takeoff_timeout_s))
 
 
-async def _run(scenario, out_dir, filter_enabled, lidar_model, takeoff_timeout_s) -> dict:
+async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
     from .run_sim import summarize_run
 
     tmp = None
@@ -180,7 +179,7 @@ async def _run(scenario, out_dir, filter_enabled, lidar_model, takeoff_timeout_s
     app.state = State.WAITING_ODOMETRY  # connected: the link is in-process
     pc = params.settings.perception
     scene = Scene(scenario.scene, threads=1)
-    lidar = SimulatedLidar(scene, lidar_model or LidarModel(), seed=scenario.seed)
+    lidar = SimulatedLidar(scene, lidar_model_of(scenario.lidar), seed=scenario.seed)
     worker = PerceptionWorker(
         None,
         pc.key,
@@ -224,7 +223,7 @@ async def _run(scenario, out_dir, filter_enabled, lidar_model, takeoff_timeout_s
                 R = quat_to_rot(link.physics.q)
                 points = lidar.scan(p.copy(), R)
                 stamp = link.odometry.time_usec * 1e-6  # the autopilot's clock, as on the wire
-                worker.process(encode_pointcloud2(points, stamp, "os_sensor", 64))
+                worker.process(encode_pointcloud2(points, stamp, "os_sensor", lidar.model.beams))
             if start is None:
                 if app.state == State.FLYING and worker.stats.clouds > 3:
                     start = clock[0]

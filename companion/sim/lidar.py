@@ -31,6 +31,12 @@ class LidarModel:
         return np.stack((np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), -np.sin(E)), axis=-1)
 
 
+def lidar_model_of(spec) -> LidarModel:
+    """The model of a scenario's ``LidarSpec`` (or any mapping with the same fields)."""
+    values = spec if isinstance(spec, dict) else spec.model_dump()
+    return LidarModel(**values)
+
+
 class SimulatedLidar:
     def __init__(self, scene: Scene, model: LidarModel | None = None, seed: int = 0) -> None:
         self.scene = scene

@@ -7,12 +7,14 @@ from __future__ import annotations
 import json
 import socket
 import time
+from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ..edges.lidar_zenoh import zenoh_config
 from ..mapping.pointcloud import encode_pointcloud2
-from .lidar import LidarModel, SimulatedLidar
+from .lidar import SimulatedLidar, lidar_model_of
 from .scene import Scene
 from .vehicle import quat_to_rot
 
@@ -36,7 +38,8 @@ def run(
 ) -> None:
     import zenoh
 
-    lidar = SimulatedLidar(Scene.load(scene_path, threads=1), LidarModel())
+    spec = yaml.safe_load(Path(scene_path).read_text()).get("lidar") or {}
+    lidar = SimulatedLidar(Scene.load(scene_path, threads=1), lidar_model_of(spec))
     session = zenoh.open(zenoh_config("peer", listen, connect))
     publisher = session.declare_publisher(key)
     period = 1.0 / rate_hz

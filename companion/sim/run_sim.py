@@ -89,7 +89,12 @@ def run_scenario(
             mavlink_port,
             _app_overrides(scenario, lidar_endpoint, teleop_endpoint, out, filter_enabled),
         )
-        lidar = SimLidarProcess(out, {"objects": scenario.scene}, mock.control_port, lidar_endpoint)
+        lidar = SimLidarProcess(
+            out,
+            {"objects": scenario.scene, "lidar": scenario.lidar.model_dump()},
+            mock.control_port,
+            lidar_endpoint,
+        )
         publisher = TeleopPublisher("peer", [], [teleop_endpoint], TELEOP_KEY)
         say(f"{scenario.name}: taking off (filter {'on' if filter_enabled else 'OFF'}) ...")
         wait_until(lambda: app.status()["state"] == "flying", 90, "the app to fly")
@@ -164,6 +169,8 @@ def summarize_run(scenario, truth, log_path, start, loop, collided_at, filter_en
         "collision": collided_at is not None,
         "collision_time_s": collided_at,
         "min_distance_m": min_distance,
+        "flown_s": float(t[-1, 0] - start) if t.size and start is not None else 0.0,
+        "lidar": scenario.lidar.label,
         "vehicle_radius_m": scenario.vehicle_radius_m,
         "eps_m": scenario.app.get("cbf", {}).get("eps_m", Settings().cbf.eps_m),
         "final_position_ned_m": t[-1, 1:4].tolist() if t.size else None,

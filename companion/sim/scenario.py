@@ -44,6 +44,32 @@ class TruthSpec(_Spec):
     hover_throttle: Annotated[float, Field(gt=0.05, lt=0.95)] = 0.5
 
 
+class LidarSpec(_Spec):
+    """The simulated sensor (an OS0-64 at 1024 columns unless told). Fewer beams or columns
+    make a campaign cheaper; ``companion bench sim`` measures what that changes."""
+
+    beams: Annotated[int, Field(ge=8, le=256)] = 64
+    columns: Annotated[int, Field(ge=64, le=4096)] = 1024
+    vertical_fov_deg: Annotated[float, Field(gt=0.0, le=180.0)] = 90.0
+    max_range_m: Annotated[float, Field(gt=0.0)] = 50.0
+    range_noise_m: Annotated[float, Field(ge=0.0)] = 0.01
+
+    @staticmethod
+    def parse(text: str) -> LidarSpec:
+        """``BEAMSxCOLUMNS``, as in ``--lidar 32x512``."""
+        try:
+            beams, columns = (int(v) for v in text.lower().split("x"))
+            return LidarSpec(beams=beams, columns=columns)
+        except (ValueError, ValidationError):
+            raise ScenarioError(
+                f"--lidar {text!r}: give BEAMSxCOLUMNS, beams 8-256, columns 64-4096 (e.g. 32x512)"
+            ) from None
+
+    @property
+    def label(self) -> str:
+        return f"{self.beams}x{self.columns}"
+
+
 class Scenario(_Spec):
     name: str
     description: str = ""
@@ -57,6 +83,7 @@ class Scenario(_Spec):
     vehicle_radius_m: Annotated[float, Field(gt=0.0)] = 0.25  # closer to a surface: collision
     expect_hover_at_end: bool = False
     scene: list[dict]
+    lidar: LidarSpec = LidarSpec()
     app: dict = {}  # overrides of the app's configuration, section by section
     seed: int = 0
 

@@ -67,9 +67,10 @@ class Scene:
 
     def cast(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """Distance along each unit ray to the first surface (inf when none)."""
-        rays = o3d.core.Tensor(
-            np.hstack((origins, directions)).astype(np.float32), dtype=o3d.core.Dtype.Float32
-        )
+        rays32 = np.empty((len(directions), 6), dtype=np.float32)
+        rays32[:, :3] = origins
+        rays32[:, 3:] = directions
+        rays = o3d.core.Tensor(rays32, dtype=o3d.core.Dtype.Float32)
         hits = self.raycasting.cast_rays(rays, nthreads=self.threads)
         return hits["t_hit"].numpy().astype(np.float64)
 

@@ -124,13 +124,13 @@ class VehiclePhysics:
             self.on_ground = True
 
     def _integrate_attitude(self, dt: float) -> None:
-        w = self.rates_frd * dt
-        angle = float(np.linalg.norm(w))
+        wx, wy, wz = (float(v) * dt for v in self.rates_frd)
+        angle = math.sqrt(wx * wx + wy * wy + wz * wz)  # not np.linalg.norm: 500 Hz, tiny array
         if angle > 0.0:
-            axis = w / angle
-            dq = np.array([math.cos(angle / 2), *(math.sin(angle / 2) * axis)])
-            self.q = quat_multiply(self.q, dq)
-            self.q /= np.linalg.norm(self.q)
+            k = math.sin(angle / 2) / angle
+            dq = np.array([math.cos(angle / 2), k * wx, k * wy, k * wz])
+            q = quat_multiply(self.q, dq)
+            self.q = q / math.sqrt(float(q @ q))
 
     def _level_on_ground(self) -> None:
         # Keep the heading, drop roll and pitch: the airframe sits on its legs.

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.mapping.pointcloud import CloudFilter, decode_pointcloud2, encode_pointcloud2
 from companion.mapping.transform import Extrinsics, PoseHistory, sensor_to_world
-from companion.mapping.voxel_map import VoxelMap
+from companion.mapping.voxel_map import MapConfig, VoxelMap, voxel_centers, voxel_keys
 from companion.sim.lidar import LidarModel, SimulatedLidar
 from companion.sim.scene import Scene
 
@@ -98,3 +100,19 @@ def test_extrinsics_place_points_in_the_world():
     ext = Extrinsics(np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]), np.array([0.1, 0, -0.1]))
     world = sensor_to_world(np.array([[1.0, 0, 0]]), ext, np.array([10.0, 0, -2.0]), np.eye(3))
     np.testing.assert_allclose(world, [[10.1, 1.0, -2.1]])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(st.integers(-40, 40), min_size=0, max_size=30), min_size=1, max_size=6))
+def test_merging_hits_keeps_the_map_what_a_union_of_every_scan_would_be(scans) -> None:
+    """The sorted-merge of a scan's voxels equals the plain set union with hit counting."""
+    vmap = VoxelMap(MapConfig(voxel_m=1.0, max_evidence=100.0, window_m=1e6))
+    counts: dict[int, int] = {}
+    for scan in scans:
+        points = np.array([[x, -x / 2, x / 3] for x in scan], dtype=float).reshape(-1, 3) + 0.5
+        vmap.integrate(points, np.zeros(3), np.eye(3))
+        for key in np.unique(voxel_keys(np.floor(points) + 0.5, 1.0)) if scan else []:
+            counts[int(key)] = counts.get(int(key), 0) + 1
+    assert np.all(np.diff(vmap.keys) > 0)
+    assert dict(zip(vmap.keys.tolist(), vmap.evidence.tolist(), strict=True)) == counts
+    np.testing.assert_allclose(vmap.centers, voxel_centers(vmap.keys, 1.0))

@@ -55,12 +55,34 @@ def test_a_fast_campaign_from_the_command_line(tmp_path) -> None:
     out = tmp_path / "campaign"
     proc = subprocess.run(
         [sys.executable, "-m", "companion.cli", "campaign", str(path), "--runs", "2",
-         "--jobs", "2", "--fast", "--out", str(out)],
+         "--jobs", "2", "--fast", "--lidar", "32x512", "--out", str(out)],
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    table = json.loads((out / "campaign.json").read_text())["table"]
+    result = json.loads((out / "campaign.json").read_text())
+    table = result["table"]
     on = next(r for r in table if r["filter"])
     off = next(r for r in table if not r["filter"])
     assert (on["runs"], on["collisions"], on["failed_to_fly"]) == (2, 0, 0)
     assert off["collisions"] == 2
+    assert {r["lidar"] for r in result["runs"]} == {"32x512"}
+    throughput = result["throughput"]
+    assert (throughput["runs"], throughput["mode"]) == (4, "fast")
+    # the filtered runs fly their 8 s; the unfiltered ones stop a second after the collision
+    assert 2 * 8.0 <= throughput["flown_s"] < 4 * 8.5
+    assert "flight-seconds per second" in proc.stdout
+
+
+def test_a_coarser_lidar_changes_the_cloud_the_app_maps(tmp_path) -> None:
+    from companion.sim.scenario import LidarSpec
+
+    runs = {}
+    for label in ("64x1024", "16x256"):
+        scenario = _wall(4.0).with_changes(lidar=LidarSpec.parse(label))
+        runs[label] = run_fast(scenario, tmp_path / label)
+    sizes = {
+        label: max(len(c["points_ned_m"]) for c in read_log(s["flight_log"])["/cloud"])
+        for label, s in runs.items()
+    }
+    assert runs["16x256"]["lidar"] == "16x256"
+    assert sizes["16x256"] < sizes["64x1024"]  # the decimated scan: fewer 0.4 m cells seen

@@ -46,3 +46,14 @@ def test_the_adversary_steers_at_the_nearest_obstacle_then_the_ground_then_the_c
     assert op.phase == "ground"
     assert op.command(3 * s.operator.switch_s + 0.1, here).velocity_m_s[2] < 0  # the ceiling
     assert op.phase == "ceiling"
+
+
+def test_a_lidar_is_given_as_beams_x_columns() -> None:
+    from companion.sim.scenario import LidarSpec
+
+    assert LidarSpec.parse("32x512") == LidarSpec(beams=32, columns=512)
+    assert LidarSpec.parse("16X256").label == "16x256"
+    for bad in ("32", "32x", "axb", "4x512", "64x99999", "32x512x2"):
+        with pytest.raises(ScenarioError, match="BEAMSxCOLUMNS"):
+            LidarSpec.parse(bad)
+    assert load_scenario("hallway").lidar.label == "64x1024"  # an OS0-64 unless told
