@@ -89,7 +89,7 @@ class LoopSection(_Section):
 
 
 class Px4Section(_Section):
-    connection_url: str = "udpin://0.0.0.0:14540"
+    connection_url: str = "udpin://127.0.0.1:14540"  # PX4 SITL on this machine
     connect_timeout_s: Annotated[Num, Field(gt=0.0)] = 10.0
     odometry_rate_hz: Annotated[Num, Field(gt=0.0, le=500.0)] = 100.0
     odometry_timeout_s: Annotated[Num, Field(gt=0.0, le=2.0)] = 0.1
@@ -105,7 +105,9 @@ class OperatorSection(_Section):
 
     bind_address: str = "127.0.0.1"
     port: Annotated[StrictInt, Field(ge=0, le=65535)] = 0  # 0: no operator channel
-    max_speed_m_s: Annotated[Num, Field(gt=0.0, le=20.0)] = 3.0
+    # The reference speed of every teleop source. 1.5 m/s is what the filter's gains were
+    # tested to hold: a forest campaign at 1.8-2.0 m/s collided in 9 of 50 runs (README).
+    max_speed_m_s: Annotated[Num, Field(gt=0.0, le=20.0)] = 1.5
     # Test drills only: lets {"cmd": "inject_stall", "seconds": s} block the loop.
     allow_fault_injection: StrictBool = False
 
@@ -296,14 +298,41 @@ def core_params(settings: Settings) -> CoreParams:
         },
         errors,
     )
-    if not s.filter.enabled and not _is_loopback_udp(s.px4.connection_url):
-        errors.append(
-            f"filter.enabled = False: only allowed against a simulator on the loopback "
-            f"(px4.connection_url is {s.px4.connection_url!r})"
-        )
+    errors += _vehicle_link_errors(s)
     if errors or cbf is None or filt is None or gains is None:
         raise ConfigError("\n".join(errors))
     return CoreParams(settings=settings, cbf=cbf, filter=filt, controller=gains)
+
+
+def _vehicle_link_errors(s: Settings) -> list[str]:
+    """What only a simulator may do. On a vehicle link (anything but UDP on the loopback)
+    nothing arms by itself and no network message alone engages: engaging takes the
+    joystick's engage button or the pilot's Offboard switch."""
+    url = s.px4.connection_url
+    if is_simulator_link(url):
+        return []
+    where = f"only allowed against a simulator on the loopback (px4.connection_url is {url!r})"
+    errors = []
+    if not s.filter.enabled:
+        errors.append(f"filter.enabled = False: {where}")
+    if s.px4.engage == "auto":
+        errors.append(f"px4.engage = auto arms and takes off by itself: {where}")
+    if s.operator.allow_fault_injection:
+        errors.append(f"operator.allow_fault_injection = True: {where}")
+    if s.px4.engage == "operator" and not (
+        s.teleop.source == "joystick" and s.teleop.joystick.engage_button
+    ):
+        errors.append(
+            "px4.engage = operator on a vehicle needs the joystick's engage button "
+            "(teleop.source: joystick and teleop.joystick.engage_button), since an engage "
+            "request over the network is refused there; or use px4.engage: pilot"
+        )
+    return errors
+
+
+def is_simulator_link(url: str) -> bool:
+    """A UDP link on the loopback: a simulator's (PX4 SITL or the mock)."""
+    return _is_loopback_udp(url)
 
 
 def _is_loopback_udp(url: str) -> bool:

@@ -42,7 +42,7 @@ loop:
   realtime_priority: null         # SCHED_FIFO for every app thread (needs CAP_SYS_NICE)
 
 px4:
-  connection_url: "udpin://0.0.0.0:14540"   # SITL; on the Orin: serial:///dev/ttyTHS1:921600
+  connection_url: "udpin://127.0.0.1:14540" # PX4 SITL on this machine; the Orin: config/orin.yaml
   connect_timeout_s: 10.0
   odometry_rate_hz: 100.0
   odometry_timeout_s: 0.1         # odometry older than this is a fault: Hold
@@ -55,7 +55,7 @@ px4:
 operator:                         # local JSON-over-UDP channel: engage, velocity commands
   bind_address: 127.0.0.1
   port: 0                         # 0: disabled
-  max_speed_m_s: 3.0
+  max_speed_m_s: 1.5              # any teleop source: the filter's tested envelope (README)
   allow_fault_injection: false    # drills only: {"cmd": "inject_stall"} freezes the loop
 
 obstacles:

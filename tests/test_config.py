@@ -98,3 +98,43 @@ def test_unreadable_and_malformed_files(tmp_path: Path):
 
 def test_rate_up_to_250_hz_and_beyond_is_accepted():
     assert parse_settings({"loop": {"rate_hz": 250.0}}).control_period_s == pytest.approx(0.004)
+
+
+VEHICLE_URL = "serial:///dev/ttyTHS1:921600"
+JOYSTICK_ENGAGE = {"source": "joystick", "joystick": {"engage_button": "BTN_START"}}
+
+
+@pytest.mark.parametrize(
+    ("doc", "says"),
+    [
+        ({"px4": {"engage": "auto"}}, "px4.engage = auto arms and takes off by itself"),
+        ({"px4": {"engage": "pilot"}, "filter": {"enabled": False}}, "filter.enabled = False"),
+        (
+            {"px4": {"engage": "pilot"}, "operator": {"allow_fault_injection": True}},
+            "operator.allow_fault_injection",
+        ),
+        ({"px4": {"engage": "operator"}}, "needs the joystick's engage button"),
+        (
+            {"px4": {"engage": "operator"}, "teleop": {"source": "zenoh"}},
+            "needs the joystick's engage button",
+        ),
+    ],
+)
+def test_on_a_vehicle_link_nothing_arms_or_engages_by_itself(doc, says):
+    doc = {**doc, "px4": {**doc.get("px4", {}), "connection_url": VEHICLE_URL}}
+    with pytest.raises(ConfigError) as info:
+        parse_settings(doc)
+    assert says in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "doc",
+    [
+        {"px4": {"engage": "pilot"}},
+        {"px4": {"engage": "operator"}, "teleop": JOYSTICK_ENGAGE},
+        {"px4": {"engage": "auto", "connection_url": "udpin://127.0.0.1:14540"}},
+    ],
+)
+def test_explicit_engagement_or_a_simulator_is_accepted(doc):
+    doc = {**doc, "px4": {"connection_url": VEHICLE_URL, **doc["px4"]}}
+    assert parse_settings(doc).settings.px4.engage == doc["px4"]["engage"]

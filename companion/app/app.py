@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config import CoreParams
+from ..config import CoreParams, is_simulator_link
 from ..core.controller import reference_control
 from ..core.filter import SafetyFilter
 from ..core.frames import yaw_of
@@ -101,7 +101,10 @@ class CompanionApp:
         )
         self.obstacles = ObstacleSource(s.obstacles.static_points_ned)
         self.operator = OperatorChannel(
-            self.status, s.operator.allow_fault_injection, self.loop_stats
+            self.status,
+            s.operator.allow_fault_injection,
+            self.loop_stats,
+            allow_engage=is_simulator_link(s.px4.connection_url),
         )
         self.teleop = TeleopInput(
             s.teleop.source, s.teleop.timeout_s, self.operator, mapping=stick_mapping(s)

@@ -31,8 +31,11 @@ class OperatorChannel(asyncio.DatagramProtocol):
         status: Callable[[], dict],
         allow_fault_injection: bool = False,
         loop_stats: Callable[[bool], dict] | None = None,
+        allow_engage: bool = True,
     ) -> None:
         self._loop_stats = loop_stats
+        # False on a vehicle link: no network message alone may engage (config.py).
+        self.allow_engage = allow_engage
         self.allow_fault_injection = allow_fault_injection
         self.stall_request_s = 0.0
         self.exception_requested = False
@@ -62,6 +65,11 @@ class OperatorChannel(asyncio.DatagramProtocol):
             raise ValueError("a request is a JSON object")
         cmd = request.get("cmd")
         if cmd == "engage":
+            if not self.allow_engage:
+                raise ValueError(
+                    "engage over the network is refused on a vehicle link: use the joystick's "
+                    "engage button or the pilot's Offboard switch"
+                )
             self.engage_requested = True
             log.info("event=engage_requested")
             return {"ok": True}

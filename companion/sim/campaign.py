@@ -92,8 +92,6 @@ def run_campaign(
 
     from tqdm import tqdm
 
-    from .fast import run_fast
-
     out = Path(out_dir)
     rng = np.random.default_rng(seed)
     r = randomisation or Randomisation()
@@ -114,7 +112,7 @@ def run_campaign(
         futures = {}
         for name, filt, drawn, path in tasks:
             if fast:
-                future = pool.submit(run_fast, drawn, path, filt)
+                future = pool.submit(_fast_run, drawn, path, filt)
             else:
                 future = pool.submit(run_scenario, drawn, path, filt, None, False)
             futures[future] = (name, filt, path)
@@ -148,6 +146,26 @@ def format_throughput(t: dict) -> str:
         f"{t['runs']} runs ({t['mode']} mode, {t['jobs']} at once): {t['flown_s']:.0f} s flown "
         f"in {t['wall_s']:.0f} s, {flown_per_wall:.1f} flight-seconds per second"
     )
+
+
+def _fast_run(scenario: Scenario, path: Path, filter_enabled: bool) -> dict:
+    """One fast run in a pool worker. Its log goes to the run's folder (``app.log``), as a
+    full run's does: the console is the progress bar's."""
+    import logging
+
+    from .fast import run_fast
+
+    path.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(path / "app.log")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s %(message)s"))
+    root = logging.getLogger()
+    saved, level = root.handlers[:], root.level
+    root.handlers, root.level = [handler], logging.INFO
+    try:
+        return run_fast(scenario, path, filter_enabled)
+    finally:
+        root.handlers, root.level = saved, level
+        handler.close()
 
 
 def summarise_campaign(results: list[dict]) -> list[dict]:

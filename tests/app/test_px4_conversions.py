@@ -74,3 +74,13 @@ def test_operator_velocity_expires():
     assert cmd is not None
     assert channel.fresh_command(cmd.received_s + 0.1, 0.5) is cmd
     assert channel.fresh_command(cmd.received_s + 0.6, 0.5) is None
+
+
+def test_on_a_vehicle_link_a_network_engage_is_refused_and_says_what_engages():
+    channel = OperatorChannel(lambda: {}, allow_engage=False)
+    transport = FakeTransport()
+    channel.connection_made(transport)
+    channel.datagram_received(b'{"cmd": "engage"}', ("10.0.0.9", 1))
+    assert transport.sent[-1]["ok"] is False
+    assert "engage button" in transport.sent[-1]["error"]
+    assert channel.take_engage() is False

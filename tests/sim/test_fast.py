@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import yaml
 
@@ -71,6 +72,9 @@ def test_a_fast_campaign_from_the_command_line(tmp_path) -> None:
     # the filtered runs fly their 8 s; the unfiltered ones stop a second after the collision
     assert 2 * 8.0 <= throughput["flown_s"] < 4 * 8.5
     assert "flight-seconds per second" in proc.stdout
+    # each run's log is in its folder; the console has the progress bar and the table
+    assert "event=state" not in proc.stderr
+    assert all("event=state" in (Path(r["run"]) / "app.log").read_text() for r in result["runs"])
 
 
 def test_a_coarser_lidar_changes_the_cloud_the_app_maps(tmp_path) -> None:
