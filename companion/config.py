@@ -189,6 +189,8 @@ class FlightLogSection(_Section):
 
     directory: str = ""  # "" : no log
     obstacle_rate_hz: Annotated[Num, Field(gt=0.0, le=100.0)] = 2.0
+    max_file_mb: Annotated[Num, Field(ge=1.0)] = 512.0  # then the next file (-001.mcap, ...)
+    min_free_mb: Annotated[Num, Field(ge=0.0)] = 500.0  # below this logging stops, and says so
 
 
 class Settings(_Section):

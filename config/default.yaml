@@ -109,3 +109,5 @@ teleop:                           # the operator's velocity commands
 flight_log:
   directory: ""                   # MCAP flight logs go here ("" : none)
   obstacle_rate_hz: 2.0
+  max_file_mb: 512                # a file this big is finished and the next one begun
+  min_free_mb: 500                # below this much free disk, logging stops (and says so)

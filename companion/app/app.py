@@ -32,6 +32,7 @@ from ..core.thrust import ThrustInterface
 from ..edges.flight_log import FlightLog
 from ..edges.operator import OperatorChannel
 from ..edges.px4 import Px4Link
+from ..edges.service import ServiceNotifier
 from . import state_machine as sm
 from .clock import DeadlineClock
 from .reference import VelocityReference
@@ -79,8 +80,15 @@ class ObstacleSource:
 
 
 class CompanionApp:
-    def __init__(self, params: CoreParams, link: Px4Link | None = None) -> None:
+    def __init__(
+        self,
+        params: CoreParams,
+        link: Px4Link | None = None,
+        notifier: ServiceNotifier | None = None,
+    ) -> None:
         self.params = params
+        self.notifier = notifier or ServiceNotifier()
+        self._last_status_s = -math.inf
         s = params.settings
         self.settings = s
         self.link = link or Px4Link(s.px4.connection_url)
@@ -197,7 +205,7 @@ class CompanionApp:
                 lambda: self.operator, local_addr=(op.bind_address, op.port)
             )
         self._open_edges()
-        tasks = []
+        tasks = [loop.create_task(self._feed_watchdog_until_the_loop_runs())]
         if self.teleop.joystick is not None:
             tasks.append(loop.create_task(self.teleop.joystick.run(self.stop_event)))
         try:
@@ -215,6 +223,57 @@ class CompanionApp:
                 transport.close()
         return self.exit_code
 
+    async def _feed_watchdog_until_the_loop_runs(self) -> None:
+        """Waiting for PX4 is not a hang: ping from the event loop until the control loop
+        takes the watchdog over (from then on only finished ticks ping)."""
+        while self.stats.ticks == 0 and not self.stop_event.is_set():
+            self.notifier.watchdog(time.monotonic())
+            self._update_service_status(time.monotonic(), force=True)
+            with contextlib.suppress(asyncio.TimeoutError):
+                await asyncio.wait_for(self.stop_event.wait(), 0.2)
+
+    def service_status(self) -> str:
+        """One line for ``systemctl status``: what the app is doing, and what is wrong."""
+        st = sm.State
+        state = self.state
+        px4 = self.settings.px4
+        if state == st.CONNECTING:
+            text = f"waiting for PX4 at {px4.connection_url}"
+        elif state == st.WAITING_ODOMETRY:
+            text = "PX4 connected; waiting for healthy odometry"
+        elif state == st.STREAMING:
+            text = f"streaming setpoints; waiting for the {self.mode.value} to engage"
+        elif state == st.ENGAGING:
+            text = "engaging Offboard"
+        elif state == st.FLYING:
+            r = self.last_result
+            active = r is not None and bool(r.active)
+            text = f"armed, in Offboard; filter {'active' if active else 'idle'}"
+        elif state == st.YIELDED:
+            text = "yielded: PX4 flies (left Offboard or not engaged since start)"
+        else:
+            text = f"holding: {self.fault or 'Hold commanded'}"
+        if self.perception is not None:
+            if self.perception.clouds == 0:
+                text += "; perception: waiting for the first cloud"
+            elif self.perception_stale:
+                text += "; perception STALE: braking to a hover"
+        if self.fault and state != st.HOLDING:
+            text += f"; fault: {self.fault}"
+        log_problem = None if self.flight_log is None else self.flight_log.problem
+        if log_problem:
+            text += f"; flight log: {log_problem}"
+        return text
+
+    def _update_service_status(self, now: float, force: bool = False) -> None:
+        if not self.notifier.enabled or (not force and now - self._last_status_s < 0.5):
+            return
+        self._last_status_s = now
+        self.notifier.status(self.service_status())
+        perception_up = self.perception is None or self.perception.clouds > 0
+        if self.state not in (sm.State.CONNECTING,) and perception_up:
+            self.notifier.ready()  # once: PX4 connected and perception up
+
     def _open_edges(self) -> None:
         """The teleop source and the flight log; the loop only ever polls them."""
         s = self.settings
@@ -230,7 +289,12 @@ class CompanionApp:
             self.teleop.joystick = Joystick(s.teleop.joystick.device)
             log.info("event=teleop_source source=joystick device=%r", s.teleop.joystick.device)
         if s.flight_log.directory:
-            self.flight_log = FlightLog(s.flight_log.directory)
+            fl = s.flight_log
+            self.flight_log = FlightLog(
+                fl.directory,
+                max_file_bytes=int(fl.max_file_mb * 1e6),
+                min_free_bytes=int(fl.min_free_mb * 1e6),
+            )
             self.flight_log.event(time.monotonic(), "start", config_mode=self.mode.value)
 
     def _on_signal(self, sig: signal.Signals) -> None:
@@ -259,6 +323,7 @@ class CompanionApp:
         self.state = sm.State.WAITING_ODOMETRY
 
     async def _shutdown(self) -> None:
+        self.notifier.stopping(self.fault or "asked to stop")
         if self.state in (sm.State.FLYING, sm.State.ENGAGING):
             log.warning("event=hold reason=shutdown")
             with contextlib.suppress(Exception):
@@ -413,6 +478,8 @@ class CompanionApp:
                 clock.observe_arrival(odo.received_s)
             end = time.monotonic()
             self.last_tick_end = end
+            self.notifier.watchdog(end)  # only a finished tick feeds systemd's watchdog
+            self._update_service_status(end)
             compute = end - now
             self.stats.ticks += 1
             self.stats.compute_s.append(compute)

@@ -11,6 +11,12 @@ The loop only puts a tuple on a bounded queue (after the setpoint has left); a w
 serialises, writes, and ends the chunk in progress and fsyncs at least once a second, so that
 a SIGKILL or a power cut loses at most the last second. A full queue drops messages and counts
 them rather than ever blocking the loop.
+
+A file that reaches ``max_file_bytes`` is finished and the next one begun (``...-001.mcap``),
+so that one damaged file never costs a whole flight. Before each write the free space is
+checked (once a second): below ``min_free_bytes`` logging stops, the file is finished, and
+``problem`` says why (the app puts it in the service status and the journal). The vehicle
+flies on; only the log stops.
 """
 
 from __future__ import annotations
@@ -20,8 +26,10 @@ import json
 import logging
 import os
 import queue
+import shutil
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 log = logging.getLogger("companion.flight_log")
@@ -93,17 +101,50 @@ def _finite_or_none(obj):
 
 
 class FlightLog:
-    def __init__(self, directory: str | Path, prefix: str = "flight", max_queue: int = 4096):
-        from mcap.writer import Writer
-
+    def __init__(
+        self,
+        directory: str | Path,
+        prefix: str = "flight",
+        max_queue: int = 4096,
+        max_file_bytes: int = 512 * 1024 * 1024,
+        min_free_bytes: int = 500 * 1024 * 1024,
+        free_bytes: Callable[[Path], int] | None = None,
+    ):
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-        self.path = self.directory / f"{prefix}-{stamp}-{os.getpid()}.mcap"
-        self._file = open(self.path, "wb")  # noqa: SIM115 - owned by the writer thread
+        self._base = f"{prefix}-{stamp}-{os.getpid()}"
+        self.max_file_bytes = max_file_bytes
+        self.min_free_bytes = min_free_bytes
+        self._free_bytes = free_bytes or (lambda path: shutil.disk_usage(path).free)
+        self.paths: list[Path] = []
+        self.problem: str | None = None  # why logging stopped, if it did
+        self._file = None
+        self._writer = None
+        self._channels: dict[str, int] = {}
+        self._queue: queue.Queue = queue.Queue(maxsize=max_queue)
+        self.dropped = 0
+        self.written = 0
+        self._closed = False
+        if self._enough_space():
+            self._open_file()
+        self._thread = threading.Thread(target=self._run, name="flight-log", daemon=True)
+        self._thread.start()
+
+    @property
+    def path(self) -> Path | None:
+        """The file being written (the last one, once logging has stopped)."""
+        return self.paths[-1] if self.paths else None
+
+    def _open_file(self) -> None:
+        from mcap.writer import Writer
+
+        suffix = f"-{len(self.paths):03d}" if self.paths else ""
+        path = self.directory / f"{self._base}{suffix}.mcap"
+        self._file = open(path, "wb")  # noqa: SIM115 - owned by the writer thread
         self._writer = Writer(self._file, chunk_size=256 * 1024)
         self._writer.start(profile="", library="companion")
-        self._channels: dict[str, int] = {}
+        self._channels = {}
         for topic, schema in SCHEMAS.items():
             schema_id = self._writer.register_schema(
                 name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
@@ -112,13 +153,35 @@ class FlightLog:
                 topic=topic, message_encoding="json", schema_id=schema_id
             )
         self._writer.flush()
-        self._queue: queue.Queue = queue.Queue(maxsize=max_queue)
-        self.dropped = 0
-        self.written = 0
-        self._closed = False
-        self._thread = threading.Thread(target=self._run, name="flight-log", daemon=True)
-        self._thread.start()
-        log.info("event=flight_log_open path=%s", self.path)
+        self.paths.append(path)
+        log.info("event=flight_log_open path=%s", path)
+
+    def _finish_file(self) -> None:
+        if self._writer is None:
+            return
+        self._writer.finish()
+        self._file.flush()
+        with contextlib.suppress(OSError):
+            os.fsync(self._file.fileno())
+        self._file.close()
+        self._writer = self._file = None
+
+    def _enough_space(self) -> bool:
+        try:
+            free = self._free_bytes(self.directory)
+        except OSError as exc:
+            free, why = 0, f"cannot read the free space: {exc}"
+        else:
+            why = (
+                f"stopped: {free / 1e6:.0f} MB free on {self.directory}, "
+                f"below flight_log.min_free_mb ({self.min_free_bytes / 1e6:.0f} MB)"
+            )
+        if free >= self.min_free_bytes:
+            return True
+        if self.problem is None:
+            self.problem = why
+            log.error("event=flight_log_stopped reason=%r", why)
+        return False
 
     def put(self, topic: str, t_s: float, message: dict) -> None:
         """From the loop: never blocks; a full queue drops and counts."""
@@ -137,23 +200,26 @@ class FlightLog:
                 item = self._queue.get(timeout=0.2)
             except queue.Empty:
                 item = None
-            if item is not None:
-                if item is _STOP:
-                    break
+            if item is _STOP:
+                break
+            if item is not None and self._writer is None:
+                self.dropped += 1  # logging has stopped (disk space)
+            elif item is not None:
                 topic, t_s, message = item
                 data = json.dumps(_finite_or_none(message), separators=(",", ":")).encode()
                 ns = int(t_s * 1e9)
                 self._writer.add_message(self._channels[topic], ns, data, ns)
                 self.written += 1
             now = time.monotonic()
-            if now - last_flush >= FLUSH_PERIOD_S:
-                self._flush()
+            if now - last_flush >= FLUSH_PERIOD_S and self._writer is not None:
                 last_flush = now
-        self._writer.finish()
-        self._file.flush()
-        with contextlib.suppress(OSError):
-            os.fsync(self._file.fileno())
-        self._file.close()
+                self._flush()
+                if not self._enough_space():
+                    self._finish_file()
+                elif self._file.tell() >= self.max_file_bytes:
+                    self._finish_file()
+                    self._open_file()
+        self._finish_file()
 
     def _flush(self) -> None:
         self._writer.flush()  # ends the chunk in progress: readable up to here

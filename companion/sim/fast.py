@@ -144,7 +144,8 @@ def _settings(scenario: Scenario, filter_enabled: bool, log_dir: Path):
                 "takeoff_altitude_m": scenario.altitude_m},
         "filter": {"enabled": filter_enabled},
         "teleop": {"source": "operator"},
-        "flight_log": {"directory": str(log_dir)},
+        # A simulation on a nearly full disk still logs (the vehicle keeps 500 MB free).
+        "flight_log": {"directory": str(log_dir), "min_free_mb": 20},
     }  # fmt: skip
     for section, values in scenario.app.items():
         config.setdefault(section, {}).update(values)

@@ -56,7 +56,7 @@ def _app_overrides(s: Scenario, lidar_endpoint: str, teleop_endpoint: str, out: 
         "px4": {"takeoff_altitude_m": s.altitude_m},
         "perception": {"enabled": True, "listen": [lidar_endpoint]},
         "teleop": {"source": "zenoh", "zenoh": {"listen": [teleop_endpoint], "key": TELEOP_KEY}},
-        "flight_log": {"directory": str(out)},
+        "flight_log": {"directory": str(out), "min_free_mb": 20},
         "filter": {"enabled": filt},
     }
     for section, values in s.app.items():

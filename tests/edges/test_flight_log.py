@@ -56,3 +56,56 @@ def test_sigkill_leaves_a_log_readable_up_to_the_last_second(tmp_path) -> None:
     # flushed at least every second: at most the last ~1 s (100 ticks) is lost
     assert len(messages) >= written - 110, (len(messages), written)
     assert [m["i"] for m in messages] == list(range(len(messages)))
+
+
+def _control(i: int) -> dict:
+    return {"t_s": float(i), "state": "flying", "u_ref": [0.0, 0.0, 0.0, float(i)]}
+
+
+def test_a_full_file_is_finished_and_the_next_one_begun(tmp_path) -> None:
+    import time
+
+    flight_log = FlightLog(tmp_path, max_file_bytes=20_000, min_free_bytes=0)
+    for i in range(6):
+        for j in range(300):
+            flight_log.put("/control", i + j * 1e-3, _control(j))
+        time.sleep(1.1)  # the writer checks the size when it flushes, once a second
+    flight_log.close()
+    assert len(flight_log.paths) >= 2
+    assert flight_log.paths[1].name.endswith("-001.mcap")
+    counts = [len(read_log(p)["/control"]) for p in flight_log.paths]
+    assert sum(counts) == 1800  # nothing lost across the files
+    assert all(c > 0 for c in counts[:-1])  # the last may have been begun just before close
+
+
+def test_low_disk_stops_logging_says_so_and_keeps_what_was_written(tmp_path, caplog) -> None:
+    import time
+
+    free = {"bytes": 10**9}
+    flight_log = FlightLog(
+        tmp_path, min_free_bytes=100 * 10**6, free_bytes=lambda path: free["bytes"]
+    )
+    for j in range(100):
+        flight_log.put("/control", j * 1e-2, _control(j))
+    time.sleep(1.3)
+    free["bytes"] = 50 * 10**6  # the disk fills up
+    time.sleep(1.3)
+    for j in range(100):
+        flight_log.put("/control", 10 + j * 1e-2, _control(j))
+    time.sleep(0.5)
+    flight_log.close()
+    assert flight_log.problem is not None
+    assert "50 MB free" in flight_log.problem
+    assert "min_free_mb" in flight_log.problem
+    assert "event=flight_log_stopped" in caplog.text
+    assert len(read_log(flight_log.path)["/control"]) == 100  # finished and readable
+    assert flight_log.dropped == 100  # the messages after the stop, counted
+
+
+def test_no_log_is_begun_on_a_disk_already_too_full(tmp_path) -> None:
+    flight_log = FlightLog(tmp_path, min_free_bytes=10**9, free_bytes=lambda path: 10**6)
+    flight_log.put("/control", 0.0, _control(0))
+    flight_log.close()
+    assert flight_log.path is None
+    assert list(tmp_path.iterdir()) == []
+    assert "1 MB free" in flight_log.problem
