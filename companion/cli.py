@@ -382,17 +382,21 @@ def _run(args: argparse.Namespace) -> int:
     import logging
 
     from .config import ConfigError, load_settings
+    from .edges.service import ServiceNotifier, use_journal_if_systemd
 
     logging.basicConfig(
         level=args.log_level.upper(),
         format="%(asctime)s %(levelname)s %(name)s %(message)s",
         stream=sys.stderr,
     )
+    use_journal_if_systemd()  # under systemd: native journal entries with EVENT=... fields
     try:
         params = load_settings(args.config)
     except ConfigError as exc:
         print(f"error: refusing to start: {exc}", file=sys.stderr)
-        return 2
+        first = str(exc).splitlines()[0] if str(exc) else "invalid config"
+        ServiceNotifier().status(f"refusing to start: invalid config: {first}")
+        return 2  # the unit's RestartPreventExitStatus: a bad file is not retried
     from .app.app import run_app
 
     return asyncio.run(run_app(params))

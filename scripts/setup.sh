@@ -15,6 +15,8 @@ fi
 # evdev (the joystick) compiles against the kernel's input headers and Python's.
 command -v gcc >/dev/null 2>&1 || need_apt+=(gcc)
 [ -f /usr/include/linux/input.h ] || need_apt+=(linux-libc-dev)
+# systemd-analyze: the tests verify systemd/companion.service with it (and its exposure score)
+command -v systemd-analyze >/dev/null 2>&1 || need_apt+=(systemd)
 if ! "$PYTHON" -c 'import os, sysconfig; assert os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h"))' >/dev/null 2>&1; then
   need_apt+=(python3-dev)
 fi

@@ -26,6 +26,23 @@ def test_check_config_accepts_the_default_file():
     assert "valid" in result.stdout
 
 
+def test_check_config_accepts_the_vehicle_file():
+    orin = DEFAULT_CONFIG_PATH.parent / "orin.yaml"
+    result = run("check-config", str(orin))
+    assert result.returncode == 0, result.stderr
+    assert "valid" in result.stdout
+
+
+def test_the_vehicle_file_with_auto_engage_refuses_to_start_and_says_why(tmp_path: Path):
+    orin = (DEFAULT_CONFIG_PATH.parent / "orin.yaml").read_text()
+    bad = tmp_path / "orin.yaml"
+    bad.write_text(orin.replace("engage: pilot ", "engage: auto  "))
+    result = run("run", "--config", str(bad))
+    assert result.returncode == 2  # systemd: RestartPreventExitStatus=2
+    assert "refusing to start" in result.stderr
+    assert "px4.engage = auto arms and takes off by itself" in result.stderr
+
+
 def test_check_config_explains_a_bad_file(tmp_path: Path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("cbf:\n  p0: 3.0\n  kapa: 1.0\n")

@@ -141,6 +141,7 @@ class CompanionApp:
         self.perception = None
         self.perception_stale = False
         self._last_pose_stamp = -1.0
+        self._offboard_seen_off = False
 
     # -- status -----------------------------------------------------------------------------
     def status(self) -> dict:
@@ -540,6 +541,8 @@ class CompanionApp:
         if self.watchdog_tripped.is_set():
             self._raise_fault("control loop stalled (watchdog)")
         streaming_s = 0.0 if self.streaming_since is None else now - self.streaming_since
+        if status.connected and status.flight_mode != "OFFBOARD":
+            self._offboard_seen_off = True
         inputs = sm.Inputs(
             connected=status.connected,
             odometry_fresh=fresh,
@@ -551,6 +554,7 @@ class CompanionApp:
             engage_requested=self._joystick_engage(),
             fault=self.fault,
             engage_pending=self.engage_pending,
+            offboard_seen_off=self._offboard_seen_off,
         )
         result = sm.step(self.state, self.mode, inputs)
         if result.consumed_engage:

@@ -52,6 +52,9 @@ class Inputs:
     engage_requested: bool  # consumed by the machine when it acts on it
     fault: str | None  # the watchdogs' reason, if any
     engage_pending: bool  # an ARM/TAKEOFF/START request is in flight
+    # PX4 has been seen outside Offboard since this process started. Until then an Offboard
+    # PX4 is an earlier process's (a restart within COM_OF_LOSS_T), not the pilot's switch.
+    offboard_seen_off: bool = True
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,11 @@ def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
         if inp.streaming_s < MIN_STREAMING_S:
             return Step(state, Action.NONE, "streaming")
         if mode == EngageMode.PILOT:
+            if inp.px4_offboard and not inp.offboard_seen_off:
+                return Step(
+                    state, Action.NONE, "PX4 already in Offboard at start: waiting for the "
+                    "pilot to switch out of it and back",
+                )  # fmt: skip
             if inp.px4_offboard:
                 return Step(State.FLYING, Action.NONE, "pilot switched to Offboard")
             return Step(state, Action.NONE, "waiting for the pilot's Offboard switch")

@@ -49,10 +49,10 @@ def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str) -> No
 
 
 class Process:
-    def __init__(self, args: list[str], log_path: Path) -> None:
+    def __init__(self, args: list[str], log_path: Path, env: dict | None = None) -> None:
         self.log_path = log_path
         self._log = log_path.open("w")
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "companion.cli", *args],
             stdout=self._log,
@@ -110,9 +110,16 @@ class MockPx4Process(Process):
 
 
 class AppProcess(Process):
-    def __init__(self, tmp: Path, mavlink_port: int, overrides: dict | None = None) -> None:
+    def __init__(
+        self,
+        tmp: Path,
+        mavlink_port: int,
+        overrides: dict | None = None,
+        env: dict | None = None,
+    ) -> None:
         """The app with ``engage: auto`` on ``udpin://127.0.0.1:mavlink_port``; ``overrides``
-        are merged into the generated config, section by section."""
+        are merged into the generated config, section by section; ``env`` is added to the
+        environment (``NOTIFY_SOCKET``, say)."""
         self.operator_port = free_udp_port()
         config = {
             "px4": {
@@ -126,7 +133,7 @@ class AppProcess(Process):
             config.setdefault(section, {}).update(values)
         self.config_path = tmp / "app.yaml"
         self.config_path.write_text(yaml.safe_dump(config))
-        super().__init__(["run", "--config", str(self.config_path)], tmp / "app.log")
+        super().__init__(["run", "--config", str(self.config_path)], tmp / "app.log", env)
 
     def request(self, request: dict) -> dict:
         return udp_request(self.operator_port, request)

@@ -108,3 +108,17 @@ def test_auto_mode_does_not_take_over_a_vehicle_already_flying(armed, in_air):
     assert (s.state, s.action) == (State.YIELDED, Action.NONE)
     s = step(s.state, EngageMode.AUTO, given(streaming_s=3.0, px4_armed=armed, px4_in_air=in_air))
     assert (s.state, s.action) == (State.YIELDED, Action.NONE)
+
+
+def test_a_restart_that_finds_px4_still_in_offboard_does_not_take_over_in_pilot_mode():
+    """Restarted within PX4's offboard-loss timeout, the app sees Offboard that an earlier
+    process engaged: not the pilot's switch. It waits for a switch out and back."""
+    restarted = given(streaming_s=5.0, px4_offboard=True, px4_armed=True, px4_in_air=True)
+    s = step(
+        State.STREAMING, EngageMode.PILOT, dataclasses.replace(restarted, offboard_seen_off=False)
+    )
+    assert (s.state, s.action) == (State.STREAMING, Action.NONE)
+    assert "already in Offboard" in s.reason
+    # the pilot switches out (seen), then back in: now it flies
+    s = step(State.STREAMING, EngageMode.PILOT, restarted)
+    assert s.state == State.FLYING

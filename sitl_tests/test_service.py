@@ -1,0 +1,90 @@
+"""The systemd side, against a real NOTIFY_SOCKET: READY only once PX4 is up, STATUS lines,
+a watchdog fed by the control loop (and starved by a stalled one), STOPPING on SIGTERM."""
+
+from __future__ import annotations
+
+import itertools
+import socket
+import threading
+import time
+
+import pytest
+
+from .harness import AppProcess, MockPx4Process, wait_until
+
+
+class NotifySocket:
+    """What systemd's end of the notify protocol receives, with arrival times."""
+
+    def __init__(self, path) -> None:
+        self.path = str(path)
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.sock.bind(self.path)
+        self.sock.settimeout(0.1)
+        self.messages: list[tuple[float, str]] = []
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop:
+            try:
+                data = self.sock.recv(4096)
+            except TimeoutError:
+                continue
+            for line in data.decode().splitlines():
+                self.messages.append((time.monotonic(), line))
+
+    def lines(self, prefix: str) -> list[tuple[float, str]]:
+        return [(t, m) for t, m in list(self.messages) if m.startswith(prefix)]
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(1)
+        self.sock.close()
+
+
+@pytest.fixture
+def notify(tmp_path):
+    sock = NotifySocket(tmp_path / "notify.sock")
+    yield sock
+    sock.close()
+
+
+def test_ready_status_watchdog_and_stopping(tmp_path, mavlink_port, notify) -> None:
+    env = {"NOTIFY_SOCKET": notify.path, "WATCHDOG_USEC": "1000000"}
+    app = AppProcess(tmp_path, mavlink_port, {"operator": {"allow_fault_injection": True}}, env)
+    mock = None
+    try:
+        # No PX4 yet: not ready, says why, and the watchdog is fed while it waits.
+        wait_until(lambda: notify.lines("STATUS=waiting for PX4"), 20, "STATUS waiting for PX4")
+        time.sleep(1.5)
+        assert not notify.lines("READY=1")
+        assert len(notify.lines("WATCHDOG=1")) >= 3
+
+        mock = MockPx4Process(tmp_path, mavlink_port)
+        wait_until(lambda: notify.lines("READY=1"), 30, "READY=1 once PX4 is up")
+        wait_until(lambda: notify.lines("STATUS=armed, in Offboard"), 60, "STATUS in Offboard")
+        # Fed by finished ticks: at most every WatchdogSec / 4, and steadily.
+        t0 = time.monotonic()
+        time.sleep(2.0)
+        pings = [t for t, _ in notify.lines("WATCHDOG=1") if t > t0]
+        assert 6 <= len(pings) <= 10, pings
+
+        # A stalled loop stops feeding it: systemd would kill and restart the service.
+        before = time.monotonic()
+        app.request({"cmd": "inject_stall", "seconds": 1.5})
+        time.sleep(3.0)
+        pings = [t for t, _ in notify.lines("WATCHDOG=1") if t > before - 1.0]
+        gaps = [b - a for a, b in itertools.pairwise(pings)]
+        detail = f"pings {[round(t - before, 2) for t in pings]}\n{app.log()[-3000:]}"
+        assert max(gaps, default=0.0) > 1.2, detail  # WatchdogSec (1 s) would have expired
+        wait_until(lambda: notify.lines("STATUS=holding"), 5, "STATUS holding after the stall")
+
+        app.stop()  # SIGTERM
+        assert notify.lines("STOPPING=1")
+        assert mock.status()["mode"] == "AUTO.LOITER"  # PX4 holds (the stall commanded it)
+    finally:
+        app.stop()
+        if mock is not None:
+            mock.stop()
