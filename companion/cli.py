@@ -190,10 +190,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     teleop.add_argument("--config", type=Path, default=None, help="joystick mapping (teleop:)")
     teleop.add_argument("--device", default=None, help="/dev/input/eventN or part of a name")
-    teleop.add_argument("--key", default="companion/teleop")
-    teleop.add_argument("--connect", nargs="*", default=[], help="the vehicle's endpoints")
-    teleop.add_argument("--listen", nargs="*", default=[])
-    teleop.add_argument("--mode", choices=("peer", "client"), default="peer")
+    teleop.add_argument("--key", default=None, help="default: the config's teleop.zenoh.key")
+    teleop.add_argument(
+        "--connect", nargs="*", default=None, help="the vehicle's endpoints (default: config's)"
+    )
+    teleop.add_argument("--listen", nargs="*", default=None)
+    teleop.add_argument("--mode", choices=("peer", "client"), default=None)
+    teleop.add_argument(
+        "--zenoh-config",
+        default=None,
+        help="Zenoh JSON5 with the ground station's certificate (default: the config's)",
+    )
     teleop.add_argument("--rate-hz", type=float, default=20.0)
     return parser
 

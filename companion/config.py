@@ -123,6 +123,7 @@ class PerceptionSection(_Section):
     zenoh_mode: Literal["peer", "client"] = "peer"
     listen: list[str] = []
     connect: list[str] = []
+    zenoh_config_file: str = ""  # Zenoh JSON5: TLS (mutual) and access control; config/zenoh/
     key: str = "ouster/points"
     sensor_rotation_body: tuple[Vec3, Vec3, Vec3] = (
         (1.0, 0.0, 0.0),
@@ -170,7 +171,10 @@ class TeleopZenohSection(_Section):
     mode: Literal["peer", "client"] = "peer"
     listen: list[str] = []
     connect: list[str] = []
-    key: str = "companion/teleop"
+    # The ground station's key. Teleop on any other key under its parent
+    # (companion/teleop/**) is ignored and counted.
+    key: str = "companion/teleop/ground"
+    config_file: str = ""  # Zenoh JSON5: TLS (mutual) and access control; config/zenoh/
 
 
 class TeleopSection(_Section):
@@ -301,6 +305,18 @@ def core_params(settings: Settings) -> CoreParams:
         errors,
     )
     errors += _vehicle_link_errors(s)
+    errors += _zenoh_file_errors(
+        [
+            ("perception.zenoh_config_file", s.perception.zenoh_config_file),
+            ("teleop.zenoh.config_file", s.teleop.zenoh.config_file),
+        ]
+    )
+    if "/" not in s.teleop.zenoh.key.strip("/") or "*" in s.teleop.zenoh.key:
+        errors.append(
+            f"teleop.zenoh.key {s.teleop.zenoh.key!r}: give the ground station's own key "
+            "(e.g. companion/teleop/ground): no wildcards, and a parent under which any "
+            "other key is ignored and counted"
+        )
     if errors or cbf is None or filt is None or gains is None:
         raise ConfigError("\n".join(errors))
     return CoreParams(settings=settings, cbf=cbf, filter=filt, controller=gains)
@@ -329,6 +345,23 @@ def _vehicle_link_errors(s: Settings) -> list[str]:
             "(teleop.source: joystick and teleop.joystick.engage_button), since an engage "
             "request over the network is refused there; or use px4.engage: pilot"
         )
+    return errors
+
+
+def _zenoh_file_errors(files: list[tuple[str, str]]) -> list[str]:
+    errors = []
+    for key, path in files:
+        if not path:
+            continue
+        if not Path(path).is_file():
+            errors.append(f"{key}: no such file {path!r}")
+            continue
+        try:
+            import zenoh
+
+            zenoh.Config.from_file(path)
+        except Exception as exc:  # zenoh's own parser says what is wrong
+            errors.append(f"{key}: {path} is not a valid Zenoh configuration: {exc}")
     return errors
 
 

@@ -67,6 +67,7 @@ perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel
   listen: []                      # e.g. ["tcp/0.0.0.0:7447"]
   connect: []                     # e.g. ["tcp/192.168.1.10:7447"]
   key: ouster/points
+  zenoh_config_file: ""           # Zenoh JSON5 with TLS and access control (config/zenoh/)
   sensor_rotation_body: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # sensor -> FRD
   sensor_translation_body_m: [0.0, 0.0, 0.0]
   min_range_m: 0.3
@@ -91,7 +92,8 @@ teleop:                           # the operator's velocity commands
     mode: peer
     listen: []
     connect: []
-    key: companion/teleop
+    key: companion/teleop/ground  # the ground station's; other keys under companion/teleop: ignored, counted
+    config_file: ""               # Zenoh JSON5 with TLS and access control (config/zenoh/)
   joystick:                       # source joystick: evdev, mode 2
     device: ""                    # /dev/input/eventN, or part of the device's name
     forward: {code: ABS_RY, sign: -1.0}

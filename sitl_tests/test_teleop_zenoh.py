@@ -12,7 +12,7 @@ from companion.teleop.zenoh_link import TeleopPublisher
 
 from .harness import wait_until
 
-KEY = "test/teleop"
+KEY = "test/teleop/ground"
 
 
 def test_teleop_over_zenoh_flies_then_a_silent_link_hovers_and_garbage_is_refused(

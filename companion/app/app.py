@@ -146,6 +146,7 @@ class CompanionApp:
     # -- status -----------------------------------------------------------------------------
     def status(self) -> dict:
         r = self.last_result
+        sub = self.teleop.subscriber
         px4 = self.link.status() if self.state != sm.State.CONNECTING else None
         return {
             "state": self.state.value,
@@ -162,6 +163,9 @@ class CompanionApp:
             "obstacles": self.obstacles.latest().count,
             "clouds": None if self.perception is None else self.perception.clouds,
             "teleop": self.teleop.reason,
+            "teleop_received": None if sub is None else sub.received,
+            "teleop_rejected": None if sub is None else sub.rejected,
+            "teleop_foreign": None if sub is None else sub.foreign,
             "flight_log": None if self.flight_log is None else str(self.flight_log.path),
         }
 
@@ -282,7 +286,9 @@ class CompanionApp:
             from ..teleop.zenoh_link import TeleopSubscriber
 
             z = s.teleop.zenoh
-            self.teleop.subscriber = TeleopSubscriber(z.mode, z.listen, z.connect, z.key)
+            self.teleop.subscriber = TeleopSubscriber(
+                z.mode, z.listen, z.connect, z.key, z.config_file
+            )
             log.info("event=teleop_source source=zenoh key=%s", z.key)
         elif s.teleop.source == "joystick":
             from ..teleop.joystick import Joystick
@@ -380,6 +386,7 @@ class CompanionApp:
                 cpu_policy=pc.cpu_policy,
                 blind_cone_half_fov_deg=pc.blind_cone_half_fov_deg,
                 log_clouds=self.flight_log is not None,
+                zenoh_config_file=pc.zenoh_config_file,
             ),
             self.obstacles.publish,
             self.log_cloud,

@@ -35,9 +35,15 @@ from ..mapping.voxel_map import (
 log = logging.getLogger("companion.lidar")
 
 
-def zenoh_config(mode: str, listen: list[str], connect: list[str]) -> zenoh.Config:
-    """Peer (or client) mode with explicit endpoints and multicast scouting off."""
-    config = zenoh.Config()
+def zenoh_config(
+    mode: str, listen: list[str], connect: list[str], config_file: str = ""
+) -> zenoh.Config:
+    """Peer (or client) mode with explicit endpoints and multicast scouting off.
+
+    ``config_file``: a Zenoh JSON5 configuration to start from, for what Zenoh itself
+    enforces: TLS with mutual authentication (``transport.link.tls``) and access control
+    (``access_control``). See config/zenoh/. The mode and the endpoints given here win."""
+    config = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
     config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", "false")
     config.insert_json5("listen/endpoints", json.dumps(listen))

@@ -46,6 +46,7 @@ class PerceptionSettings:
     cpu_policy: str = "idle"
     blind_cone_half_fov_deg: float | None = 45.0
     log_clouds: bool = False
+    zenoh_config_file: str = ""
 
 
 CPU_POLICIES = {"idle": os.SCHED_IDLE, "batch": os.SCHED_BATCH, "normal": os.SCHED_OTHER}
@@ -87,7 +88,7 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     s = settings
-    session = zenoh.open(zenoh_config(s.zenoh_mode, s.listen, s.connect))
+    session = zenoh.open(zenoh_config(s.zenoh_mode, s.listen, s.connect, s.zenoh_config_file))
     latest_position: list[np.ndarray | None] = [None]
 
     def publish(obstacles: ObstacleSet) -> None:

@@ -34,7 +34,7 @@ from .processes import (
 from .scenario import Scenario
 from .scene import Scene
 
-TELEOP_KEY = "companion/teleop"
+TELEOP_KEY = "companion/teleop/ground"
 HOVER_SPEED_M_S = 0.15  # "came to a hover": slower than this over the last HOVER_WINDOW_S
 HOVER_WINDOW_S = 3.0
 

@@ -33,7 +33,14 @@ async def run_ground_teleop(args: argparse.Namespace) -> int:
         return 2
     stop = asyncio.Event()
     joystick = Joystick(device)
-    publisher = TeleopPublisher(args.mode, args.listen, args.connect, args.key)
+    z = settings.teleop.zenoh
+    publisher = TeleopPublisher(
+        args.mode or z.mode,
+        z.listen if args.listen is None else args.listen,
+        z.connect if args.connect is None else args.connect,
+        args.key or z.key,
+        z.config_file if args.zenoh_config is None else args.zenoh_config,
+    )
     reader = asyncio.get_running_loop().create_task(joystick.run(stop))
     from .mapping import stick_command
 

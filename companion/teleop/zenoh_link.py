@@ -3,6 +3,12 @@
 The vehicle's side never runs a Python callback on Zenoh's threads: the loop polls a ring
 channel of one (newest wins) once per tick, which costs microseconds and takes no GIL from it.
 Messages that do not decode are rejected, counted and logged at most once a second.
+
+Only the ground station's key is obeyed. Teleop published on any other key under its parent
+(``companion/teleop/**``: a second ground station, a misconfigured one, a replay) is ignored,
+counted and logged, on a subscriber of its own so that it can never crowd the real one out.
+Who may publish at all is Zenoh's to enforce: TLS with mutual authentication and access
+control in the session's configuration file (config/zenoh/).
 """
 
 from __future__ import annotations
@@ -16,19 +22,50 @@ from .message import TeleopDecodeError, TeleopMessage, decode_teleop
 log = logging.getLogger("companion.teleop")
 
 
+def teleop_namespace(key: str) -> str:
+    """``companion/teleop/ground`` -> ``companion/teleop/**``: where other keys are counted."""
+    return key.strip("/").rsplit("/", 1)[0] + "/**"
+
+
 class TeleopSubscriber:
-    def __init__(self, mode: str, listen: list[str], connect: list[str], key: str) -> None:
+    def __init__(
+        self, mode: str, listen: list[str], connect: list[str], key: str, config_file: str = ""
+    ) -> None:
         import zenoh
 
-        self.session = zenoh.open(zenoh_config(mode, listen, connect))
+        self.session = zenoh.open(zenoh_config(mode, listen, connect, config_file))
         self.subscriber = self.session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        self._others = self.session.declare_subscriber(
+            teleop_namespace(key), zenoh.handlers.RingChannel(64)
+        )
         self.key = key
         self.received = 0
         self.rejected = 0
+        self.foreign = 0
         self._last_log = 0.0
+        self._last_foreign_log = 0.0
+
+    def _count_foreign(self) -> None:
+        for _ in range(64):
+            sample = self._others.try_recv()
+            if sample is None:
+                return
+            if str(sample.key_expr) == self.key:
+                continue  # the ground station's own, seen by the namespace subscriber too
+            self.foreign += 1
+            now = time.monotonic()
+            if now - self._last_foreign_log >= 1.0:
+                self._last_foreign_log = now
+                log.warning(
+                    "event=teleop_foreign key=%s obeyed_key=%s action=ignored foreign_total=%d",
+                    sample.key_expr,
+                    self.key,
+                    self.foreign,
+                )
 
     def poll(self) -> TeleopMessage | None:
         """The newest valid message since the last poll, if any."""
+        self._count_foreign()
         sample = self.subscriber.try_recv()
         if sample is None:
             return None
@@ -54,10 +91,12 @@ class TeleopSubscriber:
 
 
 class TeleopPublisher:
-    def __init__(self, mode: str, listen: list[str], connect: list[str], key: str) -> None:
+    def __init__(
+        self, mode: str, listen: list[str], connect: list[str], key: str, config_file: str = ""
+    ) -> None:
         import zenoh
 
-        self.session = zenoh.open(zenoh_config(mode, listen, connect))
+        self.session = zenoh.open(zenoh_config(mode, listen, connect, config_file))
         self.publisher = self.session.declare_publisher(key)
         self.seq = 0
 
