@@ -137,6 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
     lidar.add_argument("--listen", nargs="*", default=[], help="zenoh endpoints, tcp/host:port")
     lidar.add_argument("--connect", nargs="*", default=[])
     lidar.add_argument("--rate-hz", type=float, default=10.0)
+    lidar.add_argument("--zenoh-config", default="", help="Zenoh JSON5 (TLS: lidar-bridge)")
     lidar.add_argument(
         "--nice",
         type=int,
@@ -180,6 +181,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="simulated LiDAR BEAMSxCOLUMNS (default the scenario's, an OS0-64 at 1024); "
         "coarser is cheaper: see companion bench sim",
     )
+
+    certs = commands.add_parser(
+        "make-certs", help="a CA and certificates for the Zenoh links (mutual TLS, ACL names)"
+    )
+    certs.add_argument("directory", type=Path, help="e.g. /etc/companion/tls")
+    certs.add_argument(
+        "--vehicle-host",
+        nargs="+",
+        default=["localhost", "127.0.0.1"],
+        help="the names/addresses the ground station connects to the vehicle by",
+    )
+    certs.add_argument("--days", type=int, default=825)
 
     plot = commands.add_parser("plot", help="draw the paper-style figures from a flight log")
     plot.add_argument("log", type=Path, help="an MCAP flight log")
@@ -273,6 +286,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.listen,
                 args.connect,
                 args.rate_hz,
+                zenoh_config_file=args.zenoh_config,
             )
         return 0
     if args.command == "sim":
@@ -283,6 +297,18 @@ def main(argv: list[str] | None = None) -> int:
         return _campaign(args)
     if args.command == "teleop":
         return _teleop(args)
+    if args.command == "make-certs":
+        from .security.certs import make_certificates
+
+        if (args.directory / "ca.key").exists():
+            print(
+                f"error: {args.directory} already holds a CA; refusing to replace it",
+                file=sys.stderr,
+            )
+            return 2
+        for path in make_certificates(args.directory, args.vehicle_host, args.days):
+            print(f"wrote {path}")
+        return 0
     raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
 
 

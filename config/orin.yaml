@@ -22,9 +22,11 @@ operator:
 perception:
   enabled: true
   zenoh_mode: peer
-  listen: ["tcp/127.0.0.1:7460"]  # the LiDAR driver's bridge on this computer
+  listen: ["tls/127.0.0.1:7460"]  # the LiDAR driver's bridge on this computer
   connect: []
   key: ouster/points
+  # mutual TLS, and only the certificate named lidar-bridge may publish clouds
+  zenoh_config_file: /etc/companion/zenoh/vehicle-perception.json5
   # The OS0 mounted upright, 12 cm above the body origin (FRD: z down), connector aft.
   sensor_rotation_body: [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]
   sensor_translation_body_m: [0.0, 0.0, -0.12]
@@ -34,6 +36,11 @@ perception:
 teleop:
   source: joystick                # the pilot's gamepad on this computer (USB or Bluetooth)
   timeout_s: 0.5
+  zenoh:                          # with source: zenoh, the ground station's stick instead
+    listen: ["tls/0.0.0.0:7448"]
+    key: companion/teleop/ground
+    # mutual TLS, and only the certificate named ground-station may publish teleop
+    config_file: /etc/companion/zenoh/vehicle-teleop.json5
   joystick:
     device: "Xbox Wireless Controller"   # part of the name, or /dev/input/by-id/...
     deadman_button: BTN_TR

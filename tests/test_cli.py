@@ -26,8 +26,12 @@ def test_check_config_accepts_the_default_file():
     assert "valid" in result.stdout
 
 
-def test_check_config_accepts_the_vehicle_file():
-    orin = DEFAULT_CONFIG_PATH.parent / "orin.yaml"
+def test_check_config_accepts_the_vehicle_file(tmp_path: Path):
+    """As installed: its Zenoh files at /etc/companion/zenoh (here, the repository's)."""
+    orin = tmp_path / "orin.yaml"
+    zenoh_dir = str(DEFAULT_CONFIG_PATH.parent / "zenoh")
+    text = (DEFAULT_CONFIG_PATH.parent / "orin.yaml").read_text()
+    orin.write_text(text.replace("/etc/companion/zenoh", zenoh_dir))
     result = run("check-config", str(orin))
     assert result.returncode == 0, result.stderr
     assert "valid" in result.stdout
@@ -143,3 +147,18 @@ def test_the_invalid_config_of_a_disabled_filter_on_a_vehicle_link_is_refused(tm
     assert result.returncode == 2
     assert "filter.enabled" in result.stderr
     assert "loopback" in result.stderr
+
+
+def test_make_certs_writes_a_pki_and_never_replaces_a_ca(tmp_path: Path):
+    result = run("make-certs", str(tmp_path / "tls"), "--vehicle-host", "drone.local", "10.0.0.2")
+    assert result.returncode == 0, result.stderr
+    names = sorted(p.name for p in (tmp_path / "tls").iterdir())
+    assert names == sorted(
+        f"{n}.{e}"
+        for n in ("ca", "vehicle", "ground-station", "lidar-bridge")
+        for e in ("pem", "key")
+    )
+    assert ((tmp_path / "tls" / "vehicle.key").stat().st_mode & 0o777) == 0o600
+    again = run("make-certs", str(tmp_path / "tls"))
+    assert again.returncode == 2
+    assert "refusing to replace" in again.stderr

@@ -138,3 +138,32 @@ def test_on_a_vehicle_link_nothing_arms_or_engages_by_itself(doc, says):
 def test_explicit_engagement_or_a_simulator_is_accepted(doc):
     doc = {**doc, "px4": {"connection_url": VEHICLE_URL, **doc["px4"]}}
     assert parse_settings(doc).settings.px4.engage == doc["px4"]["engage"]
+
+
+def test_a_zenoh_config_file_must_exist_and_parse(tmp_path: Path):
+    broken = tmp_path / "broken.json5"
+    broken.write_text("{ transport: { link: { tls: { enable_mtls: maybe } } } }")
+    doc = {
+        "perception": {"zenoh_config_file": str(tmp_path / "missing.json5")},
+        "teleop": {"zenoh": {"config_file": str(broken)}},
+    }
+    with pytest.raises(ConfigError) as info:
+        parse_settings(doc)
+    text = str(info.value)
+    assert "perception.zenoh_config_file: no such file" in text
+    assert "teleop.zenoh.config_file" in text
+    assert "not a valid Zenoh configuration" in text
+
+
+def test_the_shipped_zenoh_files_parse():
+    zenoh_dir = DEFAULT_CONFIG_PATH.parent / "zenoh"
+    files = sorted(zenoh_dir.glob("*.json5"))
+    assert len(files) == 4
+    for f in files:
+        parse_settings({"teleop": {"zenoh": {"config_file": str(f)}}})
+
+
+def test_the_teleop_key_names_one_ground_station():
+    for key in ("companion", "companion/teleop/*", "companion/**"):
+        with pytest.raises(ConfigError, match="ground station's own key"):
+            parse_settings({"teleop": {"zenoh": {"key": key}}})

@@ -35,12 +35,13 @@ def run(
     connect: list[str],
     rate_hz: float = 10.0,
     duration_s: float | None = None,
+    zenoh_config_file: str = "",
 ) -> None:
     import zenoh
 
     spec = yaml.safe_load(Path(scene_path).read_text()).get("lidar") or {}
     lidar = SimulatedLidar(Scene.load(scene_path, threads=1), lidar_model_of(spec))
-    session = zenoh.open(zenoh_config("peer", listen, connect))
+    session = zenoh.open(zenoh_config("peer", listen, connect, zenoh_config_file))
     publisher = session.declare_publisher(key)
     period = 1.0 / rate_hz
     start = next_scan = time.monotonic()

@@ -146,7 +146,10 @@ class AppProcess(Process):
 
 
 class SimLidarProcess(Process):
-    def __init__(self, tmp: Path, scene: dict, mock_control_port: int, connect: str) -> None:
+    def __init__(
+        self, tmp: Path, scene: dict, mock_control_port: int, connect: str, zenoh_config: str = ""
+    ) -> None:
+        tmp.mkdir(parents=True, exist_ok=True)
         scene_path = tmp / "scene.yaml"
         scene_path.write_text(yaml.safe_dump(scene))
         super().__init__(
@@ -158,6 +161,8 @@ class SimLidarProcess(Process):
                 str(mock_control_port),
                 "--connect",
                 connect,
+                "--zenoh-config",
+                zenoh_config,
             ],
             tmp / "lidar.log",
         )
