@@ -88,3 +88,32 @@ def test_ready_status_watchdog_and_stopping(tmp_path, mavlink_port, notify) -> N
         app.stop()
         if mock is not None:
             mock.stop()
+
+
+def test_sigkill_mid_flight_leaves_a_readable_log_and_the_restart_does_not_engage(
+    tmp_path, mavlink_port, mock_px4, start_app
+) -> None:
+    """What systemd's Restart=on-failure would do after a crash: the log of the killed
+    process reads up to its last second, PX4 holds, and the new process keeps its hands off."""
+    import signal
+
+    from companion.edges.flight_log import read_log
+
+    logs = tmp_path / "flights"
+    app = start_app({"flight_log": {"directory": str(logs)}})
+    wait_until(lambda: app.status()["state"] == "flying", 60, "the app to fly")
+    time.sleep(3.0)
+    app.signal(signal.SIGKILL)
+    app.wait(5)
+    wait_until(lambda: mock_px4.status()["mode"] == "AUTO.LOITER", 3, "PX4's offboard-loss Hold")
+    [killed] = list(logs.glob("*.mcap"))
+    control = read_log(killed)["/control"]
+    flying = [m for m in control if m["state"] == "flying"]
+    assert len(flying) > 150  # at 100 Hz, at least the 3 s before the kill less the last 1 s
+
+    restarted = start_app({"flight_log": {"directory": str(logs)}})  # the same config: auto
+    wait_until(lambda: restarted.status()["state"] == "yielded", 30, "the restart to yield")
+    time.sleep(3.0)
+    assert mock_px4.status()["mode"] == "AUTO.LOITER"  # never Offboard again by itself
+    assert restarted.status()["state"] == "yielded"
+    assert "vehicle already armed/in air" in restarted.log()
