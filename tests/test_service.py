@@ -73,3 +73,26 @@ def test_event_lines_become_journal_fields() -> None:
     }
     assert journal_fields("no fields here") == {}
     assert journal_fields("a=1 b=2") == {}  # only event lines are structured
+
+
+def test_under_systemd_the_log_goes_to_the_journal_with_event_fields() -> None:
+    from cysystemd.journal import JournaldLogHandler
+
+    from companion.edges.service import use_journal_if_systemd
+
+    root = logging.getLogger()
+    saved = root.handlers[:]
+    try:
+        assert use_journal_if_systemd({}) is False
+        assert root.handlers == saved  # not under systemd: the console stays
+        assert use_journal_if_systemd({"JOURNAL_STREAM": "8:1234"}) is True
+        [handler] = root.handlers
+        assert isinstance(handler, JournaldLogHandler)
+        record = logging.LogRecord(
+            "companion.app", logging.ERROR, __file__, 1,
+            "event=fault reason=%r state=%s", ("odometry stale", "flying"), None,
+        )  # fmt: skip
+        assert all(f.filter(record) for f in handler.filters)
+        assert (record.EVENT, record.REASON, record.STATE) == ("fault", "odometry stale", "flying")
+    finally:
+        root.handlers = saved

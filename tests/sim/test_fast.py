@@ -27,13 +27,20 @@ def _wall(duration_s: float = 10.0):
 
 
 def test_the_hallway_on_a_simulated_clock(tmp_path) -> None:
-    s = run_fast(load_scenario("hallway").with_changes(duration_s=15.0), tmp_path)
+    s = run_fast(load_scenario("hallway").with_changes(duration_s=22.0), tmp_path)
     assert s["mode"] == "fast"
     assert not s["collision"]
     assert s["min_distance_m"] >= EPS_M
-    assert s["final_position_ned_m"][0] > 8.0  # it flew down the hallway
+    assert s["final_position_ned_m"][0] > 15.0  # it flew down the hallway
     assert s["min_nu0"] > 0.0
     log = read_log(s["flight_log"])
+    # Point C: over the 0.7 m box on the centreline at x = 14, not around it.
+    over = [
+        m["position_ned_m"] for m in log["/control"] if abs(m["position_ned_m"][0] - 14.0) < 0.3
+    ]
+    assert over
+    assert min(-p[2] for p in over) >= 0.7 + EPS_M - 0.05  # the box's top plus eps
+    assert max(abs(p[1]) for p in over) < 0.8  # above the box (it spans |east| < 0.8 m)
     assert len(log["/cloud"]) >= 10  # a decimated scan about once a second
     assert max(len(c["points_ned_m"]) for c in log["/cloud"]) > 100
     control = log["/control"]

@@ -1,5 +1,6 @@
 # Experiment A of the paper: a constant 1 m/s along +x at 1.3 m through an obstacle-filled
-# hallway that ends in a dead end, where the vehicle must come to a hover.
+# hallway: deflected around obstacles (points A and B), over a low one (point C), and into a
+# dead end, where the vehicle must come to a hover (point D).
 name: hallway
 description: 1 m/s along +x at 1.3 m through a hallway with obstacles, ending in a dead end
 duration_s: 40.0
@@ -20,6 +21,7 @@ scene:
   - {type: box, center: [8.0, -1.5, -1.0], size: [0.6, 0.8, 2.0]}
   - {type: cylinder, center: [12.0, 1.1, -1.5], radius: 0.25, height: 3.0}
   - {type: box, center: [16.0, -1.3, -1.5], size: [0.5, 0.5, 3.0]}
+  - {type: box, center: [14.0, 0.0, -0.35], size: [0.6, 1.6, 0.7]}     # low, on the line: over it (point C)
 # The paper's kappa (20) with a 0.2 m voxel map: the 400 nearest voxels are mostly floor at
 # similar distances, and the composite's soft-min offset (gamma/kappa) ln N (up to 12) keeps h1
 # below zero in flight, so the vehicle creeps (the hallway took 90 s at 0.1 m/s past obstacles
