@@ -209,7 +209,7 @@ class CompanionApp:
             transport, _ = await loop.create_datagram_endpoint(
                 lambda: self.operator, local_addr=(op.bind_address, op.port)
             )
-        self._open_edges()
+        self.open_edges()
         tasks = [loop.create_task(self._feed_watchdog_until_the_loop_runs())]
         if self.teleop.joystick is not None:
             tasks.append(loop.create_task(self.teleop.joystick.run(self.stop_event)))
@@ -279,7 +279,7 @@ class CompanionApp:
         if self.state not in (sm.State.CONNECTING,) and perception_up:
             self.notifier.ready()  # once: PX4 connected and perception up
 
-    def _open_edges(self) -> None:
+    def open_edges(self) -> None:
         """The teleop source and the flight log; the loop only ever polls them."""
         s = self.settings
         if s.teleop.source == "zenoh":
@@ -477,7 +477,7 @@ class CompanionApp:
             timing = clock.start_tick(now)
             self.stats.skipped += timing.skipped
             try:
-                self._tick(now)
+                self.tick(now)
             except Exception as exc:
                 log.exception("event=tick_exception")
                 self._raise_fault(f"exception in tick: {exc!r}")
@@ -526,7 +526,9 @@ class CompanionApp:
             self.fault = reason
             log.error("event=fault reason=%r state=%s", reason, self.state.value)
 
-    def _tick(self, now: float) -> None:
+    def tick(self, now: float) -> None:
+        """One tick at ``now`` (monotonic s): inputs, state machine, the data flow, the
+        setpoint. The loop calls it on its deadlines; the fast simulation on simulated time."""
         if self.operator.stall_request_s > 0.0:
             # A drill: freeze the whole event loop, as a hung computation would.
             stall, self.operator.stall_request_s = self.operator.stall_request_s, 0.0

@@ -2,7 +2,7 @@
 on a simulated clock, with no sockets, faster than real time.
 
 What is the same: the app's tick (state machine, teleop source, reference, controller,
-safety filter, thrust interface, flight log) is ``CompanionApp._tick``, unchanged, and the
+safety filter, thrust interface, flight log) is ``CompanionApp.tick``, unchanged, and the
 perception pipeline (CDR decode, transform at the scan stamp, voxel map, blind cones,
 nearest N) is ``PerceptionWorker.process``, fed the simulated OS0's PointCloud2 bytes.
 What stands in: ``SimLink`` replaces MAVSDK and the mocked PX4 (the same vehicle physics and
@@ -176,7 +176,7 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
     link = SimLink(scenario, clock)
     app = CompanionApp(params, link)
     app.blocking = _inline
-    app._open_edges()  # the flight log; the teleop source is the operator channel
+    app.open_edges()  # the flight log; the teleop source is the operator channel
     app.state = State.WAITING_ODOMETRY  # connected: the link is in-process
     pc = params.settings.perception
     scene = Scene(scenario.scene, threads=1)
@@ -216,7 +216,7 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
                 link.publish_odometry()
                 odo = link.odometry
                 worker.add_pose(odo.time_usec * 1e-6, odo.position_ned, odo.R_body_to_ned)
-                app._tick(clock[0])
+                app.tick(clock[0])
                 await asyncio.sleep(0)  # let an engage request (inline) complete
                 await asyncio.sleep(0)
             p = link.physics.position_ned
