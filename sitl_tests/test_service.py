@@ -117,3 +117,35 @@ def test_sigkill_mid_flight_leaves_a_readable_log_and_the_restart_does_not_engag
     assert mock_px4.status()["mode"] == "AUTO.LOITER"  # never Offboard again by itself
     assert restarted.status()["state"] == "yielded"
     assert "vehicle already armed/in air" in restarted.log()
+
+
+def test_ready_waits_for_perception_too(tmp_path, mavlink_port, mock_px4, notify) -> None:
+    from companion.sim.processes import SimLidarProcess, free_tcp_port
+
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    env = {"NOTIFY_SOCKET": notify.path, "WATCHDOG_USEC": "2000000"}
+    app = AppProcess(
+        tmp_path, mavlink_port, {"perception": {"enabled": True, "listen": [endpoint]}}, env
+    )
+    lidar = None
+    try:
+        wait_until(
+            lambda: (
+                notify.lines("STATUS=PX4 connected")
+                or any("waiting for the first cloud" in m for _, m in notify.lines("STATUS="))
+            ),
+            30,
+            "PX4 connected, perception not yet",
+        )
+        time.sleep(2.0)
+        assert not notify.lines("READY=1")  # PX4 is up, perception is not
+        assert any(
+            "perception: waiting for the first cloud" in m for _, m in notify.lines("STATUS=")
+        )
+        wall = {"objects": [{"type": "plane", "z": 0.0, "size": 40}]}
+        lidar = SimLidarProcess(tmp_path / "lidar", wall, mock_px4.control_port, endpoint)
+        wait_until(lambda: notify.lines("READY=1"), 30, "READY=1 once clouds are mapped")
+    finally:
+        if lidar is not None:
+            lidar.stop()
+        app.stop()
