@@ -13,17 +13,25 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_it_lays_out_the_service_and_never_overwrites_a_config(tmp_path: Path) -> None:
+def _install(tmp_path: Path) -> subprocess.CompletedProcess:
+    """The script into a scratch root; this checkout's environment stands in for the venv
+    it would create."""
     prefix = tmp_path / "opt"
-    (prefix / ".venv" / "bin").mkdir(parents=True)
-    # This checkout's environment stands in for the venv the script would create.
-    (prefix / ".venv" / "bin" / "companion").symlink_to(Path(sys.executable).parent / "companion")
+    (prefix / ".venv" / "bin").mkdir(parents=True, exist_ok=True)
+    companion = prefix / ".venv" / "bin" / "companion"
+    if not companion.exists():
+        companion.symlink_to(Path(sys.executable).parent / "companion")
     env = {**os.environ, "PREFIX": str(prefix), "ETC_DIR": str(tmp_path / "etc"),
            "UNIT_DIR": str(tmp_path / "units"), "NO_SYSTEM": "1"}  # fmt: skip
-    result = subprocess.run(
+    return subprocess.run(
         ["bash", "scripts/install-vehicle.sh"], cwd=ROOT, env=env, capture_output=True,
         text=True, timeout=120,
     )  # fmt: skip
+
+
+def test_it_lays_out_the_service_and_never_overwrites_a_config(tmp_path: Path) -> None:
+    prefix = tmp_path / "opt"
+    result = _install(tmp_path)
     assert result.returncode == 0, result.stderr
     etc = tmp_path / "etc"
     assert "installed; start it with: systemctl start companion" in result.stdout  # checked
@@ -38,10 +46,7 @@ def test_it_lays_out_the_service_and_never_overwrites_a_config(tmp_path: Path) -
     assert f"ExecStart={prefix}/.venv/bin/companion run --config {etc}/orin.yaml" in unit
     edited = "px4: {connection_url: 'serial:///dev/ttyTHS1:921600', engage: auto}\n"
     (etc / "orin.yaml").write_text(edited)
-    again = subprocess.run(
-        ["bash", "scripts/install-vehicle.sh"], cwd=ROOT, env=env, capture_output=True,
-        text=True, timeout=120,
-    )  # fmt: skip
+    again = _install(tmp_path)
     assert again.returncode == 0, again.stderr
     assert (etc / "orin.yaml").read_text() == edited
     # and it is checked: auto engage on a vehicle link is refused, and the install says so
@@ -51,13 +56,7 @@ def test_it_lays_out_the_service_and_never_overwrites_a_config(tmp_path: Path) -
 
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="no systemd-analyze")
 def test_the_installed_unit_verifies(tmp_path: Path) -> None:
-    prefix = tmp_path / "opt"
-    (prefix / ".venv" / "bin").mkdir(parents=True)
-    (prefix / ".venv" / "bin" / "companion").symlink_to(Path(sys.executable).parent / "companion")
-    env = {**os.environ, "PREFIX": str(prefix), "ETC_DIR": str(tmp_path / "etc"),
-           "UNIT_DIR": str(tmp_path / "units"), "NO_SYSTEM": "1"}  # fmt: skip
-    subprocess.run(["bash", "scripts/install-vehicle.sh"], cwd=ROOT, env=env, check=True,
-                   capture_output=True, timeout=120)  # fmt: skip
+    assert _install(tmp_path).returncode == 0
     result = subprocess.run(
         ["systemd-analyze", "verify", str(tmp_path / "units" / "companion.service")],
         capture_output=True, text=True, timeout=60,

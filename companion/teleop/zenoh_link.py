@@ -42,8 +42,13 @@ class TeleopSubscriber:
         self.received = 0
         self.rejected = 0
         self.foreign = 0
-        self._last_log = 0.0
-        self._last_foreign_log = 0.0
+        self._last_warning: dict[str, float] = {}
+
+    def _warn_at_most_each_second(self, event: str, fmt: str, *args: object) -> None:
+        now = time.monotonic()
+        if now - self._last_warning.get(event, -1e9) >= 1.0:
+            self._last_warning[event] = now
+            log.warning(f"event={event} {fmt}", *args)
 
     def _count_foreign(self) -> None:
         for _ in range(64):
@@ -53,15 +58,13 @@ class TeleopSubscriber:
             if str(sample.key_expr) == self.key:
                 continue  # the ground station's own, seen by the namespace subscriber too
             self.foreign += 1
-            now = time.monotonic()
-            if now - self._last_foreign_log >= 1.0:
-                self._last_foreign_log = now
-                log.warning(
-                    "event=teleop_foreign key=%s obeyed_key=%s action=ignored foreign_total=%d",
-                    sample.key_expr,
-                    self.key,
-                    self.foreign,
-                )
+            self._warn_at_most_each_second(
+                "teleop_foreign",
+                "key=%s obeyed_key=%s action=ignored foreign_total=%d",
+                sample.key_expr,
+                self.key,
+                self.foreign,
+            )
 
     def poll(self) -> TeleopMessage | None:
         """The newest valid message since the last poll, if any."""
@@ -73,15 +76,13 @@ class TeleopSubscriber:
             message = decode_teleop(sample.payload.to_bytes())
         except TeleopDecodeError as exc:
             self.rejected += 1
-            now = time.monotonic()
-            if now - self._last_log >= 1.0:
-                self._last_log = now
-                log.warning(
-                    "event=teleop_rejected key=%s error=%s rejected_total=%d",
-                    sample.key_expr,
-                    exc,
-                    self.rejected,
-                )
+            self._warn_at_most_each_second(
+                "teleop_rejected",
+                "key=%s error=%s rejected_total=%d",
+                sample.key_expr,
+                exc,
+                self.rejected,
+            )
             return None
         self.received += 1
         return message
