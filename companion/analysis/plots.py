@@ -44,11 +44,20 @@ def _path_figure(log: dict, ticks: list[dict], path: Path, title: str) -> Path:
     p = np.array([m["position_ned_m"] for m in ticks])
     norms = intervention_norms(ticks)
     fig, ax = plt.subplots(figsize=(9, 6))
-    obstacles = [m["points_ned_m"] for m in log.get("/obstacles", []) if m["points_ned_m"]]
-    if obstacles:
-        pts = np.unique(np.round(np.vstack(obstacles), 1), axis=0)
-        near = np.abs(pts[:, 2] - np.median(p[:, 2])) < 1.0  # a slice around flight altitude
-        ax.scatter(pts[near, 0], pts[near, 1], s=4, c="0.55", label="obstacle map (LiDAR)")
+    altitude = np.median(p[:, 2])
+    # The map: what the LiDAR saw (the logged, decimated scans) in a slice around the flight
+    # altitude, the ground left out. The filter's obstacle set is drawn apart: it also holds
+    # the blind cones' fill, which is not a surface seen.
+    for topic, colour, size, label in (
+        ("/cloud", "0.45", 4, "LiDAR scans (slice around flight altitude)"),
+        ("/obstacles", "tab:orange", 2, "the filter's obstacles (nearest N, with the cone fill)"),
+    ):
+        chunks = [m["points_ned_m"] for m in log.get(topic, []) if m["points_ned_m"]]
+        if not chunks:
+            continue
+        pts = np.unique(np.round(np.vstack(chunks), 1), axis=0)
+        near = (np.abs(pts[:, 2] - altitude) < 1.0) & (pts[:, 2] < -0.3)
+        ax.scatter(pts[near, 0], pts[near, 1], s=size, c=colour, label=label, alpha=0.6)
     segments = np.stack((p[:-1, :2], p[1:, :2]), axis=1)
     lines = LineCollection(segments, cmap="viridis", linewidths=2.5)
     lines.set_array(norms[:-1])

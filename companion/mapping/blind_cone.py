@@ -17,6 +17,12 @@ hallway climb away from its own floor at the paper's kappa of 20; at the scenari
 not. Conservative on purpose: a branch seen at the cone's edge also stops a climb beneath it.
 Elevation is measured in the world frame (the sensor is assumed mounted level, as the
 default extrinsics are).
+
+A surface, not an obstacle beside the vehicle: the edge voxels must surround the cone, in at
+least ``min_sectors`` of eight azimuth sectors, and the fill goes at the height by which that
+many sectors have a voxel. A pillar or a box passed at the cone's edge (one sector) made a
+virtual floor or ceiling at its own height in the hallway; a ceiling, a canopy or the ground
+surround it.
 """
 
 from __future__ import annotations
@@ -42,6 +48,8 @@ def blind_cone_points(
     max_height_m: float = 10.0,
     max_radius_m: float = 2.0,
     sides: tuple[str, ...] = ("above", "below"),
+    sectors: int = 8,
+    min_sectors: int = 4,
 ) -> np.ndarray:
     """(K, 3) virtual points filling the blind cones' footprints, above and/or below.
 
@@ -57,6 +65,8 @@ def blind_cone_points(
     up = -d[:, 2]  # NED: above is negative z
     elevation = np.arctan2(np.abs(up), rho)
     at_edge = (elevation >= half_fov_rad - margin_rad) & (np.abs(up) <= max_height_m)
+    azimuth = np.arctan2(d[:, 1], d[:, 0])
+    sector = ((azimuth + np.pi) / (2 * np.pi) * sectors).astype(int) % sectors
     patches = []
     for name, side in (("above", 1.0), ("below", -1.0)):
         if name not in sides:
@@ -64,7 +74,12 @@ def blind_cone_points(
         mask = at_edge & (side * up > 0)
         if not np.any(mask):
             continue
-        height = float(np.min(np.abs(up[mask])))
+        nearest_per_sector = np.full(sectors, np.inf)
+        np.minimum.at(nearest_per_sector, sector[mask], np.abs(up[mask]))
+        seen = np.sort(nearest_per_sector[np.isfinite(nearest_per_sector)])
+        if seen.size < min_sectors:
+            continue  # not around the cone: an obstacle beside the vehicle, not a surface
+        height = float(seen[min_sectors - 1])
         radius = min(max(height / math.tan(half_fov_rad), spacing_m), max_radius_m)
         offsets = _disc_offsets(radius, spacing_m)
         patch = np.column_stack(

@@ -37,3 +37,23 @@ def test_walls_in_view_add_nothing() -> None:
     wall = np.column_stack((np.full(10, 2.0), np.linspace(-2, 2, 10), np.full(10, -2.5)))
     assert blind_cone_points(wall, HERE, HALF_FOV).shape == (0, 3)
     assert blind_cone_points(np.empty((0, 3)), HERE, HALF_FOV).shape == (0, 3)
+
+
+def test_a_pillar_at_the_cone_edge_is_not_a_floor_or_a_ceiling() -> None:
+    # a column of voxels 1.2 m to the side, from 1.5 m below to 1.5 m above the vehicle
+    heights = np.linspace(-1.5, 1.5, 16)
+    pillar = np.column_stack((np.full(16, 1.2), np.zeros(16), HERE[2] - heights))
+    assert blind_cone_points(pillar, HERE, HALF_FOV).shape == (0, 3)
+
+
+def test_a_surrounding_ceiling_sets_the_height_not_one_lower_voxel_beside_it() -> None:
+    lamp = np.array([[0.9, 0.0, HERE[2] - 0.9]])  # one low voxel at the edge, on one side
+    virtual = blind_cone_points(np.vstack((_ring(1.5, 1.6), lamp)), HERE, HALF_FOV)
+    assert virtual[:, 2] == pytest.approx(HERE[2] - 1.5)
+
+
+def test_half_a_ring_is_still_a_surface() -> None:
+    ring = _ring(1.5, 1.6)
+    half = ring[ring[:, 0] > 0]  # a canopy's edge seen on one half only
+    virtual = blind_cone_points(half, HERE, HALF_FOV)
+    assert virtual.shape[0] > 100
