@@ -108,6 +108,9 @@ class OperatorSection(_Section):
     # The reference speed of every teleop source. 1.5 m/s is what the filter's gains were
     # tested to hold: a forest campaign at 1.8-2.0 m/s collided in 9 of 50 runs (README).
     max_speed_m_s: Annotated[Num, Field(gt=0.0, le=20.0)] = 1.5
+    # Descent apart, as PX4's MPC_Z_VEL_MAX_DN (1 m/s): the campaign's fast draws that still
+    # collided all went into the ground while the operator steered down at it.
+    max_descent_m_s: Annotated[Num, Field(gt=0.0, le=20.0)] = 1.0
     # Test drills only: lets {"cmd": "inject_stall", "seconds": s} block the loop.
     allow_fault_injection: StrictBool = False
 

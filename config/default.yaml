@@ -56,6 +56,7 @@ operator:                         # local JSON-over-UDP channel: engage, velocit
   bind_address: 127.0.0.1
   port: 0                         # 0: disabled
   max_speed_m_s: 1.5              # any teleop source: the filter's tested envelope (README)
+  max_descent_m_s: 1.0            # descending apart, as PX4's MPC_Z_VEL_MAX_DN
   allow_fault_injection: false    # drills only: {"cmd": "inject_stall"} freezes the loop
 
 obstacles:

@@ -69,8 +69,11 @@ class VelocityReference:
         max_altitude_lead_m: float = 1.0,
         max_accel_m_s2: float = 2.0,
         max_jerk_m_s3: float = 6.0,
+        max_descent_m_s: float | None = None,
     ) -> None:
         self.max_speed = max_speed_m_s
+        # PX4's MPC_Z_VEL_MAX_DN: descending is limited apart (default: as fast as anything)
+        self.max_descent = max_speed_m_s if max_descent_m_s is None else max_descent_m_s
         self.max_lead = max_altitude_lead_m
         self.smooth = SmoothVelocity(max_accel_m_s2, max_jerk_m_s3)
         self.anchor_ned: np.ndarray | None = None
@@ -96,7 +99,7 @@ class VelocityReference:
         if command is not None:
             target = np.asarray(command.velocity_ned, dtype=float).copy()
             target[:2] = _clip_norm(target[:2], self.max_speed)
-            target[2] = float(np.clip(target[2], -self.max_speed, self.max_speed))
+            target[2] = float(np.clip(target[2], -self.max_speed, self.max_descent))
             yaw_rate = command.yaw_rate_rad_s
         v, a = self.smooth.step(target, dt_s)
         self.yaw_rad += yaw_rate * dt_s

@@ -73,3 +73,17 @@ def test_altitude_hold_moves_with_the_climb_command_within_its_lead() -> None:
     for _ in range(500):  # a climb command while the vehicle does not move (held back)
         r = ref.update(x, VelocityCommand(np.array([0.0, 0.0, -1.0]), 0.0, 0.0), DT)
     assert r.position_ned[2] == pytest.approx(-2.3)
+
+
+def test_descent_is_limited_apart_from_climb_and_horizontal_speed() -> None:
+    ref = VelocityReference(1.5, max_descent_m_s=1.0)
+    ref.reset(np.zeros(3), 0.0, None)
+    fast = VelocityCommand(np.array([3.0, 0.0, 3.0]), 0.0, 0.0)  # forward and down, too fast
+    for _ in range(600):
+        r = ref.update(np.zeros(3), fast, DT)
+    assert r.velocity_ned == pytest.approx([1.5, 0.0, 1.0], abs=0.01)  # NED: +z is down
+    ref.reset(np.zeros(3), 0.0, None)
+    up = VelocityCommand(np.array([0.0, 0.0, -3.0]), 0.0, 0.0)
+    for _ in range(600):
+        r = ref.update(np.zeros(3), up, DT)
+    assert r.velocity_ned[2] == pytest.approx(-1.5, abs=0.01)  # climbing: the speed limit
