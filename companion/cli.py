@@ -155,12 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--fast", action="store_true", help="one process on a simulated clock (no sockets)"
     )
-    sim.add_argument(
-        "--lidar",
-        default=None,
-        help="simulated LiDAR BEAMSxCOLUMNS (default the scenario's, an OS0-64 at 1024); "
-        "coarser is cheaper: see companion bench sim",
-    )
+    _add_lidar_argument(sim)
 
     campaign = commands.add_parser(
         "campaign", help="randomised runs of scenarios, with the filter and without it"
@@ -175,12 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument(
         "--fast", action="store_true", help="one process per run on a simulated clock"
     )
-    campaign.add_argument(
-        "--lidar",
-        default=None,
-        help="simulated LiDAR BEAMSxCOLUMNS (default the scenario's, an OS0-64 at 1024); "
-        "coarser is cheaper: see companion bench sim",
-    )
+    _add_lidar_argument(campaign)
 
     certs = commands.add_parser(
         "make-certs", help="a CA and certificates for the Zenoh links (mutual TLS, ACL names)"
@@ -216,6 +206,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     teleop.add_argument("--rate-hz", type=float, default=20.0)
     return parser
+
+
+def _add_lidar_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--lidar",
+        default=None,
+        help="simulated LiDAR BEAMSxCOLUMNS (default the scenario's, an OS0-64 at 1024); "
+        "coarser is cheaper: see companion bench sim",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -277,7 +277,7 @@ class CompanionApp:
         self._last_status_s = now
         self.notifier.status(self.service_status())
         perception_up = self.perception is None or self.perception.clouds > 0
-        if self.state not in (sm.State.CONNECTING,) and perception_up:
+        if self.state != sm.State.CONNECTING and perception_up:
             self.notifier.ready()  # once: PX4 connected and perception up
 
     def open_edges(self) -> None:

@@ -164,7 +164,8 @@ class PerceptionWorker:
         if self.cloud_sink is not None and now - self._last_cloud_s >= self.cloud_period_s:
             self._last_cloud_s = now
             self.cloud_sink(decimate(world, LOG_CLOUD_VOXEL_M), cloud.stamp_s)
-        here = position if self.vehicle_position() is None else self.vehicle_position()
+        latest = self.vehicle_position()  # newer than the scan's pose, when there is one
+        here = position if latest is None else latest
         occupied = self.map.occupied_centers()
         if self.blind_cone_half_fov_rad is not None:
             virtual = blind_cone_points(occupied, here, self.blind_cone_half_fov_rad)

@@ -160,15 +160,15 @@ class PerceptionProcess:
     def _receive_results(self) -> None:
         while not self._stop:
             try:
-                kind, points, a, b = self._receive.recv()
+                message = self._receive.recv()
             except (EOFError, OSError):
                 log.error("event=perception_process_gone")
                 return
-            if kind == "cloud":
+            if message[0] == "cloud":  # ("cloud", points, scan stamp, 0)
                 if self._publish_cloud is not None:
-                    self._publish_cloud(points, a)
+                    self._publish_cloud(message[1], message[2])
                 continue
-            self.clouds, self.rejected = a, b
+            _, points, self.clouds, self.rejected = message  # ("obstacles", points, counts)
             self._publish(ObstacleSet.from_points(points, stamp_s=time.monotonic()))
 
     def stop(self) -> None:
