@@ -83,7 +83,9 @@ class LoopSection(_Section):
     rate_hz: Annotated[Num, Field(gt=0.0, le=1000.0)] = 100.0
     max_consecutive_overruns: Annotated[StrictInt, Field(ge=1)] = 5
     stall_timeout_s: Annotated[Num, Field(gt=0.0, le=5.0)] = 0.25  # the watchdog thread's limit
-    phase_lock_offset_s: Annotated[Num, Field(ge=0.0, le=0.01)] | None = 0.0003
+    # odometry: tick on each PX4 sample (a late one is predicted); fixed: a 1/rate_hz grid
+    timing: Literal["odometry", "fixed"] = "odometry"
+    phase_lock_offset_s: Annotated[Num, Field(ge=0.0, le=0.01)] | None = 0.0003  # fixed only
     # SCHED_FIFO priority of the control thread (needs CAP_SYS_NICE; null: normal scheduling).
     realtime_priority: Annotated[StrictInt, Field(ge=1, le=99)] | None = None
 
@@ -92,8 +94,13 @@ class Px4Section(_Section):
     connection_url: str = "udpin://127.0.0.1:14540"  # PX4 SITL on this machine
     connect_timeout_s: Annotated[Num, Field(gt=0.0)] = 10.0
     odometry_rate_hz: Annotated[Num, Field(gt=0.0, le=500.0)] = 100.0
-    odometry_timeout_s: Annotated[Num, Field(gt=0.0, le=2.0)] = 0.1
+    # A gap in PX4's odometry shorter than this is flown through on the model's prediction
+    # (counted and logged); a longer one is a fault: brake, Hold. PX4's COM_OF_LOSS_T is 1 s.
+    odometry_timeout_s: Annotated[Num, Field(gt=0.0, le=1.0)] = 0.3
     engage: Literal["auto", "operator", "pilot"] = "operator"
+    engage_timeout_s: Annotated[Num, Field(gt=0.0, le=600.0)] = 60.0  # the whole sequence
+    engage_confirm_timeout_s: Annotated[Num, Field(gt=0.0, le=30.0)] = 3.0  # one request's
+    engage_max_backoff_s: Annotated[Num, Field(gt=0.0, le=60.0)] = 8.0
     takeoff_altitude_m: Annotated[Num, Field(gt=0.0, le=100.0)] = 1.3
     hover_throttle: Annotated[Num, Field(gt=0.0, lt=1.0)] = 0.5
     adapt_hover_throttle: StrictBool = True

@@ -38,16 +38,23 @@ loop:
   rate_hz: 100.0
   max_consecutive_overruns: 5     # this many late ticks in a row: Hold
   stall_timeout_s: 0.25           # the watchdog thread commands Hold if no tick ends for this long
-  phase_lock_offset_s: 0.0003     # ticks fall this long after odometry arrives (null: free-running)
+  timing: odometry                # tick on each PX4 odometry sample, on PX4's own schedule (a
+                                  # sample later than 1.5/rate_hz: tick on the prediction);
+                                  # fixed: a drift-free 1/rate_hz grid
+  phase_lock_offset_s: 0.0003     # fixed only: ticks fall this long after odometry arrives
   realtime_priority: null         # SCHED_FIFO for every app thread (needs CAP_SYS_NICE)
 
 px4:
   connection_url: "udpin://127.0.0.1:14540" # PX4 SITL on this machine; the Orin: config/orin.yaml
   connect_timeout_s: 10.0
   odometry_rate_hz: 100.0
-  odometry_timeout_s: 0.1         # odometry older than this is a fault: Hold
+  odometry_timeout_s: 0.3         # a longer odometry gap is a fault (Hold); shorter ones are
+                                  # flown through on model (9)'s prediction, counted and logged
   engage: operator                # auto (simulation only) | operator | pilot
-  takeoff_altitude_m: 1.3         # auto engage only
+  engage_timeout_s: 60.0          # arm, take off and Offboard must be done by then: engage_failed
+  engage_confirm_timeout_s: 3.0   # a request's effect must show in PX4's reports by then, or
+  engage_max_backoff_s: 8.0       # it is sent again, after a backoff doubling up to this
+  takeoff_altitude_m: 1.3         # auto engage: PX4 takes off, the app climbs the rest in Offboard
   hover_throttle: 0.5             # PX4 normalised thrust that holds the vehicle's weight
   adapt_hover_throttle: true      # refine it online from the measured vertical acceleration
   thrust_estimate_time_constant_s: 0.05   # T_est: low-pass of the thrust commands (Sec. V-B)

@@ -10,20 +10,18 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import gc
+import dataclasses
 import logging
 import math
-import os
 import signal
-import sys
 import threading
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..config import CoreParams, is_simulator_link
-from ..core.controller import reference_control
+from ..core.controller import Reference, reference_control
+from ..core.disturbance import HorizontalDisturbance
 from ..core.filter import SafetyFilter
 from ..core.frames import yaw_of
 from ..core.model import VehicleState
@@ -34,13 +32,15 @@ from ..edges.operator import OperatorChannel
 from ..edges.px4 import Px4Link
 from ..edges.service import ServiceNotifier
 from . import state_machine as sm
-from .clock import DeadlineClock
+from .drills import run_tick_drills
+from .engage import EngageSettings
+from .engage_runner import EngageRunner
+from .loop import LoopStats, OdometryWake, collect_after_tick, realtime_loop, run_ticks
+from .odometry_timing import OdometryTracker, TrackedState
 from .reference import VelocityReference
 from .teleop_input import TeleopInput, stick_mapping
 
 log = logging.getLogger("companion.app")
-SPIN_S = 0.0004
-COARSE_MARGIN_S = 0.003  # asyncio may wake up to ~1 ms late (epoll rounds to ms), plus overhead
 
 COMMANDING = (
     sm.State.STREAMING,
@@ -48,19 +48,8 @@ COMMANDING = (
     sm.State.FLYING,
     sm.State.YIELDED,
     sm.State.HOLDING,
+    sm.State.ENGAGE_FAILED,
 )
-
-
-@dataclass
-class LoopStats:
-    ticks: int = 0
-    overruns: int = 0
-    consecutive_overruns: int = 0
-    skipped: int = 0
-    compute_s: list[float] = field(default_factory=list)
-    lateness_s: list[float] = field(default_factory=list)
-    filter_active_ticks: int = 0
-    late_ticks: list[tuple[float, int]] = field(default_factory=list)
 
 
 class ObstacleSource:
@@ -130,7 +119,24 @@ class CompanionApp:
         self.period_s = params.control_period_s
         self.stop_event = asyncio.Event()
         self.fault: str | None = None
-        self.engage_pending = False
+        self.engage_failure: str | None = None
+        self.engage = EngageRunner(
+            self.link,
+            EngageSettings(
+                timeout_s=s.px4.engage_timeout_s,
+                confirm_timeout_s=s.px4.engage_confirm_timeout_s,
+                max_backoff_s=s.px4.engage_max_backoff_s,
+            ),
+            s.px4.takeoff_altitude_m,
+            lambda fn, *args: self.blocking(fn, *args),
+        )
+        self.odometry = OdometryTracker(
+            s.px4.odometry_timeout_s, 1.0 / s.px4.odometry_rate_hz, params.cbf.mass, params.cbf.g
+        )
+        self.disturbance = HorizontalDisturbance()
+        self._last_command_s: float | None = None
+        self._az_filtered = 0.0
+        self._wake: OdometryWake | None = None
         self.streaming_since: float | None = None
         self.last_tick_end = time.monotonic()
         self.watchdog_tripped = threading.Event()
@@ -153,6 +159,10 @@ class CompanionApp:
             "state": self.state.value,
             "mode": self.mode.value,
             "fault": self.fault,
+            "engage_failed": self.engage_failure,
+            "odometry_gaps": self.odometry.stats.gaps,
+            "odometry_longest_gap_s": self.odometry.stats.longest_s,
+            "predicted_ticks": self.odometry.stats.predicted_ticks,
             "px4_mode": px4.flight_mode if px4 else None,
             "ticks": self.stats.ticks,
             "overruns": self.stats.overruns,
@@ -255,6 +265,8 @@ class CompanionApp:
             r = self.last_result
             active = r is not None and bool(r.active)
             text = f"armed, in Offboard; filter {'active' if active else 'idle'}"
+        elif state == st.ENGAGE_FAILED:
+            text = f"engage_failed: {self.engage_failure}; an explicit engage retries"
         elif state == st.YIELDED:
             text = "yielded: PX4 flies (left Offboard or not engaged since start)"
         else:
@@ -308,6 +320,8 @@ class CompanionApp:
     def _on_signal(self, sig: signal.Signals) -> None:
         log.warning("event=signal signal=%s state=%s", sig.name, self.state.value)
         self.stop_event.set()
+        if self._wake is not None:
+            self._wake()  # the loop may be waiting for odometry
 
     async def _connect(self) -> None:
         px4 = self.settings.px4
@@ -433,94 +447,39 @@ class CompanionApp:
     # -- the loop ---------------------------------------------------------------------------
     async def _control_loop(self) -> None:
         lp = self.settings.loop
-        clock = DeadlineClock(self.period_s, time.monotonic(), lp.phase_lock_offset_s)
-        # The collector would otherwise pause whichever tick allocates past its threshold;
-        # here it runs right after a setpoint has left, where a pause costs no latency.
-        gc.freeze()
-        gc.disable()
-        # MAVSDK's callback threads run Python too; a waiting loop must get the GIL back fast.
-        sys.setswitchinterval(0.0001)
-        self._set_realtime(lp.realtime_priority)
+        wake = None
+        if lp.timing == "odometry":
+            wake = OdometryWake(asyncio.get_running_loop())
+            self.link.set_wake(wake)
+            self._wake = wake
+        with realtime_loop(lp.realtime_priority):
+            await run_ticks(
+                self._guarded_tick,
+                lambda: None if self.link.odometry is None else self.link.odometry.received_s,
+                self._tick_ended,
+                self.stop_event,
+                wake,
+                self.period_s,
+                lp.phase_lock_offset_s,
+            )
+
+    def _guarded_tick(self, now: float) -> None:
         try:
-            await self._ticks(clock)
-        finally:
-            gc.enable()
+            self.tick(now)
+        except Exception as exc:
+            log.exception("event=tick_exception")
+            self._raise_fault(f"exception in tick: {exc!r}")
 
-    @staticmethod
-    def _set_realtime(priority: int | None) -> None:
-        """SCHED_FIFO for every thread of the app, as systemd's CPUSchedulingPolicy would set.
-
-        The loop thread alone is not enough: MAVSDK sends the setpoint and delivers odometry
-        from threads of its own, and on 2 shared cores the normal scheduler woke those up to
-        2 ms late (period error p99 2.2 ms on the wire with the loop itself on time). It is
-        set once every thread is up (MAVSDK's, perception's receiver), because the flag that
-        keeps child processes (perception) at normal scheduling resets new threads too.
-        """
-        if priority is None:
-            return
-        try:
-            policy = os.SCHED_FIFO | os.SCHED_RESET_ON_FORK
-            for tid in sorted(int(t) for t in os.listdir("/proc/self/task")):
-                with contextlib.suppress(ProcessLookupError):  # a thread that just ended
-                    os.sched_setscheduler(tid, policy, os.sched_param(priority))
-            log.info("event=realtime policy=SCHED_FIFO priority=%d", priority)
-        except (OSError, AttributeError) as exc:
-            log.warning("event=realtime_unavailable priority=%d error=%s", priority, exc)
-
-    async def _ticks(self, clock: DeadlineClock) -> None:
-        lp = self.settings.loop
-        while not self.stop_event.is_set():
-            deadline = clock.next_deadline()
-            await self._sleep_until(deadline)
-            if self.stop_event.is_set():
-                break
-            now = time.monotonic()
-            timing = clock.start_tick(now)
-            self.stats.skipped += timing.skipped
-            try:
-                self.tick(now)
-            except Exception as exc:
-                log.exception("event=tick_exception")
-                self._raise_fault(f"exception in tick: {exc!r}")
-            odo = self.link.odometry
-            if odo is not None:
-                clock.observe_arrival(odo.received_s)
-            end = time.monotonic()
-            self.last_tick_end = end
-            self.notifier.watchdog(end)  # only a finished tick feeds systemd's watchdog
-            self._update_service_status(end)
-            compute = end - now
-            self.stats.ticks += 1
-            self.stats.compute_s.append(compute)
-            self.stats.lateness_s.append(timing.lateness_s)
-            if timing.lateness_s > 0.0003 and len(self.stats.late_ticks) < 500:
-                self.stats.late_ticks.append((round(now, 4), round(timing.lateness_s * 1e6)))
-            if timing.lateness_s + compute > self.period_s:
-                self.stats.overruns += 1
-                self.stats.consecutive_overruns += 1
-                if self.stats.consecutive_overruns >= lp.max_consecutive_overruns:
-                    self._raise_fault(
-                        f"loop overran {self.stats.consecutive_overruns} ticks in a row"
-                    )
-            else:
-                self.stats.consecutive_overruns = 0
-            if len(self.stats.compute_s) > 200_000:
-                del self.stats.compute_s[:100_000], self.stats.lateness_s[:100_000]
-            gc.collect(2 if self.stats.ticks % 2000 == 0 else 0)
-
-    async def _sleep_until(self, deadline: float) -> None:
-        # asyncio's timers have ~1 ms granularity (epoll): sleep coarse in the event loop (other
-        # work runs meanwhile), then sleep precisely, then spin the last few hundred
-        # microseconds, since waking a sleeping (virtual) CPU can take longer than that.
-        remaining = deadline - time.monotonic()
-        if remaining > COARSE_MARGIN_S + 0.0005:
-            with contextlib.suppress(asyncio.TimeoutError):
-                await asyncio.wait_for(self.stop_event.wait(), remaining - COARSE_MARGIN_S)
-        remaining = deadline - time.monotonic() - SPIN_S
-        if remaining > 0:
-            time.sleep(remaining)
-        while time.monotonic() < deadline:
-            pass
+    def _tick_ended(self, now: float, latency_s: float, compute_s: float, by_sample: bool) -> None:
+        end = now + compute_s
+        self.last_tick_end = end
+        self.notifier.watchdog(end)  # only a finished tick feeds systemd's watchdog
+        self._update_service_status(end)
+        if self.stats.record(now, latency_s, compute_s, self.period_s * 1.5):
+            limit = self.settings.loop.max_consecutive_overruns
+            if self.stats.consecutive_overruns >= limit:
+                self._raise_fault(f"loop overran {self.stats.consecutive_overruns} ticks in a row")
+        collect_after_tick(self.stats.ticks)
 
     def _raise_fault(self, reason: str) -> None:
         if self.fault is None:
@@ -529,121 +488,111 @@ class CompanionApp:
 
     def tick(self, now: float) -> None:
         """One tick at ``now`` (monotonic s): inputs, state machine, the data flow, the
-        setpoint. The loop calls it on its deadlines; the fast simulation on simulated time."""
-        if self.operator.stall_request_s > 0.0:
-            # A drill: freeze the whole event loop, as a hung computation would.
-            stall, self.operator.stall_request_s = self.operator.stall_request_s, 0.0
-            time.sleep(stall)
-        extra_s, count = self.operator.slow_ticks
-        if count > 0:  # a drill: ticks that take longer than the period
-            self.operator.slow_ticks = (extra_s, count - 1)
-            time.sleep(extra_s)
-        if self.operator.exception_requested:
-            self.operator.exception_requested = False
-            raise RuntimeError("injected fault (drill)")
-        px4s = self.settings.px4
-        odo = self.link.odometry
-        fresh = odo is not None and now - odo.received_s <= px4s.odometry_timeout_s and odo.finite()
+        setpoint. The loop calls it on each odometry sample; the fast simulation on
+        simulated time."""
+        run_tick_drills(self.operator)
+        tracked = self.odometry.update(now, self.link.odometry, self.thrust.thrust_estimate_n)
         status = self.link.status()
-        if self.state == sm.State.FLYING and not fresh:
-            age = math.inf if odo is None else now - odo.received_s
-            self._raise_fault(f"odometry stale ({age:.3f} s old)")
+        if self.state == sm.State.FLYING and not tracked.usable:
+            self._raise_fault(f"odometry stale ({tracked.sample_age_s:.3f} s old)")
         if self.watchdog_tripped.is_set():
             self._raise_fault("control loop stalled (watchdog)")
+        if self.state == sm.State.ENGAGING:
+            self.engage.update(now, status)
         streaming_s = 0.0 if self.streaming_since is None else now - self.streaming_since
         if status.connected and status.flight_mode != "OFFBOARD":
             self._offboard_seen_off = True
         inputs = sm.Inputs(
             connected=status.connected,
-            odometry_fresh=fresh,
+            odometry_fresh=tracked.usable,
             px4_offboard=status.flight_mode == "OFFBOARD",
             px4_armed=status.armed,
             px4_in_air=status.landed_state == "IN_AIR",
-            px4_hold=status.flight_mode == "HOLD",
             streaming_s=streaming_s,
             engage_requested=self._joystick_engage(),
             fault=self.fault,
-            engage_pending=self.engage_pending,
+            engage_done=self.engage.done,
+            engage_failed=self.engage.failed,
             offboard_seen_off=self._offboard_seen_off,
         )
         result = sm.step(self.state, self.mode, inputs)
         if result.consumed_engage:
             self.operator.take_engage()
         if result.state != self.state:
-            log.warning(
-                "event=state old=%s new=%s reason=%r",
-                self.state.value,
-                result.state.value,
-                result.reason,
-            )
-            self._on_transition(self.state, result.state, odo)
-            if self.flight_log is not None:
-                self.flight_log.event(
-                    now, "state", old=self.state.value, new=result.state.value, reason=result.reason
-                )
-            self.state = result.state
-        self._act(result.action)
-        if self.state in COMMANDING and fresh and odo is not None:
-            self._command(now, odo)
+            self._change_state(now, result, tracked)
+        self._act(now, result.action, status, tracked)
+        if self.state in COMMANDING and tracked.usable:
+            self._command(now, tracked)
             if self.streaming_since is None:
                 self.streaming_since = now
         else:
             self.streaming_since = None
 
-    def _on_transition(self, old: sm.State, new: sm.State, odo) -> None:
-        if odo is not None:
-            # Every change of who flies starts from holding where the vehicle is.
-            self.reference.reset(odo.position_ned, yaw_of(odo.R_body_to_ned), None)
+    def _change_state(self, now: float, result: sm.Step, tracked: TrackedState) -> None:
+        old, new = self.state, result.state
+        log.warning("event=state old=%s new=%s reason=%r", old.value, new.value, result.reason)
+        if new == sm.State.ENGAGE_FAILED:
+            log.error("event=engage_failed reason=%r", result.reason)
+            self.engage_failure = result.reason
+        if tracked.usable:
+            # Every change of who flies starts from holding where the vehicle is; an auto
+            # engage climbs on from where PX4's takeoff ended to the altitude asked.
+            goal = None
+            ground = self.engage.ground_z_ned
+            if new == sm.State.FLYING and old == sm.State.ENGAGING and ground is not None:
+                goal = ground - self.settings.px4.takeoff_altitude_m
+            self.reference.reset(tracked.position_ned, yaw_of(tracked.R_body_to_ned), goal)
         if new in (sm.State.ENGAGING, sm.State.FLYING) and old != sm.State.ENGAGING:
             self.fault = None  # an explicit engage clears an old fault
+            self.engage_failure = None
             self.watchdog_tripped.clear()
+        if new != sm.State.ENGAGING:
+            self.engage.cancel()
+        if self.flight_log is not None:
+            self.flight_log.event(now, "state", old=old.value, new=new.value, reason=result.reason)
+        self.state = new
 
-    def _act(self, action: sm.Action) -> None:
-        if action == sm.Action.NONE:
-            return
+    def _act(self, now: float, action: sm.Action, status, tracked: TrackedState) -> None:
         if action == sm.Action.COMMAND_HOLD:
             log.warning("event=hold reason=%r", self.fault)
-            asyncio.get_running_loop().create_task(self._run_blocking("hold", self.link.hold))
-            return
-        if self.engage_pending:
-            return
-        self.engage_pending = True
-        if action == sm.Action.ARM_AND_TAKE_OFF:
-            alt = self.settings.px4.takeoff_altitude_m
-            task = self._run_blocking("arm_and_take_off", self.link.arm_and_take_off, alt)
-        else:
-            task = self._run_blocking("start_offboard", self.link.start_offboard)
-        asyncio.get_running_loop().create_task(task)
+            asyncio.get_running_loop().create_task(self._hold())
+        elif action == sm.Action.BEGIN_ENGAGE:
+            from_ground = self.mode == sm.EngageMode.AUTO
+            self.engage.begin(now, status, from_ground, float(tracked.position_ned[2]))
+            self.engage.update(now, status)
 
-    async def _run_blocking(self, name: str, fn, *args) -> None:
+    async def _hold(self) -> None:
         try:
-            await self.blocking(fn, *args)
-            log.info("event=px4_request name=%s result=ok", name)
+            await self.blocking(self.link.hold)
+            log.info("event=px4_request name=hold result=ok")
         except Exception as exc:
-            log.error("event=px4_request name=%s result=failed error=%s", name, exc)
-        finally:
-            if name != "hold":
-                self.engage_pending = False
+            log.error("event=px4_request name=hold result=failed error=%s", exc)
 
-    def _command(self, now: float, odo) -> None:
+    def _command(self, now: float, tracked: TrackedState) -> None:
         """One pass of the data flow, and the setpoint."""
         params = self.params
-        dt = self.period_s
+        dt = self._tick_dt(now)
         in_control = self.state == sm.State.FLYING
+        R = tracked.R_body_to_ned
         if not in_control:
             # PX4 flies; our estimate follows what holding the attitude would need.
-            r33 = max(float(odo.R_body_to_ned[2, 2]), 0.5)
-            self.thrust.reset(params.cbf.mass * params.cbf.g / r33)
+            self.thrust.reset(params.cbf.mass * params.cbf.g / max(float(R[2, 2]), 0.5))
+            self.disturbance.reset()
             if self.reference.anchor_ned is None or self.state != sm.State.YIELDED:
-                self.reference.reset(odo.position_ned, yaw_of(odo.R_body_to_ned), None)
+                self.reference.reset(tracked.position_ned, yaw_of(R), None)
         state = VehicleState(
-            odo.position_ned, odo.velocity_ned, odo.R_body_to_ned, self.thrust.thrust_estimate_n
+            tracked.position_ned, tracked.velocity_ned, R, self.thrust.thrust_estimate_n
         )
         # No fresh perception: ignore the operator and brake to a hover until clouds return.
         perception_ok = self._perception_fresh(now)
-        yaw = yaw_of(odo.R_body_to_ned)
-        command = self.teleop.command(now, yaw) if in_control and perception_ok else None
-        ref = self.reference.update(odo.position_ned, command, dt)
+        command = self.teleop.command(now, yaw_of(R)) if in_control and perception_ok else None
+        ref = self.reference.update(tracked.position_ned, command, dt)
+        if in_control and tracked.new_sample:
+            self.disturbance.update(
+                self.link.odometry.received_s, tracked.velocity_ned, R,
+                self.thrust.thrust_estimate_n, params.cbf.mass, params.cbf.g,
+            )  # fmt: skip
+        ref = self._compensated(ref)
         u_ref = reference_control(
             state, ref, params.controller, params.cbf.mass, params.cbf.g
         ).u_ref
@@ -654,14 +603,33 @@ class CompanionApp:
         u_sent = result.u_safe if self.filter_enabled else result.u_ref
         thrust = self.thrust.command(float(u_sent[3]), dt)
         self.link.send_rates_thrust(u_sent[:3], thrust.throttle)
-        if in_control:
-            self._adapt_hover(odo, thrust.throttle)
+        self.odometry.commanded(u_sent)
+        if in_control and tracked.new_sample:
+            self._adapt_hover(tracked, thrust.throttle)
         if self.flight_log is not None:
-            self._log_tick(now, odo, ref, command, result, thrust)
+            self._log_tick(now, tracked, ref, command, result, thrust)
         # After the setpoint is out: handing the pose over wakes a queue-feeder thread.
-        if self.perception is not None and odo.time_usec * 1e-6 > self._last_pose_stamp:
-            self._last_pose_stamp = odo.time_usec * 1e-6
-            self.perception.add_pose(self._last_pose_stamp, odo.position_ned, odo.R_body_to_ned)
+        odo = self.link.odometry
+        if self.perception is not None and tracked.new_sample:
+            stamp = odo.time_usec * 1e-6
+            if stamp > self._last_pose_stamp:
+                self._last_pose_stamp = stamp
+                self.perception.add_pose(stamp, odo.position_ned, odo.R_body_to_ned)
+
+    def _tick_dt(self, now: float) -> float:
+        """The time this tick's command is held: since the last tick, within [0.5, 3] periods."""
+        last, self._last_command_s = self._last_command_s, now
+        if last is None:
+            return self.period_s
+        return min(max(now - last, 0.5 * self.period_s), 3.0 * self.period_s)
+
+    def _compensated(self, ref: Reference) -> Reference:
+        """The reference's feedforward takes out the estimated horizontal disturbance."""
+        d = self.disturbance.estimate_ned
+        if not d.any():
+            return ref
+        a_d = np.zeros(3) if ref.acceleration_ned is None else ref.acceleration_ned
+        return dataclasses.replace(ref, acceleration_ned=a_d - d)
 
     def log_cloud(self, points_ned: np.ndarray, stamp_s: float) -> None:
         """A decimated scan (about once a second) for the flight log; from perception's side."""
@@ -688,6 +656,8 @@ class CompanionApp:
             {
                 "t_s": now,
                 "state": self.state.value,
+                "predicted": odo.predicted,
+                "odometry_age_s": odo.sample_age_s,
                 "position_ned_m": odo.position_ned.tolist(),
                 "velocity_ned_m_s": odo.velocity_ned.tolist(),
                 "R_body_to_ned": odo.R_body_to_ned.ravel().tolist(),
@@ -701,6 +671,8 @@ class CompanionApp:
                 "u_safe": result.u_safe.tolist(),
                 "throttle": thrust.throttle,
                 "thrust_estimate_n": self.thrust.thrust_estimate_n,
+                "hover_throttle": self.thrust.hover_throttle,
+                "disturbance_ned_m_s2": self.disturbance.estimate_ned.tolist(),
                 "h1": result.h1,
                 "h2": result.h2,
                 "nu0_min": result.nu0_min,
@@ -719,17 +691,17 @@ class CompanionApp:
             points = self.obstacles.latest().points_ned
             self.flight_log.put("/obstacles", now, {"t_s": now, "points_ned_m": points.tolist()})
 
-    def _adapt_hover(self, odo, throttle: float) -> None:
+    def _adapt_hover(self, tracked: TrackedState, throttle: float) -> None:
+        odo = self.link.odometry
         t = odo.received_s
         if self.last_velocity is not None and self.last_velocity_time is not None:
             dt = t - self.last_velocity_time
-            if dt > 1e-4:
-                a_z = (odo.velocity_ned[2] - self.last_velocity[2]) / dt
-                self._az_filtered = getattr(self, "_az_filtered", 0.0) * 0.9 + 0.1 * a_z
-                self.thrust.adapt(
-                    throttle, self._az_filtered, float(odo.R_body_to_ned[2, 2]), self.period_s
-                )
-        self.last_velocity = odo.velocity_ned
+            if 1e-4 < dt < 0.2:
+                a_z = (tracked.velocity_ned[2] - self.last_velocity[2]) / dt
+                self._az_filtered = self._az_filtered * 0.9 + 0.1 * a_z
+                r33 = float(tracked.R_body_to_ned[2, 2])
+                self.thrust.adapt(throttle, self._az_filtered, r33, dt)
+        self.last_velocity = tracked.velocity_ned
         self.last_velocity_time = t
 
 

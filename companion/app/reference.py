@@ -9,7 +9,9 @@ Horizontal: while the vehicle moves only velocity is tracked (no position error,
 wind-up when the filter holds the vehicle back at a wall); when the command stops and the
 smoothed velocity has come to rest, the vehicle holds where it is. Vertical: the hold
 altitude moves with the smoothed climb rate, never more than ``max_altitude_lead_m`` from
-the vehicle.
+the vehicle. A hand-over may come with a goal altitude (PX4's takeoff ends within
+NAV_MC_ALT_RAD of the one asked): the hold altitude then climbs to it at ``climb_m_s``,
+until it is reached or the operator commands a climb or descent of their own.
 """
 
 from __future__ import annotations
@@ -79,15 +81,34 @@ class VelocityReference:
         self.anchor_ned: np.ndarray | None = None
         self.yaw_rad: float | None = None
         self.moving = False
+        self.goal_z_ned: float | None = None  # the altitude a hand-over climbs to
+        self.climb_m_s = 0.5
 
-    def reset(self, position_ned: np.ndarray, yaw_rad: float, altitude_ned_z: float | None) -> None:
-        """Hold here (or at ``altitude_ned_z``) with the current heading."""
+    @property
+    def climbing(self) -> bool:
+        return self.goal_z_ned is not None
+
+    def reset(
+        self, position_ned: np.ndarray, yaw_rad: float, goal_z_ned: float | None = None
+    ) -> None:
+        """Hold here with the current heading; with ``goal_z_ned``, climb (or sink) to it."""
         self.anchor_ned = position_ned.copy()
-        if altitude_ned_z is not None:
-            self.anchor_ned[2] = altitude_ned_z
+        self.goal_z_ned = goal_z_ned
         self.yaw_rad = yaw_rad
         self.moving = False
         self.smooth.reset()
+
+    def _toward_goal(self, dt_s: float) -> float:
+        """Move the hold altitude toward the goal; the NED climb rate it moved at."""
+        z, goal = self.anchor_ned[2], self.goal_z_ned
+        step = self.climb_m_s * dt_s
+        if abs(goal - z) <= step:
+            self.anchor_ned[2] = goal
+            self.goal_z_ned = None
+            return 0.0
+        direction = float(np.sign(goal - z))
+        self.anchor_ned[2] = z + step * direction
+        return self.climb_m_s * direction
 
     def update(
         self, position_ned: np.ndarray, command: VelocityCommand | None, dt_s: float
@@ -101,6 +122,9 @@ class VelocityReference:
             target[:2] = _clip_norm(target[:2], self.max_speed)
             target[2] = float(np.clip(target[2], -self.max_speed, self.max_descent))
             yaw_rate = command.yaw_rate_rad_s
+        if target[2] != 0.0:
+            self.goal_z_ned = None  # the operator's own climb or descent takes over
+        climb_rate = self._toward_goal(dt_s) if self.goal_z_ned is not None else 0.0
         v, a = self.smooth.step(target, dt_s)
         self.yaw_rad += yaw_rate * dt_s
         at_rest = not np.any(target) and float(np.linalg.norm(v)) < AT_REST_M_S
@@ -111,13 +135,14 @@ class VelocityReference:
                 self.smooth.reset()
             return Reference(
                 position_ned=self.anchor_ned.copy(),
-                velocity_ned=np.zeros(3),
+                velocity_ned=np.array([0.0, 0.0, climb_rate]),
                 yaw_rad=self.yaw_rad,
                 yaw_rate_rad_s=yaw_rate,
             )
         self.moving = True
         self.anchor_ned[:2] = position_ned[:2]
-        z = self.anchor_ned[2] + v[2] * dt_s
+        z = self.anchor_ned[2] + (v[2] if climb_rate == 0.0 else 0.0) * dt_s
+        v = v + np.array([0.0, 0.0, climb_rate])
         self.anchor_ned[2] = float(
             np.clip(z, position_ned[2] - self.max_lead, position_ned[2] + self.max_lead)
         )

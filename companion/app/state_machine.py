@@ -1,9 +1,14 @@
 """The offboard state machine: every state transition of the app, in one pure function.
 
     CONNECTING -> WAITING_ODOMETRY -> STREAMING (>= 1 s of setpoints) -> ENGAGING -> FLYING
+    ENGAGING --the engage sequence gave up (denied, timed out)--> ENGAGE_FAILED
     FLYING --PX4 left OFFBOARD (pilot, RC, failsafe)--> YIELDED
     any airborne state --fault--> HOLDING
-    YIELDED / HOLDING: stream safe setpoints, request nothing, wait for the operator.
+    YIELDED / HOLDING / ENGAGE_FAILED: stream safe setpoints, request nothing, wait for the
+    operator.
+
+ENGAGING runs the engage sequence (``engage.py``: arm, take off, Offboard, one request at a
+time, each confirmed by PX4's reports); this machine only starts it and reads how it ended.
 
 How ENGAGING happens is configured: ``auto`` (simulation only: arm, take off, then offboard),
 ``operator`` (an explicit engage request) or ``pilot`` (the pilot switches PX4 to Offboard).
@@ -25,6 +30,7 @@ class State(enum.Enum):
     FLYING = "flying"
     YIELDED = "yielded"
     HOLDING = "holding"
+    ENGAGE_FAILED = "engage_failed"
 
 
 class EngageMode(enum.Enum):
@@ -35,8 +41,7 @@ class EngageMode(enum.Enum):
 
 class Action(enum.Enum):
     NONE = "none"
-    ARM_AND_TAKE_OFF = "arm_and_take_off"  # auto mode only
-    START_OFFBOARD = "start_offboard"
+    BEGIN_ENGAGE = "begin_engage"  # start the engage sequence (engage.py)
     COMMAND_HOLD = "command_hold"
 
 
@@ -47,11 +52,11 @@ class Inputs:
     px4_offboard: bool
     px4_armed: bool
     px4_in_air: bool
-    px4_hold: bool  # PX4 reports Hold (AUTO.LOITER) after its own takeoff
     streaming_s: float  # how long setpoints have been streamed without a gap
     engage_requested: bool  # consumed by the machine when it acts on it
     fault: str | None  # the watchdogs' reason, if any
-    engage_pending: bool  # an ARM/TAKEOFF/START request is in flight
+    engage_done: bool = False  # the engage sequence has PX4's word that it is in Offboard
+    engage_failed: str | None = None  # the engage sequence gave up, and why
     # PX4 has been seen outside Offboard since this process started. Until then an Offboard
     # PX4 is an earlier process's (a restart within COM_OF_LOSS_T), not the pilot's switch.
     offboard_seen_off: bool = True
@@ -106,18 +111,16 @@ def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
                 # Auto engage only starts a flight from the ground; finding the vehicle already
                 # flying means the app restarted mid-flight, and it must not take over by itself.
                 return Step(State.YIELDED, Action.NONE, "vehicle already armed/in air: waiting")
-            return Step(State.ENGAGING, Action.ARM_AND_TAKE_OFF, "auto engage: arm and take off")
+            return Step(State.ENGAGING, Action.BEGIN_ENGAGE, "auto engage: arm and take off")
         if inp.engage_requested:
-            return Step(State.ENGAGING, Action.START_OFFBOARD, "operator engage", True)
+            return Step(State.ENGAGING, Action.BEGIN_ENGAGE, "operator engage", True)
         return Step(state, Action.NONE, "waiting for the operator's engage request")
 
     if state == State.ENGAGING:
-        if inp.px4_offboard:
+        if inp.engage_done and inp.px4_offboard:
             return Step(State.FLYING, Action.NONE, "PX4 in Offboard")
-        if inp.engage_pending:
-            return Step(state, Action.NONE, "engage in progress")
-        if mode == EngageMode.AUTO and inp.px4_armed and inp.px4_in_air and inp.px4_hold:
-            return Step(state, Action.START_OFFBOARD, "takeoff complete; starting Offboard")
+        if inp.engage_failed is not None:
+            return Step(State.ENGAGE_FAILED, Action.NONE, inp.engage_failed)
         return Step(state, Action.NONE, "engaging")
 
     if state == State.FLYING:
@@ -125,9 +128,14 @@ def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
             return Step(State.YIELDED, Action.NONE, "PX4 left Offboard; control is the pilot's")
         return Step(state, Action.NONE, "flying")
 
-    # YIELDED or HOLDING: only an explicit request (or the pilot's switch) engages again.
-    if mode == EngageMode.PILOT and inp.px4_offboard and state == State.YIELDED:
+    # YIELDED, HOLDING or ENGAGE_FAILED: only an explicit request (or the pilot's switch)
+    # engages again.
+    if (
+        mode == EngageMode.PILOT
+        and inp.px4_offboard
+        and state in (State.YIELDED, State.ENGAGE_FAILED)
+    ):
         return Step(State.FLYING, Action.NONE, "pilot switched to Offboard again")
     if inp.engage_requested and inp.odometry_fresh and inp.fault is None:
-        return Step(State.ENGAGING, Action.START_OFFBOARD, "operator re-engage", True)
+        return Step(State.ENGAGING, Action.BEGIN_ENGAGE, "operator re-engage", True)
     return Step(state, Action.NONE, "waiting for the operator")

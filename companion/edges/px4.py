@@ -12,11 +12,11 @@ hops through a thread-pool executor for every call (see ``companion bench loop``
 
 from __future__ import annotations
 
-import asyncio
 import logging
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -65,6 +65,8 @@ class Px4Status:
     armed: bool
     landed_state: str
     health_ok: bool
+    armable: bool = False  # MAVSDK health: PX4's preflight checks pass
+    local_position_ok: bool = False
 
 
 class Px4Link:
@@ -79,6 +81,10 @@ class Px4Link:
         self._armed = False
         self._landed = "UNKNOWN"
         self._health_ok = False
+        self._armable = False
+        self._local_position_ok = False
+        self.status_texts: deque[tuple[float, str, str]] = deque(maxlen=50)
+        self.status_text_count = 0
         self._connected = False
         self._wake: Callable[[], None] | None = None
         self._mavsdk = None
@@ -132,6 +138,16 @@ class Px4Link:
         def on_health(ok: bool, _ud: object) -> None:
             self._health_ok = bool(ok)
 
+        def on_health_detail(health: object, _ud: object) -> None:
+            self._armable = bool(health.is_armable)
+            self._local_position_ok = bool(health.is_local_position_ok)
+
+        def on_status_text(text: object, _ud: object) -> None:
+            severity = getattr(text.type, "name", str(text.type))
+            self.status_texts.append((time.monotonic(), severity, str(text.text)))
+            self.status_text_count += 1
+            log.info("event=px4_statustext severity=%s text=%r", severity, text.text)
+
         def on_connected(connected: bool, _ud: object) -> None:
             self._connected = bool(connected)
             log.warning("event=px4_link connected=%s", connected)
@@ -141,14 +157,23 @@ class Px4Link:
         tel.subscribe_armed(on_armed)
         tel.subscribe_landed_state(on_landed)
         tel.subscribe_health_all_ok(on_health)
+        tel.subscribe_health(on_health_detail)
+        tel.subscribe_status_text(on_status_text)
         self._system.subscribe_is_connected(on_connected)
 
-    def set_wake(self, loop: asyncio.AbstractEventLoop, event: asyncio.Event) -> None:
-        self._wake = lambda: loop.call_soon_threadsafe(event.set)
+    def set_wake(self, wake: Callable[[], None]) -> None:
+        """``wake()`` is called on MAVSDK's thread right after each odometry sample."""
+        self._wake = wake
 
     def status(self) -> Px4Status:
         return Px4Status(
-            self._connected, self._flight_mode, self._armed, self._landed, self._health_ok
+            self._connected,
+            self._flight_mode,
+            self._armed,
+            self._landed,
+            self._health_ok,
+            self._armable,
+            self._local_position_ok,
         )
 
     # -- commands (blocking; call from a worker thread) --------------------------------------
@@ -160,9 +185,11 @@ class Px4Link:
             except Exception as exc:  # optional streams; PX4 may refuse some
                 log.info("event=rate_request_refused stream=%s error=%s", name, exc)
 
-    def arm_and_take_off(self, altitude_m: float) -> None:
-        self.action.set_takeoff_altitude(altitude_m)
+    def arm(self) -> None:
         self.action.arm()
+
+    def take_off(self, altitude_m: float) -> None:
+        self.action.set_takeoff_altitude(altitude_m)
         self.action.takeoff()
 
     def start_offboard(self) -> None:

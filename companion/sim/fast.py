@@ -80,10 +80,16 @@ class SimLink:
 
     def status(self) -> Px4Status:
         landed = "ON_GROUND" if self.physics.on_ground else "IN_AIR"
-        return Px4Status(True, self.mode, self.armed, landed, True)
+        return Px4Status(True, self.mode, self.armed, landed, True, True, True)
 
-    def arm_and_take_off(self, altitude_m: float) -> None:
+    def arm(self) -> None:
         self.armed = True
+        self.mode = "HOLD"
+        self.hold_target = self.physics.position_ned.copy()
+
+    def take_off(self, altitude_m: float) -> None:
+        if not self.armed:
+            raise RuntimeError("takeoff refused: not armed")
         self.takeoff_altitude_m = altitude_m
         self.hold_target = self.physics.position_ned.copy()
         self.hold_target[2] = -altitude_m
@@ -116,8 +122,10 @@ class SimLink:
                 rates, throttle = self.setpoint
             else:
                 rates, throttle = hold_position(p, self.hold_target, self.hold_yaw)
-                if self.mode == "TAKEOFF" and abs(p.position_ned[2] - self.hold_target[2]) < 0.1:
+                # PX4's takeoff is done within NAV_MC_ALT_RAD (0.8 m) of the altitude asked
+                if self.mode == "TAKEOFF" and abs(p.position_ned[2] - self.hold_target[2]) < 0.8:
                     self.mode = "HOLD"
+                    self.hold_target = p.position_ned.copy()
         p.step(dt_s, rates, throttle, self.armed)
 
     def publish_odometry(self) -> None:
@@ -226,7 +234,8 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
                 stamp = link.odometry.time_usec * 1e-6  # the autopilot's clock, as on the wire
                 worker.process(encode_pointcloud2(points, stamp, "os_sensor", lidar.model.beams))
             if start is None:
-                if app.state == State.FLYING and worker.stats.clouds > 3:
+                handed_over = app.state == State.FLYING and not app.reference.climbing
+                if handed_over and worker.stats.clouds > 3:
                     start = clock[0]
                 elif clock[0] > takeoff_timeout_s:
                     state = app.state.value

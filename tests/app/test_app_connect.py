@@ -32,6 +32,9 @@ class FlakyLink:
     def hold(self) -> None:
         pass
 
+    def set_wake(self, wake) -> None:
+        pass
+
     def close(self) -> None:
         self.closed += 1
 

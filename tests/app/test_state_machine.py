@@ -14,11 +14,9 @@ BASE = Inputs(
     px4_offboard=False,
     px4_armed=False,
     px4_in_air=False,
-    px4_hold=False,
     streaming_s=0.0,
     engage_requested=False,
     fault=None,
-    engage_pending=False,
 )
 
 
@@ -37,19 +35,32 @@ def test_startup_sequence_in_operator_mode():
     s = step(s.state, EngageMode.OPERATOR, given(streaming_s=MIN_STREAMING_S))
     assert (s.state, s.action) == (State.STREAMING, Action.NONE)
     s = step(s.state, EngageMode.OPERATOR, given(streaming_s=1.2, engage_requested=True))
-    assert (s.state, s.action, s.consumed_engage) == (State.ENGAGING, Action.START_OFFBOARD, True)
+    assert (s.state, s.action, s.consumed_engage) == (State.ENGAGING, Action.BEGIN_ENGAGE, True)
+    # PX4 in Offboard is not enough: the engage sequence must have confirmed it.
     s = step(s.state, EngageMode.OPERATOR, given(px4_offboard=True))
+    assert s.state == State.ENGAGING
+    s = step(s.state, EngageMode.OPERATOR, given(px4_offboard=True, engage_done=True))
     assert s.state == State.FLYING
 
 
-def test_auto_mode_arms_takes_off_then_starts_offboard():
+def test_auto_mode_begins_the_engage_sequence_and_flies_when_it_is_done():
     s = step(State.STREAMING, EngageMode.AUTO, given(streaming_s=1.5))
-    assert (s.state, s.action) == (State.ENGAGING, Action.ARM_AND_TAKE_OFF)
-    s = step(s.state, EngageMode.AUTO, given(engage_pending=True, px4_armed=True))
-    assert s.action == Action.NONE
-    done = given(px4_armed=True, px4_in_air=True, px4_hold=True)
-    s = step(s.state, EngageMode.AUTO, done)
-    assert (s.state, s.action) == (State.ENGAGING, Action.START_OFFBOARD)
+    assert (s.state, s.action) == (State.ENGAGING, Action.BEGIN_ENGAGE)
+    for _ in range(5):  # the sequence runs: nothing is asked of the machine meanwhile
+        s = step(s.state, EngageMode.AUTO, given(px4_armed=True))
+        assert (s.state, s.action) == (State.ENGAGING, Action.NONE)
+    s = step(s.state, EngageMode.AUTO, given(px4_armed=True, px4_offboard=True, engage_done=True))
+    assert s.state == State.FLYING
+
+
+def test_a_failed_engage_waits_in_engage_failed_until_an_explicit_engage():
+    s = step(State.ENGAGING, EngageMode.AUTO, given(engage_failed="arm refused: denied"))
+    assert (s.state, s.action, s.reason) == (State.ENGAGE_FAILED, Action.NONE, "arm refused: denied")
+    for _ in range(5):
+        s = step(s.state, EngageMode.AUTO, given(streaming_s=10.0))
+        assert (s.state, s.action) == (State.ENGAGE_FAILED, Action.NONE)
+    s = step(s.state, EngageMode.AUTO, given(engage_requested=True))
+    assert (s.state, s.action, s.consumed_engage) == (State.ENGAGING, Action.BEGIN_ENGAGE, True)
 
 
 def test_pilot_mode_never_requests_offboard():
@@ -70,7 +81,7 @@ def test_leaving_offboard_yields_and_nothing_re_engages_by_itself(mode):
 
 def test_only_an_explicit_request_re_engages():
     s = step(State.YIELDED, EngageMode.OPERATOR, given(engage_requested=True))
-    assert (s.state, s.action) == (State.ENGAGING, Action.START_OFFBOARD)
+    assert (s.state, s.action) == (State.ENGAGING, Action.BEGIN_ENGAGE)
 
 
 @pytest.mark.parametrize("state", [State.FLYING, State.ENGAGING])

@@ -1,0 +1,116 @@
+"""The state each tick flies on: PX4's newest odometry, or model (9)'s prediction from it.
+
+PX4 sends ODOMETRY on its own schedule (about every 11.7 ms when 100 Hz is asked) and, on a
+busy machine, with gaps of 100 ms and more. A late sample is normal, not a fault: between
+samples the state is predicted with model (9) (``core.model.propagate``) from the last
+odometry and the command sent since, ``u = [Omega, tau]`` held over each tick, so the filter
+keeps working on the best estimate there is. A gap longer than ``gap_limit_s`` is a fault
+(the app brakes and holds, as before); shorter ones are counted, and each is logged once it
+ends, with its length.
+
+The loop ticks when a new sample arrives (``loop.py``), so the prediction spans only the
+time from the sample to the tick (nothing, usually) unless PX4 is late.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.model import VehicleState, propagate
+from ..edges.px4 import Odometry
+
+log = logging.getLogger("companion.odometry")
+
+
+@dataclass(frozen=True)
+class TrackedState:
+    position_ned: np.ndarray
+    velocity_ned: np.ndarray
+    R_body_to_ned: np.ndarray
+    sample_age_s: float  # now minus the newest sample's arrival (inf: none yet)
+    predicted: bool  # no new sample since the last tick: this is model (9)'s prediction
+    new_sample: bool  # this tick brought a sample not seen before
+    usable: bool  # finite, and the newest sample is no older than the gap limit
+
+
+@dataclass
+class GapStats:
+    gaps: int = 0
+    predicted_ticks: int = 0
+    longest_s: float = 0.0
+    intervals_s: list[float] | None = None
+
+
+class OdometryTracker:
+    def __init__(self, gap_limit_s: float, expected_interval_s: float, mass: float, g: float):
+        self.gap_limit_s = gap_limit_s
+        # An interval this much longer than PX4's schedule is a gap (logged, counted).
+        self.gap_threshold_s = max(3.0 * expected_interval_s, 0.03)
+        self.mass, self.g = mass, g
+        self.stats = GapStats(intervals_s=[])
+        self._last_sample: Odometry | None = None
+        self._state: VehicleState | None = None
+        self._state_s = 0.0
+        self._predicted_in_gap = 0
+        self._u_sent = np.zeros(4)
+
+    def update(self, now_s: float, odo: Odometry | None, thrust_n: float) -> TrackedState:
+        """The state for the tick at ``now_s`` (call once per tick, before commanding)."""
+        if odo is None:
+            return TrackedState(np.zeros(3), np.zeros(3), np.eye(3), math.inf, False, False, False)
+        new = self._last_sample is None or odo.time_usec != self._last_sample.time_usec
+        if new:
+            self._on_sample(odo)
+            self._state = VehicleState(
+                odo.position_ned, odo.velocity_ned, odo.R_body_to_ned, thrust_n
+            )
+            self._state_s = odo.received_s
+        age = now_s - odo.received_s
+        usable = odo.finite() and age <= self.gap_limit_s
+        predicted = not new
+        if predicted and now_s > self._state_s:
+            # Fly model (9) forward from the last state, with what was sent since.
+            start = VehicleState(
+                self._state.position_ned, self._state.velocity_ned, self._state.R_body_to_ned,
+                thrust_n,
+            )  # fmt: skip
+            self._state = propagate(start, self._u_sent, now_s - self._state_s, self.mass, self.g)
+            self._state_s = now_s
+        if predicted:
+            self._predicted_in_gap += 1
+            self.stats.predicted_ticks += 1
+        state = self._state
+        return TrackedState(
+            state.position_ned, state.velocity_ned, state.R_body_to_ned, age, predicted, new,
+            usable,
+        )  # fmt: skip
+
+    def commanded(self, u_sent: np.ndarray) -> None:
+        """What went out this tick: the prediction flies it until the next sample."""
+        self._u_sent = np.array(u_sent, dtype=float)
+
+    def _on_sample(self, odo: Odometry) -> None:
+        last = self._last_sample
+        self._last_sample = odo
+        if last is None:
+            return
+        interval = odo.received_s - last.received_s
+        intervals = self.stats.intervals_s
+        if intervals is not None:
+            intervals.append(interval)
+            if len(intervals) > 100_000:
+                del intervals[:50_000]
+        if interval > self.gap_threshold_s:
+            self.stats.gaps += 1
+            self.stats.longest_s = max(self.stats.longest_s, interval)
+            log.warning(
+                "event=odometry_gap gap_s=%.3f predicted_ticks=%d limit_s=%g",
+                interval,
+                self._predicted_in_gap,
+                self.gap_limit_s,
+            )
+        self._predicted_in_gap = 0
