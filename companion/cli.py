@@ -119,6 +119,13 @@ def build_parser() -> argparse.ArgumentParser:
     mock.add_argument("--rate-time-constant-s", type=float, default=0.03)
     mock.add_argument("--motor-time-constant-s", type=float, default=0.02)
     mock.add_argument("--duration-s", type=float, default=None)
+    mock.add_argument(
+        "--estimator-ready-s", type=float, default=4.0, help="arming denied until then (PX4's EKF)"
+    )
+    mock.add_argument("--stall-every-s", type=float, default=None, help="mean time between stalls")
+    mock.add_argument("--stall-s", type=float, default=0.1, help="how long the simulator stalls")
+    mock.add_argument("--odometry-height-bias-m", type=float, default=0.0)
+    mock.add_argument("--thrust-curve-factor", type=float, default=0.3)
     mock.add_argument("--start", type=float, nargs=2, default=(0.0, 0.0), metavar=("NORTH", "EAST"))
     mock.add_argument("--start-yaw-deg", type=float, default=0.0)
     mock.add_argument("--nice", type=int, default=0, help="lower the mock's CPU priority")
@@ -445,6 +452,7 @@ def _mock(args: argparse.Namespace) -> int:
         gust_std_m_s=args.gust_std,
         rate_time_constant_s=args.rate_time_constant_s,
         motor_time_constant_s=args.motor_time_constant_s,
+        thrust_curve_factor=args.thrust_curve_factor,
     )
     config = MockConfig(
         mavlink_port=args.mavlink_port,
@@ -455,6 +463,10 @@ def _mock(args: argparse.Namespace) -> int:
         duration_s=args.duration_s,
         start_north_east_m=tuple(args.start),
         start_yaw_rad=math.radians(args.start_yaw_deg),
+        estimator_ready_s=args.estimator_ready_s,
+        stall_every_s=args.stall_every_s,
+        stall_s=args.stall_s,
+        odometry_height_bias_m=args.odometry_height_bias_m,
     )
     mock = MockPX4(config)
     import os

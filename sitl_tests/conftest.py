@@ -1,10 +1,24 @@
-"""Fixtures: a mocked PX4 and the real app, on free ports, always cleaned up."""
+"""Fixtures: an autopilot (the mocked PX4, or real PX4 SITL) and the real app, on free ports,
+always cleaned up.
+
+``autopilot`` is parametrized: each test that takes it runs against the mock and against PX4
+SITL with its SIH quadrotor (``companion.sim.px4_sitl``), with the same assertions, judged
+on the simulator's truth. One PX4 serves a whole test module (it lands and disarms between
+tests); where no PX4 SITL is found, the PX4 half is skipped with one line saying why.
+"""
 
 from __future__ import annotations
 
 import pytest
 
+from companion.sim.px4_sitl import Px4Sitl, find_px4_sitl
+
 from .harness import AppProcess, MockPx4Process, free_udp_port, wait_until
+
+NO_PX4 = (
+    "no PX4 SITL found (../shared/px4-sitl, or set COMPANION_PX4_SITL; README 'PX4 SITL'): "
+    "the PX4 half of the flight tests is skipped"
+)
 
 
 @pytest.fixture
@@ -19,12 +33,59 @@ def mock_px4(tmp_path, mavlink_port):
     mock.stop()
 
 
+class Px4Holder:
+    """One PX4 per module, started on first use, restarted if a test killed it."""
+
+    def __init__(self, factory) -> None:
+        self.factory = factory
+        self.px4: Px4Sitl | None = None
+        self.starts = 0
+
+    def get(self) -> Px4Sitl:
+        if self.px4 is not None and not self.px4.alive():
+            self.px4.stop()
+            self.px4 = None
+        if self.px4 is None:
+            self.starts += 1
+            self.px4 = Px4Sitl(self.factory.mktemp(f"px4-{self.starts}"))
+            self.px4.wait_started()
+        else:
+            self.px4.reset_to_ground()
+        return self.px4
+
+    def close(self) -> None:
+        if self.px4 is not None:
+            self.px4.stop()
+
+
+@pytest.fixture(scope="module")
+def px4_holder(tmp_path_factory):
+    if find_px4_sitl() is None:
+        pytest.skip(NO_PX4)
+    holder = Px4Holder(tmp_path_factory)
+    yield holder
+    holder.close()
+
+
+@pytest.fixture(params=["mock", "px4"])
+def autopilot(request, tmp_path):
+    """The mock on a free port, or this module's PX4 SITL on the ground and disarmed."""
+    if request.param == "mock":
+        mock = MockPx4Process(tmp_path, free_udp_port())
+        yield mock
+        mock.stop()
+    else:
+        yield request.getfixturevalue("px4_holder").get()
+
+
 @pytest.fixture
-def start_app(tmp_path, mavlink_port):
+def start_app(tmp_path, request):
     apps: list[AppProcess] = []
 
-    def start(overrides: dict | None = None) -> AppProcess:
-        app = AppProcess(tmp_path, mavlink_port, overrides)
+    def start(overrides: dict | None = None, port: int | None = None) -> AppProcess:
+        if port is None:
+            port = request.getfixturevalue("mavlink_port")
+        app = AppProcess(tmp_path, port, overrides)
         apps.append(app)
         return app
 
@@ -33,18 +94,28 @@ def start_app(tmp_path, mavlink_port):
         app.stop()
 
 
-@pytest.fixture
-def flying(mock_px4, start_app):
-    """The app in auto engage, flying in Offboard at 1.3 m."""
-    app = start_app({"operator": {"allow_fault_injection": True}})
+def fly(autopilot, start_app, overrides: dict | None = None, log_dir=None):
+    """The app in auto engage on ``autopilot``, flying in Offboard at 1.3 m (its flight log
+    in ``log_dir``, if given)."""
+    base = {"operator": {"allow_fault_injection": True}}
+    if log_dir is not None:
+        base["flight_log"] = {"directory": str(log_dir), "min_free_mb": 20}
+    for section, values in (overrides or {}).items():
+        base.setdefault(section, {}).update(values)
+    app = start_app(base, port=autopilot.app_port)
     try:
-        wait_until(lambda: app.status()["state"] == "flying", 60, "the app to fly in Offboard")
-        wait_until(lambda: mock_px4.status()["mode"] == "OFFBOARD", 5, "PX4 in OFFBOARD")
+        wait_until(lambda: app.status()["state"] == "flying", 90, "the app to fly in Offboard")
+        wait_until(lambda: autopilot.status()["mode"] == "OFFBOARD", 5, "PX4 in OFFBOARD")
+        wait_until(lambda: not app.status()["climbing"], 20, "the climb to 1.3 m")
     except AssertionError as exc:
-        # Seen once in a full CI run and never alone: keep what is needed to find out why.
         alive = app.proc.poll() is None
         raise AssertionError(
             f"{exc}\napp alive: {alive}\n--- app log ---\n{app.log()[-4000:]}"
-            f"\n--- mock log ---\n{mock_px4.log()[-2000:]}"
+            f"\n--- autopilot log ---\n{autopilot.log()[-2000:]}"
         ) from None
-    return app, mock_px4
+    return app
+
+
+@pytest.fixture
+def flying(autopilot, start_app):
+    return fly(autopilot, start_app), autopilot

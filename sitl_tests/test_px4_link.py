@@ -1,13 +1,21 @@
-"""The real application against the mocked PX4 through real MAVLink over UDP."""
+"""Drills only the mock can do (freeze its estimator, drop its link, refuse arming, a
+heavier vehicle), against the real application over real MAVLink. The flights that run
+against PX4 SITL too are in ``test_flight.py``."""
 
 from __future__ import annotations
 
-import signal
 import time
 
 import numpy as np
+import pytest
 
+from .conftest import fly
 from .harness import MockPx4Process, wait_until
+
+
+@pytest.fixture
+def flying(mock_px4, start_app):
+    return fly(mock_px4, start_app), mock_px4
 
 
 def sample(mock, seconds: float, period: float = 0.05) -> list[dict]:
@@ -30,55 +38,6 @@ def fly_velocity(app, mock, ned: list[float], seconds: float) -> list[dict]:
     return out
 
 
-def test_takes_off_and_hovers_at_1_3_m(flying):
-    _app, mock = flying
-    time.sleep(2.0)
-    samples = sample(mock, 3.0)
-    altitudes = np.array([-s["position_ned"][2] for s in samples])
-    assert np.all(np.abs(altitudes - 1.3) < 0.15), altitudes
-    speeds = np.array([np.linalg.norm(s["velocity_ned"]) for s in samples])
-    assert speeds.max() < 0.2
-    assert all(s["mode"] == "OFFBOARD" for s in samples)
-
-
-def test_tracks_1_m_s_velocity_steps(flying):
-    app, mock = flying
-    for ned in ([1.0, 0.0, 0.0], [0.0, -1.0, 0.0]):
-        samples = fly_velocity(app, mock, ned, 4.0)
-        settled = np.array([s["velocity_ned"] for s in samples[-30:]])  # the last 1.5 s
-        np.testing.assert_allclose(settled.mean(axis=0), ned, atol=0.12)
-        altitudes = np.array([-s["position_ned"][2] for s in samples])
-        assert np.all(np.abs(altitudes - 1.3) < 0.3)
-
-
-def test_stops_in_front_of_a_static_wall(mock_px4, start_app):
-    ys, zs = np.meshgrid(np.arange(-2.0, 2.01, 0.2), np.arange(-3.0, 0.01, 0.2))
-    wall = np.column_stack((np.full(ys.size, 3.0), ys.ravel(), zs.ravel())).tolist()
-    app = start_app({"obstacles": {"static_points_ned": wall}})
-    wait_until(lambda: app.status()["state"] == "flying", 40, "the app to fly")
-    samples = fly_velocity(app, mock_px4, [1.0, 0.0, 0.0], 9.0)
-    positions = np.array([s["position_ned"] for s in samples])
-    distances = np.min(
-        np.linalg.norm(positions[:, None, :] - np.array(wall)[None, :, :], axis=2), axis=1
-    )
-    assert distances.min() >= 0.5, distances.min()
-    assert positions[:, 0].max() > 1.0  # it did fly towards the wall
-    assert np.linalg.norm(samples[-1]["velocity_ned"][:2]) < 0.25  # and stopped there
-    assert app.status()["nu0_min"] > 0.0
-
-
-def test_yields_on_kick_out_and_never_re_engages(flying):
-    app, mock = flying
-    mock.fault("kick_offboard")
-    wait_until(lambda: app.status()["state"] == "yielded", 3, "the app to yield")
-    time.sleep(2.0)
-    assert mock.status()["mode"] == "POSCTL"
-    assert app.status()["state"] == "yielded"
-    events = mock.request({"cmd": "events"})["events"]
-    kick = max(i for i, e in enumerate(events) if e.get("reason") == "pilot switch (injected)")
-    assert not any(e["event"] == "mode" and e["new"] == "OFFBOARD" for e in events[kick:])
-
-
 def test_hold_on_odometry_freeze(flying):
     app, mock = flying
     mock.fault("freeze_odometry")
@@ -97,14 +56,6 @@ def test_hold_on_link_loss_and_no_re_engage_after(flying):
     time.sleep(2.0)
     assert mock.status()["mode"] == "AUTO.LOITER"
     assert app.status()["state"] == "holding"
-
-
-def test_hold_on_sigterm_and_exit_0(flying):
-    app, mock = flying
-    app.signal(signal.SIGTERM)
-    assert app.wait(10) == 0
-    assert mock.status()["mode"] == "AUTO.LOITER"
-    assert "event=hold reason=shutdown" in app.log()
 
 
 def test_stalled_loop_trips_the_watchdog(flying):
@@ -165,12 +116,15 @@ def test_hovers_despite_model_mismatch_wind_and_sensor_noise(tmp_path, mavlink_p
 
 def test_refused_arming_never_reaches_offboard(mock_px4, start_app):
     mock_px4.fault("refuse_arming")
-    app = start_app()
+    app = start_app({"px4": {"engage_timeout_s": 10.0}})
     time.sleep(6.0)
     assert not mock_px4.status()["armed"]
     assert mock_px4.status()["mode"] != "OFFBOARD"
-    assert app.status()["state"] == "engaging"
-    assert "name=arm_and_take_off result=failed" in app.log()
+    log = app.log()
+    assert "name=arm result=failed" in log
+    assert "retrying in" in log  # retried with backoff, not once and forever
+    wait_until(lambda: app.status()["state"] == "engage_failed", 20, "engage_failed")
+    assert "arm" in app.status()["engage_failed"]
 
 
 def test_exception_in_a_tick_holds(flying):
@@ -179,28 +133,6 @@ def test_exception_in_a_tick_holds(flying):
     wait_until(lambda: mock.status()["mode"] == "AUTO.LOITER", 3, "Hold after the exception")
     assert "exception in tick" in app.log()
     assert app.status()["state"] == "holding"
-
-
-def test_operator_engage_needs_an_explicit_request(mock_px4, start_app):
-    app = start_app({"px4": {"engage": "operator"}})
-    wait_until(lambda: app.status()["state"] == "streaming", 20, "streaming setpoints")
-    time.sleep(2.0)
-    assert mock_px4.status()["mode"] != "OFFBOARD"  # nothing happens without the request
-    assert app.request({"cmd": "engage"})["ok"]
-    wait_until(lambda: mock_px4.status()["mode"] == "OFFBOARD", 5, "Offboard after engage")
-    wait_until(lambda: app.status()["state"] == "flying", 3, "the app flying")
-
-
-def test_pilot_mode_streams_and_the_pilot_switches(mock_px4, start_app):
-    app = start_app({"px4": {"engage": "pilot"}})
-    wait_until(lambda: app.status()["state"] == "streaming", 20, "streaming setpoints")
-    time.sleep(2.0)
-    assert mock_px4.status()["mode"] != "OFFBOARD"
-    assert app.request({"cmd": "engage"})["ok"]  # an engage request does nothing here
-    time.sleep(1.0)
-    assert mock_px4.status()["mode"] != "OFFBOARD"
-    assert mock_px4.request({"cmd": "fault", "name": "pilot_offboard"})["ok"]
-    wait_until(lambda: app.status()["state"] == "flying", 3, "the app flying")
 
 
 def test_consecutive_overruns_hold(flying):

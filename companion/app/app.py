@@ -167,6 +167,7 @@ class CompanionApp:
             "ticks": self.stats.ticks,
             "overruns": self.stats.overruns,
             "hover_throttle": self.thrust.hover_throttle,
+            "climbing": self.reference.climbing,
             "h1": None if r is None else r.h1,
             "nu0_min": None if r is None else r.nu0_min,
             "filter_active": None if r is None else list(r.active),
@@ -660,6 +661,7 @@ class CompanionApp:
                 "odometry_age_s": odo.sample_age_s,
                 "position_ned_m": odo.position_ned.tolist(),
                 "velocity_ned_m_s": odo.velocity_ned.tolist(),
+                "velocity_bias_ned_m_s": self.odometry.velocity.bias_ned.tolist(),
                 "R_body_to_ned": odo.R_body_to_ned.ravel().tolist(),
                 "reference_velocity_ned_m_s": (
                     [0.0, 0.0, 0.0] if ref.velocity_ned is None else ref.velocity_ned.tolist()
@@ -672,6 +674,7 @@ class CompanionApp:
                 "throttle": thrust.throttle,
                 "thrust_estimate_n": self.thrust.thrust_estimate_n,
                 "hover_throttle": self.thrust.hover_throttle,
+                "climbing": self.reference.climbing,
                 "disturbance_ned_m_s2": self.disturbance.estimate_ned.tolist(),
                 "h1": result.h1,
                 "h2": result.h2,

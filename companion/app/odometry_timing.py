@@ -8,6 +8,8 @@ keeps working on the best estimate there is. A gap longer than ``gap_limit_s`` i
 (the app brakes and holds, as before); shorter ones are counted, and each is logged once it
 ends, with its length.
 
+The velocity is PX4's made consistent with PX4's own position (``core.velocity_estimate``).
+
 The loop ticks when a new sample arrives (``loop.py``), so the prediction spans only the
 time from the sample to the tick (nothing, usually) unless PX4 is late.
 """
@@ -21,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.model import VehicleState, propagate
+from ..core.velocity_estimate import ConsistentVelocity
 from ..edges.px4 import Odometry
 
 log = logging.getLogger("companion.odometry")
@@ -57,6 +60,7 @@ class OdometryTracker:
         self._state_s = 0.0
         self._predicted_in_gap = 0
         self._u_sent = np.zeros(4)
+        self.velocity = ConsistentVelocity()
 
     def update(self, now_s: float, odo: Odometry | None, thrust_n: float) -> TrackedState:
         """The state for the tick at ``now_s`` (call once per tick, before commanding)."""
@@ -65,9 +69,11 @@ class OdometryTracker:
         new = self._last_sample is None or odo.time_usec != self._last_sample.time_usec
         if new:
             self._on_sample(odo)
-            self._state = VehicleState(
-                odo.position_ned, odo.velocity_ned, odo.R_body_to_ned, thrust_n
+            # The velocity flown on agrees with PX4's own position (velocity_estimate.py).
+            velocity = self.velocity.update(
+                odo.time_usec * 1e-6, odo.position_ned, odo.velocity_ned, 0
             )
+            self._state = VehicleState(odo.position_ned, velocity, odo.R_body_to_ned, thrust_n)
             self._state_s = odo.received_s
         age = now_s - odo.received_s
         usable = odo.finite() and age <= self.gap_limit_s

@@ -24,7 +24,7 @@ from .model import acceleration_ned
 
 
 class HorizontalDisturbance:
-    def __init__(self, time_constant_s: float = 0.7, max_m_s2: float = 3.0) -> None:
+    def __init__(self, time_constant_s: float = 0.4, max_m_s2: float = 3.0) -> None:
         if not time_constant_s > 0.0 or not max_m_s2 > 0.0:
             raise ValueError("disturbance time constant and bound must be > 0")
         self.tau_s = time_constant_s

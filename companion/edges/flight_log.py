@@ -46,8 +46,11 @@ SCHEMAS: dict[str, dict] = {
         "properties": {
             "t_s": _NUM,
             "state": {"type": "string"},
+            "predicted": {"type": "boolean"},  # the state is model (9)'s prediction
+            "odometry_age_s": _NUM,
             "position_ned_m": _VEC3,
-            "velocity_ned_m_s": _VEC3,
+            "velocity_ned_m_s": _VEC3,  # what the app flies on (velocity_estimate.py)
+            "velocity_bias_ned_m_s": _VEC3,  # its correction of PX4's velocity
             "R_body_to_ned": {"type": "array", "items": _NUM},
             "reference_velocity_ned_m_s": _VEC3,
             "command_velocity_ned_m_s": {"type": ["array", "null"], "items": _NUM},
@@ -55,6 +58,8 @@ SCHEMAS: dict[str, dict] = {
             "u_safe": _VEC4,
             "throttle": _NUM,
             "thrust_estimate_n": _NUM,
+            "hover_throttle": _NUM,
+            "disturbance_ned_m_s2": _VEC3,
             "h1": _NUM,
             "h2": _NUM,
             "nu0_min": _NUM,

@@ -8,8 +8,29 @@ intervals asked with SET_MESSAGE_INTERVAL, parameters, TIMESYNC, arming, takeoff
 and OFFBOARD as PX4 does it: refused without a live setpoint stream, and a stream lost for
 COM_OF_LOSS_T seconds falls back to Hold.
 
+Copied from PX4 SITL (upstream main with SIH, measured; ``../shared/px4-sitl/README.md``):
+- arming is denied (COMMAND_ACK DENIED, STATUSTEXT "Preflight Fail: heading estimate not
+  stable") and SYS_STATUS's pre-arm bit (MAVSDK's ``is_armable``) is off until the estimator
+  has converged, ``estimator_ready_s`` (4 s) after start;
+- a new flight mode or arming state shows only in the next 1 Hz HEARTBEAT;
+- takeoff is done, and Hold entered, within ``NAV_MC_ALT_RAD`` (0.8 m) of the altitude asked;
+- ODOMETRY comes on PX4's schedule: 100 Hz asked is one every 11.7 ms;
+- optional stalls (``stall_every_s``, ``stall_s``): nothing is sent and the simulated clock
+  stands still, as SIH's lockstep does on a busy machine (gaps of ~105 ms in ODOMETRY while
+  the simulated time advanced 8-16 ms);
+- estimator noise (``odometry_noise_m``), a height bias (``odometry_height_bias_m``), resets
+  (the ``estimator_reset`` drill: the estimate jumps and ODOMETRY's reset_counter counts);
+- a rate loop with lag and a nonlinear thrust curve (``vehicle.py``).
+
+Not copied: PX4's EKF itself (the mock's estimate is the truth plus what is asked for; PX4's
+on SIH wanders 0.2-0.5 m from the truth), its attitude and position controllers (Hold and
+takeoff use a simple position controller, ``autopilot_control.py``), RC and its failsafes
+other than the offboard-loss one, geofence, battery, missions, and PX4's own STATUSTEXT
+beyond the arming denial.
+
 Faults for tests arrive on a JSON control socket (UDP, loopback): drop the link, freeze
-odometry, kick out of offboard, refuse arming. The same socket answers status queries.
+odometry, kick out of offboard, refuse arming, jump the estimate. The same socket answers
+status queries.
 """
 
 from __future__ import annotations
@@ -61,6 +82,7 @@ DEFAULT_INTERVALS_S = {
 }
 SO_TIMESTAMPNS = 35  # Linux; not exported by Python's socket module
 ALL_SENSORS = 0x3FFFFFFF  # every MAV_SYS_STATUS_SENSOR bit, MAV_SYS_STATUS_PREARM_CHECK included
+PREARM_CHECK = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
 
 
 @dataclass
@@ -77,6 +99,13 @@ class MockConfig:
     duration_s: float | None = None
     start_north_east_m: tuple[float, float] = (0.0, 0.0)  # on the ground (NED z = 0)
     start_yaw_rad: float = 0.0
+    # What PX4 does that a mock easily gets wrong (measured on PX4 SITL, see the docstring):
+    estimator_ready_s: float = 4.0  # arming denied, not armable, until the EKF has converged
+    takeoff_acceptance_m: float = 0.8  # NAV_MC_ALT_RAD: takeoff is done this far below
+    odometry_interval_scale: float = 1.17  # 100 Hz asked, one every 11.7 ms sent
+    stall_every_s: float | None = None  # mean time between stalls of the whole simulator
+    stall_s: float = 0.1  # a stall's length: nothing is sent, simulated time stands still
+    odometry_height_bias_m: float = 0.0  # the estimate's height minus the truth (NED z)
 
 
 class MockPX4:
@@ -109,7 +138,12 @@ class MockPX4:
             "MIS_TAKEOFF_ALT": config.takeoff_altitude_m,
             "COM_OF_LOSS_T": config.offboard_loss_timeout_s,
             "MPC_THR_HOVER": config.vehicle.hover_throttle,
+            "NAV_MC_ALT_RAD": config.takeoff_acceptance_m,
         }
+        self.reset_counter = 0
+        self.estimate_offset_ned = np.array([0.0, 0.0, config.odometry_height_bias_m])
+        self._stall_rng = np.random.default_rng(1)
+        self.stalls = 0
         self.faults = {
             "drop_link": False,
             "freeze_odometry": False,
@@ -172,7 +206,7 @@ class MockPX4:
                     min(self.hold_target[2], -0.5) if not self.physics.on_ground else 0.0
                 )
                 self.hold_yaw = self._yaw()
-            self._send_heartbeat()
+            # As PX4: the new mode shows in the next 1 Hz HEARTBEAT, not at once.
 
     def _yaw(self) -> float:
         R = self.physics.R
@@ -201,7 +235,8 @@ class MockPX4:
         p = self.physics
         rng = p._rng
         noise = self.config.odometry_noise_m
-        pos = p.position_ned + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
+        pos = p.position_ned + self.estimate_offset_ned
+        pos = pos + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
         vel = p.velocity_ned + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
         nan_cov = [math.nan] * 21
         return self.mav.odometry_encode(
@@ -214,7 +249,7 @@ class MockPX4:
             *map(float, p.rates_frd),
             nan_cov,
             nan_cov,
-            0,
+            self.reset_counter % 256,
             mav.MAV_ESTIMATOR_TYPE_VIO,
             100,
         )
@@ -225,9 +260,11 @@ class MockPX4:
         if msg_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
             self._send_heartbeat()
         elif msg_id == mav.MAVLINK_MSG_ID_SYS_STATUS:
+            # The pre-arm bit is MAVSDK's health is_armable: off until the EKF is ready.
+            health = ALL_SENSORS if self.estimator_ready else ALL_SENSORS & ~PREARM_CHECK
             self.send(
                 self.mav.sys_status_encode(
-                    ALL_SENSORS, ALL_SENSORS, ALL_SENSORS, 200, 16000, 500, 90, 0, 0, 0, 0, 0, 0
+                    ALL_SENSORS, ALL_SENSORS, health, 200, 16000, 500, 90, 0, 0, 0, 0, 0, 0
                 )
             )
         elif msg_id == mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
@@ -409,10 +446,28 @@ class MockPX4:
         self.event("command_refused", command=int(c))
         return mav.MAV_RESULT_UNSUPPORTED
 
+    @property
+    def estimator_ready(self) -> bool:
+        return self.now() >= self.config.estimator_ready_s
+
+    def status_text(self, severity: int, text: str) -> None:
+        self.send(self.mav.statustext_encode(severity, text.encode()[:50]))
+
     def _arm(self, arm: bool) -> int:
         if arm:
             if self.faults["refuse_arming"]:
                 self.event("arming_refused", reason="fault injected")
+                self._after_ack.append(
+                    lambda: self.status_text(mav.MAV_SEVERITY_CRITICAL, "Arming denied (drill)")
+                )
+                return mav.MAV_RESULT_DENIED
+            if not self.estimator_ready:
+                self.event("arming_refused", reason="estimator not ready")
+                self._after_ack.append(
+                    lambda: self.status_text(
+                        mav.MAV_SEVERITY_CRITICAL, "Preflight Fail: heading estimate not stable"
+                    )
+                )
                 return mav.MAV_RESULT_DENIED
             if not self.armed:
                 self.armed = True
@@ -502,6 +557,12 @@ class MockPX4:
                 if self.main_mode == MAIN_OFFBOARD:
                     self.set_mode(MAIN_POSCTL, 0, "pilot switch (injected)")
                 return {"ok": True}
+            if name == "estimator_reset":
+                # The EKF's estimate jumps (a GPS or height reset) and says so in ODOMETRY.
+                self.estimate_offset_ned = self.estimate_offset_ned + np.array(request["jump_m"])
+                self.reset_counter += 1
+                self.event("estimator_reset", jump_m=request["jump_m"])
+                return {"ok": True}
             if name == "pilot_offboard":
                 # The pilot's RC switch: PX4 applies the same stream check as for a command.
                 accepted = self._do_set_mode(MAIN_OFFBOARD, 0) == mav.MAV_RESULT_ACCEPTED
@@ -565,6 +626,8 @@ class MockPX4:
             if self.setpoint_time is None
             else self.now() - self.setpoint_time,
             "faults": self.faults,
+            "stalls": self.stalls,
+            "estimator_ready": self.estimator_ready,
             "intervals_s": {str(k): v for k, v in self.intervals.items()},
         }
 
@@ -585,7 +648,7 @@ class MockPX4:
             if p.on_ground:
                 self.hold_target = p.position_ned.copy()
                 self.hold_yaw = self._yaw()
-            if abs(p.position_ned[2] - target[2]) < 0.1 and abs(p.velocity_ned[2]) < 0.2:
+            if abs(p.position_ned[2] - target[2]) < self.params["NAV_MC_ALT_RAD"]:
                 self.set_mode(MAIN_AUTO, SUB_LOITER, "takeoff complete")
             return hold_position(p, target, self.hold_yaw)
         if self.main_mode == MAIN_AUTO and self.sub_mode == SUB_LAND:
@@ -601,6 +664,10 @@ class MockPX4:
         if p.on_ground:
             return np.zeros(3), 0.0
         return hold_position(p, self.hold_target, self.hold_yaw)
+
+    def _stall_due(self, dt: float) -> bool:
+        every = self.config.stall_every_s
+        return every is not None and self._stall_rng.random() < dt / every
 
     def run(self) -> None:
         dt = 1.0 / self.config.physics_rate_hz
@@ -630,11 +697,20 @@ class MockPX4:
             for msg_id, interval in self.intervals.items():
                 if now >= self.next_send[msg_id]:
                     self._send_stream(msg_id)
+                    if msg_id == mav.MAVLINK_MSG_ID_ODOMETRY:
+                        interval *= self.config.odometry_interval_scale
                     self.next_send[msg_id] += interval
                     if self.next_send[msg_id] < now:
                         self.next_send[msg_id] = now + interval
             self._flush_odometry()
             next_tick += dt
+            if self._stall_due(dt):
+                # SIH's lockstep on a busy machine: the whole simulator stands still, and its
+                # clock with it (now() excludes the stall), then goes on where it was.
+                time.sleep(self.config.stall_s)
+                self.t0 += self.config.stall_s
+                next_tick += self.config.stall_s
+                self.stalls += 1
             delay = next_tick - time.monotonic()
             if delay > 0:
                 time.sleep(delay)

@@ -84,7 +84,13 @@ class Process:
 
 
 class MockPx4Process(Process):
+    # How far its odometry may be from its truth (the tests' allowance on truth judgements):
+    # the mock's estimator is exact but for the noise it is asked to add.
+    estimator_error_m = 0.05
+    estimator_velocity_error_m_s = 0.05
+
     def __init__(self, tmp: Path, mavlink_port: int, *extra: str) -> None:
+        self.app_port = mavlink_port
         self.control_port = free_udp_port()
         super().__init__(
             [
@@ -106,6 +112,10 @@ class MockPx4Process(Process):
         return self.request({"cmd": "status"})
 
     def fault(self, name: str, on: bool = True) -> None:
+        if name == "kill":  # the autopilot dies
+            self.proc.kill()
+            self.proc.wait(5)
+            return
         assert self.request({"cmd": "fault", "name": name, "on": on})["ok"]
 
 

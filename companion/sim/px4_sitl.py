@@ -144,6 +144,12 @@ class Truth:
 class Px4Sitl:
     """One PX4 SITL with SIH, on an instance of its own, with its truth and its shell."""
 
+    # How far PX4's EKF may be from SIH's truth: measured in PX4's own Hold on this SIH
+    # (README, "Flying PX4"): horizontal std 0.2-0.3 m, height 0.1-0.2 m off, peaks ~0.5 m.
+    estimator_error_m = 0.5
+    # Its velocity: 0.25 m/s rms from the truth in PX4's own Hold, 0.48 while flying steps.
+    estimator_velocity_error_m_s = 0.7
+
     def __init__(self, work_dir: Path, sitl: Path | None = None, params: dict | None = None):
         self.sitl = sitl or find_px4_sitl()
         if self.sitl is None:
@@ -176,8 +182,8 @@ class Px4Sitl:
             stdin=subprocess.DEVNULL,
             start_new_session=True,  # its own process group: stopped as one
         )
-        self.connection_url = f"udpin://127.0.0.1:{14540 + i}"
-        self.events: list[dict] = []
+        self.app_port = 14540 + i  # where PX4 sends its offboard/API link
+        self.connection_url = f"udpin://127.0.0.1:{self.app_port}"
 
     # -- the same surface as MockPx4Process, where the tests need it ------------------------
     def wait_started(self, timeout_s: float = 60.0) -> None:
@@ -222,6 +228,20 @@ class Px4Sitl:
             self.stop()
         else:
             raise ValueError(f"PX4 SITL cannot drill {name!r}")
+
+    def reset_to_ground(self, timeout_s: float = 40.0) -> None:
+        """Between tests on one PX4: land, disarm, back to Hold on the ground."""
+        if self.truth.armed:
+            self.shell("commander", "mode", "auto:land")
+            end = time.monotonic() + timeout_s
+            while self.truth.armed and time.monotonic() < end:
+                time.sleep(0.2)
+            if self.truth.armed:
+                self.shell("commander", "disarm", "-f")
+        self.shell("commander", "mode", "auto:loiter")
+        end = time.monotonic() + 10.0
+        while self.truth.mode != "AUTO.LOITER" and time.monotonic() < end:
+            time.sleep(0.2)
 
     def param(self, name: str) -> float:
         for line in self.shell("param", "show", name).splitlines():

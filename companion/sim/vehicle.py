@@ -22,6 +22,9 @@ class VehicleConfig:
     gravity_m_s2: float = 9.81
     hover_throttle: float = 0.5  # throttle giving m g of thrust (the truth, not the app's guess)
     max_thrust_factor: float = 2.0  # full throttle gives this times the hover thrust
+    # Thrust ~ (1 - f) u + f u^2 of the throttle u (a propeller's curve; PX4's THR_MDL_FAC is
+    # the same f, there to undo it): scaled so that ``hover_throttle`` still gives m g.
+    thrust_curve_factor: float = 0.3
     rate_time_constant_s: float = 0.03
     motor_time_constant_s: float = 0.02
     linear_drag_n_s_m: float = 0.3
@@ -81,9 +84,11 @@ class VehiclePhysics:
 
     def thrust_of_throttle(self, throttle: float) -> float:
         c = self.config
-        throttle = min(max(throttle, 0.0), 1.0)
+        u = min(max(throttle, 0.0), 1.0)
+        f, h = c.thrust_curve_factor, c.hover_throttle
         hover = c.mass_kg * c.gravity_m_s2
-        return min(hover * throttle / c.hover_throttle, c.max_thrust_factor * hover)
+        curve = ((1.0 - f) * u + f * u * u) / ((1.0 - f) * h + f * h * h)
+        return min(hover * curve, c.max_thrust_factor * hover)
 
     def step(self, dt: float, rate_sp_frd: np.ndarray, throttle: float, armed: bool) -> None:
         c = self.config

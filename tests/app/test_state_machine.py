@@ -55,7 +55,8 @@ def test_auto_mode_begins_the_engage_sequence_and_flies_when_it_is_done():
 
 def test_a_failed_engage_waits_in_engage_failed_until_an_explicit_engage():
     s = step(State.ENGAGING, EngageMode.AUTO, given(engage_failed="arm refused: denied"))
-    assert (s.state, s.action, s.reason) == (State.ENGAGE_FAILED, Action.NONE, "arm refused: denied")
+    assert (s.state, s.action) == (State.ENGAGE_FAILED, Action.NONE)
+    assert s.reason == "arm refused: denied"
     for _ in range(5):
         s = step(s.state, EngageMode.AUTO, given(streaming_s=10.0))
         assert (s.state, s.action) == (State.ENGAGE_FAILED, Action.NONE)

@@ -1,0 +1,64 @@
+"""A velocity consistent with the autopilot's own position: odometry's velocity plus the
+low-passed difference between its position's rate and that velocity.
+
+    b_k = b_{k-1} + (1 - exp(-dt/tau)) (((p_k - p_{k-1}) / dt - v_k) - b_{k-1}),   |b| <= b_max
+    v_hat_k = v_k + b_k
+
+A complementary filter: the velocity's own high frequencies, the position's low ones. Why:
+PX4's EKF on SIH reports a velocity that its own position does not follow (flying 1 m/s
+north, the EKF's position went 0.6 m/s east while its velocity said 0.0; 0.48 m/s rms from
+the truth). A controller holding a position and a velocity that disagree settles with
+``K_v b = -K_x e``: a steady climb or drift; a barrier reading ``d . v`` misjudges the
+approach by ``b``. With tau 0.5 s the error to the truth fell to 0.21 m/s rms on the same
+flight (README, "Flying PX4"). Where the estimator is consistent (a good EKF, the mock),
+``b`` stays near zero and this changes nothing.
+
+A sample whose position jumped (an estimator reset: ``reset_counter`` changed, or the rate
+disagrees with the velocity by more than ``max_residual_m_s``) is not used, and a gap longer
+than ``max_dt_s`` restarts the difference, so a reset never enters the velocity.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class ConsistentVelocity:
+    def __init__(
+        self,
+        time_constant_s: float = 1.0,
+        max_bias_m_s: float = 1.0,
+        max_residual_m_s: float = 3.0,
+        max_dt_s: float = 0.2,
+    ) -> None:
+        if min(time_constant_s, max_bias_m_s, max_residual_m_s, max_dt_s) <= 0.0:
+            raise ValueError("velocity filter constants must be > 0")
+        self.tau_s = time_constant_s
+        self.max_bias = max_bias_m_s
+        self.max_residual = max_residual_m_s
+        self.max_dt = max_dt_s
+        self.bias_ned = np.zeros(3)
+        self._last: tuple[float, np.ndarray, int] | None = None
+        self.rejected = 0
+
+    def update(
+        self, t_s: float, position_ned: np.ndarray, velocity_ned: np.ndarray, reset_counter: int
+    ) -> np.ndarray:
+        """One odometry sample; the velocity to fly on."""
+        last, self._last = self._last, (t_s, position_ned.copy(), reset_counter)
+        if last is None or last[2] != reset_counter:
+            return velocity_ned + self.bias_ned
+        dt = t_s - last[0]
+        if not 1e-4 < dt <= self.max_dt:
+            return velocity_ned + self.bias_ned
+        residual = (position_ned - last[1]) / dt - velocity_ned
+        if not np.isfinite(residual).all() or float(np.abs(residual).max()) > self.max_residual:
+            self.rejected += 1
+            return velocity_ned + self.bias_ned
+        a = 1.0 - math.exp(-dt / self.tau_s)
+        self.bias_ned = np.clip(
+            self.bias_ned + a * (residual - self.bias_ned), -self.max_bias, self.max_bias
+        )
+        return velocity_ned + self.bias_ned

@@ -1,0 +1,142 @@
+"""The flight tests that run against both autopilots: the mocked PX4 and PX4 SITL (SIH).
+
+Same assertions on both, judged on the simulator's truth (the mock's physics; SIH's
+HIL_STATE_QUATERNION). Where a judgement compares the truth with what the app was told
+(odometry), the target's ``estimator_error_m`` is the allowance: PX4's EKF on SIH, in PX4's
+own Hold, was 0.1-0.5 m from the truth (README, "Flying PX4").
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import numpy as np
+
+from companion.edges.flight_log import read_log
+
+from .conftest import fly
+from .harness import wait_until
+
+
+def sample(target, seconds: float, period: float = 0.05, app=None, ned=None) -> list[dict]:
+    """The target's truth every ``period``; with ``ned``, a joystick-like command at 20 Hz."""
+    out = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if ned is not None:
+            app.velocity(ned)
+        out.append(target.status())
+        time.sleep(period)
+    return out
+
+
+def test_auto_engage_waits_for_px4_then_hovers_at_the_altitude_asked(flying):
+    app, target = flying
+    log = app.log()
+    assert "wait_ready confirmed by PX4" in log  # it asked to arm only once PX4 was armable
+    assert log.count("request start_offboard") <= 2  # no flood of requests
+    time.sleep(3.0)
+    samples = sample(target, 4.0)
+    altitudes = np.array([-s["position_ned"][2] for s in samples])
+    allowance = 0.15 + target.estimator_error_m
+    assert np.all(np.abs(altitudes - 1.3) < allowance), altitudes
+    assert all(s["mode"] == "OFFBOARD" for s in samples)
+    assert app.status()["fault"] is None
+
+
+def test_tracks_1_m_s_velocity_steps(autopilot, start_app, tmp_path):
+    app = fly(autopilot, start_app, log_dir=tmp_path / "log")
+    for ned in ([1.0, 0.0, 0.0], [0.0, -1.0, 0.0]):
+        samples = sample(autopilot, 5.0, app=app, ned=ned)
+        settled = np.array([s["velocity_ned"] for s in samples[-40:]])  # the last 2 s
+        # The truth: PX4's EKF velocity on SIH is off it by 0.25-0.5 m/s rms (README).
+        tolerance = 0.12 + autopilot.estimator_velocity_error_m_s
+        np.testing.assert_allclose(settled.mean(axis=0), ned, atol=tolerance)
+        altitudes = np.array([-s["position_ned"][2] for s in samples])
+        assert np.all(np.abs(altitudes - 1.3) < 0.3 + autopilot.estimator_error_m)
+    assert app.status()["state"] == "flying"
+    app.stop()
+    # What the app controls, its estimate: within 0.15 m/s rms of the command, 2 s after it
+    # (PX4 SITL: 0.08-0.10 measured; the mock: 0.02).
+    control = read_log(next((tmp_path / "log").glob("*.mcap")))["/control"]
+    for ned in ([1.0, 0.0, 0.0], [0.0, -1.0, 0.0]):
+        ticks = [m for m in control if m["command_velocity_ned_m_s"] == ned]
+        assert ticks, f"no tick flew {ned}"
+        since = ticks[0]["t_s"] + 2.0
+        errors = [np.subtract(m["velocity_ned_m_s"], ned) for m in ticks if m["t_s"] > since]
+        rms = float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
+        assert rms <= 0.15, (ned, rms)
+
+
+def test_stops_in_front_of_a_static_wall(autopilot, start_app):
+    start = np.array(autopilot.status()["position_ned"])
+    ys, zs = np.meshgrid(np.arange(-2.0, 2.01, 0.2), np.arange(-3.0, 0.01, 0.2))
+    offset = np.array([start[0], start[1], 0.0])
+    wall = np.column_stack((np.full(ys.size, 3.0), ys.ravel(), zs.ravel())) + offset
+    app = fly(autopilot, start_app, {"obstacles": {"static_points_ned": wall.tolist()}})
+    samples = sample(autopilot, 10.0, app=app, ned=[1.0, 0.0, 0.0])
+    positions = np.array([s["position_ned"] for s in samples])
+    distances = np.min(np.linalg.norm(positions[:, None, :] - wall[None, :, :], axis=2), axis=1)
+    assert distances.min() >= 0.5 - autopilot.estimator_error_m, distances.min()
+    assert positions[:, 0].max() > start[0] + 1.0  # it did fly towards the wall
+    assert np.linalg.norm(samples[-1]["velocity_ned"][:2]) < 0.3  # and stopped there
+    assert app.status()["nu0_min"] > 0.0  # in its own view, never inside eps
+
+
+def test_yields_on_kick_out_and_never_re_engages(flying):
+    app, target = flying
+    target.fault("kick_offboard")
+    wait_until(lambda: app.status()["state"] == "yielded", 4, "the app to yield")
+    time.sleep(3.0)
+    assert target.status()["mode"] != "OFFBOARD"
+    assert app.status()["state"] == "yielded"
+    assert "request start_offboard attempt" not in app.log().split("new=yielded")[-1]
+
+
+def test_hold_on_sigterm_and_exit_0(flying):
+    app, target = flying
+    app.signal(signal.SIGTERM)
+    assert app.wait(10) == 0
+    wait_until(lambda: target.status()["mode"] == "AUTO.LOITER", 3, "PX4 in Hold")
+    assert "event=hold reason=shutdown" in app.log()
+    altitudes = [-s["position_ned"][2] for s in sample(target, 2.0)]
+    assert min(altitudes) > 0.5  # Hold keeps it in the air
+
+
+def test_operator_engage_needs_an_explicit_request(autopilot, start_app):
+    app = fly(autopilot, start_app)  # airborne (auto engage), then handed back to PX4
+    app.stop()
+    wait_until(lambda: autopilot.status()["mode"] == "AUTO.LOITER", 5, "PX4 in Hold")
+    op = start_app({"px4": {"engage": "operator"}}, port=autopilot.app_port)
+    wait_until(lambda: op.status()["state"] == "streaming", 30, "streaming setpoints")
+    time.sleep(2.0)
+    assert autopilot.status()["mode"] != "OFFBOARD"  # nothing happens without the request
+    assert op.request({"cmd": "engage"})["ok"]
+    wait_until(lambda: op.status()["state"] == "flying", 6, "the app flying after engage")
+    assert autopilot.status()["mode"] == "OFFBOARD"
+
+
+def test_pilot_mode_flies_only_on_the_pilots_switch(autopilot, start_app):
+    app = fly(autopilot, start_app)
+    app.stop()
+    wait_until(lambda: autopilot.status()["mode"] == "AUTO.LOITER", 5, "PX4 in Hold")
+    pilot = start_app({"px4": {"engage": "pilot"}}, port=autopilot.app_port)
+    wait_until(lambda: pilot.status()["state"] == "streaming", 30, "streaming setpoints")
+    time.sleep(2.0)
+    assert autopilot.status()["mode"] != "OFFBOARD"
+    assert pilot.request({"cmd": "engage"})["ok"]  # an engage request does nothing here
+    time.sleep(1.5)
+    assert autopilot.status()["mode"] != "OFFBOARD"
+    autopilot.fault("pilot_offboard")
+    wait_until(lambda: pilot.status()["state"] == "flying", 4, "the app flying")
+
+
+def test_autopilot_killed_is_a_fault_and_the_app_holds(flying):
+    """Last in the module: it kills the autopilot (the next test gets a new one)."""
+    app, target = flying
+    target.fault("kill")
+    wait_until(lambda: app.status()["state"] == "holding", 5, "the app to hold")
+    log = app.log()
+    assert "odometry stale" in log or "link to PX4 lost" in log
+    assert app.proc.poll() is None  # the app stays up, waiting
