@@ -62,6 +62,14 @@ def build_parser() -> argparse.ArgumentParser:
     loop = bench_targets.add_parser(
         "loop", help="the app against the mocked PX4: latency, jitter, compute, CPU"
     )
+    loop.add_argument(
+        "--autopilot",
+        action="append",
+        choices=["mock", "px4"],
+        default=None,
+        help="fly this autopilot (repeat for both, side by side): hover, step, latency on the "
+        "wire, judged on the simulator's truth; --seconds is the hover",
+    )
     loop.add_argument("--rates", type=float, nargs="+", default=[100.0, 250.0])
     loop.add_argument("--seconds", type=float, default=20.0, help="measurement window per rate")
     loop.add_argument("--json", type=Path, default=Path("bench-results/loop.json"))
@@ -232,6 +240,14 @@ def main(argv: list[str] | None = None) -> int:
 
         cbf_bench.main(args.sizes, args.quick, not args.no_torch, args.json, args.torch_threads)
         return 0
+    if args.command == "bench" and args.target == "loop" and args.autopilot:
+        from .bench import autopilot_bench
+
+        json_path = args.json
+        if json_path == Path("bench-results/loop.json"):
+            json_path = Path("bench-results/autopilots.json")
+        autopilot_bench.main(args.autopilot, args.seconds, json_path)
+        return 0
     if args.command == "bench" and args.target == "loop":
         from .bench import loop_bench
 
@@ -348,7 +364,8 @@ def _sim(args: argparse.Namespace) -> int:
         summary = run_scenario(scenario, out, not args.no_filter, figures=not args.no_figures)
     print(format_summary(summary))
     print(f"  summary              {out / 'summary.json'}")
-    return 1 if summary["collision"] else 0
+    # Only a run that flew its scenario and kept eps is a success; void is a failure too.
+    return 0 if summary["verdict"] == "pass" else 1
 
 
 def _campaign(args: argparse.Namespace) -> int:
@@ -383,8 +400,14 @@ def _campaign(args: argparse.Namespace) -> int:
     print(format_table(result["table"]))
     print(format_throughput(result["throughput"]))
     print(f"wrote {out / 'campaign.json'}")
-    filtered_collisions = sum(r["collisions"] for r in result["table"] if r["filter"])
-    return 1 if filtered_collisions else 0
+    # Failure: a run with the filter on that collided or came below eps, or any void run
+    # (one that did not fly what it was for), or one that failed to fly at all.
+    rows = result["table"]
+    broken = sum(r["collisions"] + r.get("below_eps", 0) for r in rows if r["filter"])
+    void = sum(r.get("void", 0) + r["failed_to_fly"] for r in rows)
+    if void:
+        print(f"{void} run(s) void or failed to fly: see their folders", file=sys.stderr)
+    return 1 if broken or void else 0
 
 
 def _plot(args: argparse.Namespace) -> int:

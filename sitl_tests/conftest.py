@@ -34,7 +34,11 @@ def mock_px4(tmp_path, mavlink_port):
 
 
 class Px4Holder:
-    """One PX4 per module, started on first use, restarted if a test killed it."""
+    """PX4 SITL for a module's tests: a fresh PX4 for each test.
+
+    Landing and disarming one PX4 between tests took as long as starting another (8-10 s),
+    and left its EKF behind: on the ground after a landing its height drifted 0.5-0.9 m in
+    a few seconds (ULog), so the next test would take off from a wrong ground."""
 
     def __init__(self, factory) -> None:
         self.factory = factory
@@ -42,15 +46,11 @@ class Px4Holder:
         self.starts = 0
 
     def get(self) -> Px4Sitl:
-        if self.px4 is not None and not self.px4.alive():
+        if self.px4 is not None:
             self.px4.stop()
-            self.px4 = None
-        if self.px4 is None:
-            self.starts += 1
-            self.px4 = Px4Sitl(self.factory.mktemp(f"px4-{self.starts}"))
-            self.px4.wait_started()
-        else:
-            self.px4.reset_to_ground()
+        self.starts += 1
+        self.px4 = Px4Sitl(self.factory.mktemp(f"px4-{self.starts}"))
+        self.px4.wait_started()
         return self.px4
 
     def close(self) -> None:

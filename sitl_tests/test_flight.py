@@ -38,6 +38,11 @@ def test_auto_engage_waits_for_px4_then_hovers_at_the_altitude_asked(flying):
     assert log.count("request start_offboard") <= 2  # no flood of requests
     time.sleep(3.0)
     samples = sample(target, 4.0)
+    # By the autopilot's estimate, at the altitude asked; the truth beside it, within what
+    # the estimator may be off.
+    status = app.status()
+    estimate = status["takeoff_ground_z_ned"] - status["position_ned"][2]
+    assert abs(estimate - 1.3) < 0.1, estimate
     altitudes = np.array([-s["position_ned"][2] for s in samples])
     allowance = 0.15 + target.estimator_error_m
     assert np.all(np.abs(altitudes - 1.3) < allowance), altitudes
@@ -80,7 +85,8 @@ def test_stops_in_front_of_a_static_wall(autopilot, start_app):
     distances = np.min(np.linalg.norm(positions[:, None, :] - wall[None, :, :], axis=2), axis=1)
     assert distances.min() >= 0.5 - autopilot.estimator_error_m, distances.min()
     assert positions[:, 0].max() > start[0] + 1.0  # it did fly towards the wall
-    assert np.linalg.norm(samples[-1]["velocity_ned"][:2]) < 0.3  # and stopped there
+    speed = np.linalg.norm(samples[-1]["velocity_ned"][:2])
+    assert speed < 0.3 + autopilot.estimator_velocity_error_m_s  # and stopped there
     assert app.status()["nu0_min"] > 0.0  # in its own view, never inside eps
 
 

@@ -137,6 +137,7 @@ class CompanionApp:
         self._last_command_s: float | None = None
         self._az_filtered = 0.0
         self._wake: OdometryWake | None = None
+        self.last_tracked: TrackedState | None = None
         self.streaming_since: float | None = None
         self.last_tick_end = time.monotonic()
         self.watchdog_tripped = threading.Event()
@@ -168,6 +169,12 @@ class CompanionApp:
             "overruns": self.stats.overruns,
             "hover_throttle": self.thrust.hover_throttle,
             "climbing": self.reference.climbing,
+            # The estimate flown on (PX4's odometry, made consistent), and the ground it
+            # took off from: what "the altitude asked" is measured against.
+            "position_ned": None
+            if self.last_tracked is None
+            else self.last_tracked.position_ned.tolist(),
+            "takeoff_ground_z_ned": self.engage.ground_z_ned,
             "h1": None if r is None else r.h1,
             "nu0_min": None if r is None else r.nu0_min,
             "filter_active": None if r is None else list(r.active),
@@ -493,6 +500,7 @@ class CompanionApp:
         simulated time."""
         run_tick_drills(self.operator)
         tracked = self.odometry.update(now, self.link.odometry, self.thrust.thrust_estimate_n)
+        self.last_tracked = tracked
         status = self.link.status()
         if self.state == sm.State.FLYING and not tracked.usable:
             self._raise_fault(f"odometry stale ({tracked.sample_age_s:.3f} s old)")
@@ -675,6 +683,12 @@ class CompanionApp:
                 "thrust_estimate_n": self.thrust.thrust_estimate_n,
                 "hover_throttle": self.thrust.hover_throttle,
                 "climbing": self.reference.climbing,
+                # The estimate flown on (PX4's odometry, made consistent), and the ground it
+                # took off from: what "the altitude asked" is measured against.
+                "position_ned": None
+                if self.last_tracked is None
+                else self.last_tracked.position_ned.tolist(),
+                "takeoff_ground_z_ned": self.engage.ground_z_ned,
                 "disturbance_ned_m_s2": self.disturbance.estimate_ned.tolist(),
                 "h1": result.h1,
                 "h2": result.h2,

@@ -184,6 +184,8 @@ def summarise_campaign(results: list[dict]) -> list[dict]:
                     "runs": len(group),
                     "failed_to_fly": len(group) - len(flown),
                     "collisions": sum(1 for r in flown if r["collision"]),
+                    "below_eps": sum(1 for r in flown if r.get("verdict") == "below eps"),
+                    "void": sum(1 for r in flown if r.get("verdict") == "void"),
                     "min_distance_m": float(d.min()) if d.size else None,
                     "median_min_distance_m": float(np.median(d)) if d.size else None,
                 }
@@ -194,7 +196,8 @@ def summarise_campaign(results: list[dict]) -> list[dict]:
 def format_table(rows: list[dict]) -> str:
     lines = [
         f"{'scenario':>10} | {'filter':>6} | {'runs':>4} | {'collisions':>10} | "
-        f"{'min dist m':>10} | {'median min dist m':>17} | failed",
+        f"{'below eps':>9} | {'void':>4} | {'min dist m':>10} | {'median min dist m':>17} | "
+        "failed",
     ]
     for r in rows:
 
@@ -203,7 +206,8 @@ def format_table(rows: list[dict]) -> str:
 
         lines.append(
             f"{r['scenario']:>10} | {'on' if r['filter'] else 'OFF':>6} | {r['runs']:>4} | "
-            f"{r['collisions']:>10} | {f(r['min_distance_m']):>10} | "
+            f"{r['collisions']:>10} | {r.get('below_eps', 0):>9} | {r.get('void', 0):>4} | "
+            f"{f(r['min_distance_m']):>10} | "
             f"{f(r['median_min_distance_m']):>17} | {r['failed_to_fly']}"
         )
     return "\n".join(lines)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..analysis.plots import plot_log
 from ..analysis.summary import summarize_log
+from ..analysis.verdict import verdict, void_reasons
 from ..config import Settings
 from ..edges.flight_log import read_log
 from ..teleop.zenoh_link import TeleopPublisher
@@ -163,8 +164,23 @@ def summarize_run(scenario, truth, log_path, start, loop, collided_at, filter_en
         hover_speed = float(np.linalg.norm(recent[:, 4:7], axis=1).max())
         hover = {"max_speed_last_s_m_s": hover_speed, "hovering": hover_speed < HOVER_SPEED_M_S}
     min_distance = float(t[:, 7].min()) if t.size else math.nan
+    eps_m = scenario.app.get("cbf", {}).get("eps_m", Settings().cbf.eps_m)
+    # The ticks the scenario's stretch was flown on (the flight log's own clock): a run
+    # held or never engaged flies few, whatever the truth shows.
+    rate_hz = 1.0 / max(scenario_tick_interval(log["/control"]), 1e-3)
+    void = void_reasons(
+        [e for e in log.get("/events", []) if start is None or e["t_s"] >= start - 30.0],
+        flight["ticks"],
+        scenario.duration_s,
+        rate_hz,
+        collided_at is not None,
+    )
+    if start is None:
+        void.append("the scenario never started")
     return {
         "scenario": scenario.name,
+        "verdict": verdict(collided_at is not None, min_distance, eps_m, void),
+        "void_reasons": void,
         "filter_enabled": filter_enabled,
         "collision": collided_at is not None,
         "collision_time_s": collided_at,
@@ -172,7 +188,7 @@ def summarize_run(scenario, truth, log_path, start, loop, collided_at, filter_en
         "flown_s": float(t[-1, 0] - start) if t.size and start is not None else 0.0,
         "lidar": scenario.lidar.label,
         "vehicle_radius_m": scenario.vehicle_radius_m,
-        "eps_m": scenario.app.get("cbf", {}).get("eps_m", Settings().cbf.eps_m),
+        "eps_m": eps_m,
         "final_position_ned_m": t[-1, 1:4].tolist() if t.size else None,
         "hover_at_end": hover,
         **flight,
@@ -186,6 +202,12 @@ def summarize_run(scenario, truth, log_path, start, loop, collided_at, filter_en
     }
 
 
+def scenario_tick_interval(control: list[dict]) -> float:
+    """The loop's median tick interval in the flight log (it ticks on PX4's odometry)."""
+    t = np.array([m["t_s"] for m in control if m.get("state") == "flying"])
+    return float(np.median(np.diff(t))) if t.size > 10 else 0.01
+
+
 def format_summary(summary: dict) -> str:
     def f(x, spec=".3f"):
         return "n/a" if x is None else format(x, spec)
@@ -193,6 +215,8 @@ def format_summary(summary: dict) -> str:
     iv, ve = summary["intervention_norm"], summary["velocity_error_m_s"]
     lines = [
         f"Scenario {summary['scenario']} (filter {'on' if summary['filter_enabled'] else 'OFF'}):",
+        f"  verdict              {summary['verdict']}"
+        + "".join(f"\n    because            {r}" for r in summary.get("void_reasons", [])),
         f"  collision            {'YES' if summary['collision'] else 'no'}",
         f"  min distance         {f(summary['min_distance_m'])} m to a surface "
         f"(eps {summary['eps_m']} m, vehicle radius {summary['vehicle_radius_m']} m)",

@@ -87,3 +87,23 @@ def test_descent_is_limited_apart_from_climb_and_horizontal_speed() -> None:
     for _ in range(600):
         r = ref.update(np.zeros(3), up, DT)
     assert r.velocity_ned[2] == pytest.approx(-1.5, abs=0.01)  # climbing: the speed limit
+
+
+def test_a_hand_over_climbs_to_the_goal_altitude_at_the_climb_rate():
+    ref = VelocityReference(1.5)
+    ref.reset(np.array([0.0, 0.0, -0.45]), 0.0, goal_z_ned=-1.3)
+    zs = []
+    for _ in range(300):  # 3 s at 100 Hz
+        r = ref.update(np.array([0.0, 0.0, -0.45]), None, 0.01)
+        zs.append(r.position_ned[2])
+    assert np.all(np.diff(zs) >= -0.5 * 0.01 - 1e-12)  # never faster than 0.5 m/s
+    assert zs[-1] == pytest.approx(-1.3)
+    assert not ref.climbing
+
+
+def test_the_operators_own_climb_cancels_the_goal():
+    ref = VelocityReference(1.5)
+    ref.reset(np.array([0.0, 0.0, -0.45]), 0.0, goal_z_ned=-1.3)
+    cmd = VelocityCommand(np.array([0.0, 0.0, 0.3]), 0.0, 0.0)  # descending
+    ref.update(np.array([0.0, 0.0, -0.45]), cmd, 0.01)
+    assert not ref.climbing

@@ -17,12 +17,17 @@ from companion.sim.processes import free_udp_port
 
 
 @pytest.fixture
-def peer():
+def peer(request):
+    """A mock whose estimator is ready at once, unless the test says how long it takes."""
+    ready_s = getattr(request, "param", 0.0)
     port = free_udp_port()
     gcs = mavutil.mavlink_connection(
         f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, dialect="common"
     )
-    mock = MockPX4(MockConfig(mavlink_port=port, control_port=free_udp_port(), duration_s=20))
+    config = MockConfig(
+        mavlink_port=port, control_port=free_udp_port(), duration_s=20, estimator_ready_s=ready_s
+    )
+    mock = MockPX4(config)
     thread = threading.Thread(target=mock.run, daemon=True)
     thread.start()
     assert gcs.wait_heartbeat(timeout=5) is not None
@@ -80,7 +85,7 @@ def test_set_message_interval_is_honoured(peer):
     while time.monotonic() < end:
         if gcs.recv_match(type="ODOMETRY", blocking=True, timeout=0.1) is not None:
             count += 1
-    assert 80 <= count <= 110
+    assert 78 <= count <= 92  # PX4's schedule: 100 Hz asked, one every 11.7 ms
 
 
 def test_offboard_refused_without_setpoints_and_failsafe_on_loss(peer):
@@ -103,3 +108,42 @@ def test_refuse_arming_fault(peer):
     mock.faults["refuse_arming"] = True
     assert command(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_DENIED
     assert not mock.armed
+
+
+@pytest.mark.parametrize("peer", [2.0], indirect=True)
+def test_arming_is_denied_with_px4s_reason_until_the_estimator_is_ready(peer):
+    gcs, mock = peer
+    assert command(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_DENIED
+    text = gcs.recv_match(type="STATUSTEXT", blocking=True, timeout=2)
+    assert "heading estimate not stable" in text.text
+    status = gcs.recv_match(type="SYS_STATUS", blocking=True, timeout=2)
+    assert not status.onboard_control_sensors_health & mav.MAV_SYS_STATUS_PREARM_CHECK
+    time.sleep(2.2)
+    assert command(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+    status = gcs.recv_match(type="SYS_STATUS", blocking=True, timeout=2)
+    assert status.onboard_control_sensors_health & mav.MAV_SYS_STATUS_PREARM_CHECK
+
+
+def test_a_new_mode_shows_only_in_the_next_1_hz_heartbeat(peer):
+    gcs, mock = peer
+    custom = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=3)  # just after a heartbeat
+    asked = time.monotonic()
+    assert command(gcs, mav.MAV_CMD_DO_SET_MODE, custom, 4, 3) == mav.MAV_RESULT_ACCEPTED
+    while True:
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
+        if (hb.custom_mode >> 24) & 0xFF == 3:
+            break
+    assert time.monotonic() - asked > 0.5  # not at once: the next 1 Hz heartbeat
+
+
+def test_takeoff_is_done_within_nav_mc_alt_rad_of_the_altitude(peer):
+    gcs, mock = peer
+    mock.params["MIS_TAKEOFF_ALT"] = 2.0
+    assert command(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+    assert command(gcs, mav.MAV_CMD_NAV_TAKEOFF) == mav.MAV_RESULT_ACCEPTED
+    end = time.monotonic() + 10
+    while mock.mode_name != "AUTO.LOITER" and time.monotonic() < end:
+        time.sleep(0.01)
+    altitude = -mock.physics.position_ned[2]
+    assert 2.0 - 0.8 - 0.1 <= altitude <= 2.0 - 0.8 + 0.15, altitude
