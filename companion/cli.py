@@ -168,6 +168,13 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration-s", type=float, default=None, help="override the duration")
     sim.add_argument("--no-figures", action="store_true")
     sim.add_argument(
+        "--autopilot",
+        choices=["mock", "px4"],
+        default="mock",
+        help="fly the mocked PX4, or PX4 SITL with SIH (../shared/px4-sitl or "
+        "COMPANION_PX4_SITL); the truth then comes from SIH",
+    )
+    sim.add_argument(
         "--fast", action="store_true", help="one process on a simulated clock (no sockets)"
     )
     _add_lidar_argument(sim)
@@ -351,6 +358,15 @@ def _sim(args: argparse.Namespace) -> int:
     if lidar is not None:
         scenario = scenario.with_changes(lidar=lidar)
     out = args.out or Path("sim-results") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if args.fast and args.autopilot != "mock":
+        print("error: --fast flies its own in-process autopilot, not PX4", file=sys.stderr)
+        return 2
+    if args.autopilot == "px4":
+        from .sim.px4_sitl import find_px4_sitl
+
+        if find_px4_sitl() is None:
+            print("error: no PX4 SITL (../shared/px4-sitl, or COMPANION_PX4_SITL)", file=sys.stderr)
+            return 2
     if args.fast:
         from .analysis.plots import plot_log
         from .edges.flight_log import read_log
@@ -361,7 +377,10 @@ def _sim(args: argparse.Namespace) -> int:
             figures = plot_log(read_log(summary["flight_log"]), out, scenario.name)
             summary["figures"] = [str(p) for p in figures]
     else:
-        summary = run_scenario(scenario, out, not args.no_filter, figures=not args.no_figures)
+        summary = run_scenario(
+            scenario, out, not args.no_filter, figures=not args.no_figures,
+            autopilot=args.autopilot,
+        )  # fmt: skip
     print(format_summary(summary))
     print(f"  summary              {out / 'summary.json'}")
     # Only a run that flew its scenario and kept eps is a success; void is a failure too.

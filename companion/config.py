@@ -103,6 +103,7 @@ class Px4Section(_Section):
     engage_max_backoff_s: Annotated[Num, Field(gt=0.0, le=60.0)] = 8.0
     takeoff_altitude_m: Annotated[Num, Field(gt=0.0, le=100.0)] = 1.3
     hover_throttle: Annotated[Num, Field(gt=0.0, lt=1.0)] = 0.5
+    hover_throttle_from_px4: StrictBool = True  # start from PX4's MPC_THR_HOVER when it has one
     adapt_hover_throttle: StrictBool = True
     thrust_estimate_time_constant_s: Annotated[Num, Field(gt=0.0)] = 0.05
 

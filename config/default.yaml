@@ -56,6 +56,7 @@ px4:
   engage_max_backoff_s: 8.0       # it is sent again, after a backoff doubling up to this
   takeoff_altitude_m: 1.3         # auto engage: PX4 takes off, the app climbs the rest in Offboard
   hover_throttle: 0.5             # PX4 normalised thrust that holds the vehicle's weight
+  hover_throttle_from_px4: true   # start from PX4's MPC_THR_HOVER instead, when PX4 gives it
   adapt_hover_throttle: true      # refine it online from the measured vertical acceleration
   thrust_estimate_time_constant_s: 0.05   # T_est: low-pass of the thrust commands (Sec. V-B)
 

@@ -350,7 +350,24 @@ class CompanionApp:
             return
         await asyncio.to_thread(self.link.request_rates, px4.odometry_rate_hz)
         log.info("event=connected odometry_rate_hz=%g", px4.odometry_rate_hz)
+        if px4.hover_throttle_from_px4:
+            await self._hover_throttle_from_px4()
         self.state = sm.State.WAITING_ODOMETRY
+
+    async def _hover_throttle_from_px4(self) -> None:
+        """Start the hover-throttle model from PX4's own MPC_THR_HOVER (what PX4's position
+        controller hovers with); the adaptation refines it in flight."""
+        value = await asyncio.to_thread(self.link.read_param_float, "MPC_THR_HOVER")
+        lo, hi = self.thrust.bounds
+        if value is not None and lo <= value <= hi:
+            log.info("event=hover_throttle source=MPC_THR_HOVER value=%.3f", value)
+            self.thrust.hover_throttle = value
+        else:
+            log.warning(
+                "event=hover_throttle source=config value=%.3f px4=%s",
+                self.thrust.hover_throttle,
+                value,
+            )
 
     async def _shutdown(self) -> None:
         self.notifier.stopping(self.fault or "asked to stop")

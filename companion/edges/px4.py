@@ -96,6 +96,7 @@ class Px4Link:
         from mavsdk import ComponentType, Configuration, Mavsdk
         from mavsdk.plugins.action.action import Action
         from mavsdk.plugins.offboard.offboard import AttitudeRate, Offboard
+        from mavsdk.plugins.param.param import Param
         from mavsdk.plugins.telemetry.telemetry import Telemetry
 
         self._AttitudeRate = AttitudeRate
@@ -111,6 +112,7 @@ class Px4Link:
         self.telemetry = Telemetry(system)
         self.action = Action(system)
         self.offboard = Offboard(system)
+        self.param = Param(system)
         self._subscribe()
         self._connected = True
         return True
@@ -184,6 +186,14 @@ class Px4Link:
                 getattr(self.telemetry, name)(10.0)
             except Exception as exc:  # optional streams; PX4 may refuse some
                 log.info("event=rate_request_refused stream=%s error=%s", name, exc)
+
+    def read_param_float(self, name: str) -> float | None:
+        """One of PX4's float parameters (blocking), or None if PX4 did not give it."""
+        try:
+            return float(self.param.get_param_float(name))
+        except Exception as exc:
+            log.info("event=param_unavailable name=%s error=%s", name, exc)
+            return None
 
     def arm(self) -> None:
         self.action.arm()

@@ -137,7 +137,8 @@ class MockPX4:
         self.params = {
             "MIS_TAKEOFF_ALT": config.takeoff_altitude_m,
             "COM_OF_LOSS_T": config.offboard_loss_timeout_s,
-            "MPC_THR_HOVER": config.vehicle.hover_throttle,
+            # PX4's belief, not the truth (``vehicle.hover_throttle``): its default.
+            "MPC_THR_HOVER": 0.5,
             "NAV_MC_ALT_RAD": config.takeoff_acceptance_m,
         }
         self.reset_counter = 0

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import json
 import math
 import os
 import shutil
@@ -97,6 +98,7 @@ class Truth:
     def __init__(self, port: int) -> None:
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="common")
         self._origin: tuple[float, float, float] | None = None
+        self.t_s = 0.0  # PX4's clock (the one its ODOMETRY is stamped with)
         self.position_ned = [math.nan] * 3
         self.velocity_ned = [math.nan] * 3
         self.q = [1.0, 0.0, 0.0, 0.0]
@@ -131,6 +133,7 @@ class Truth:
         east = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
         self.position_ned = [north, east, -(alt - alt0)]
         self.velocity_ned = [msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01]
+        self.t_s = msg.time_usec * 1e-6
         self.q = list(msg.attitude_quaternion)
         self.samples += 1
         self.history.append((time.monotonic(), self.position_ned, self.velocity_ned))
@@ -184,6 +187,14 @@ class Px4Sitl:
         )
         self.app_port = 14540 + i  # where PX4 sends its offboard/API link
         self.connection_url = f"udpin://127.0.0.1:{self.app_port}"
+        # The mock's control socket, for what reads the truth the same way (the simulated
+        # LiDAR): {"cmd": "status"} answered with ``status()``.
+        self._status_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._status_sock.bind(("127.0.0.1", 0))
+        self._status_sock.settimeout(0.2)
+        self.control_port = self._status_sock.getsockname()[1]
+        self._serving = True
+        threading.Thread(target=self._serve_status, name="px4-status", daemon=True).start()
 
     # -- the same surface as MockPx4Process, where the tests need it ------------------------
     def wait_started(self, timeout_s: float = 60.0) -> None:
@@ -196,10 +207,20 @@ class Px4Sitl:
             time.sleep(0.1)
         raise TimeoutError(f"PX4 SITL did not start in {timeout_s} s:\n{self.log()[-3000:]}")
 
+    def _serve_status(self) -> None:
+        while self._serving:
+            try:
+                _data, addr = self._status_sock.recvfrom(65536)
+            except (TimeoutError, OSError):
+                continue
+            with contextlib.suppress(OSError):
+                self._status_sock.sendto(json.dumps(self.status()).encode(), addr)
+
     def status(self) -> dict:
         t = self.truth
         return {
             "ok": True,
+            "t": t.t_s,
             "mode": t.mode,
             "armed": t.armed,
             "position_ned": list(t.position_ned),
@@ -273,6 +294,8 @@ class Px4Sitl:
         if not self._log.closed:
             self._log.close()
         self.truth.close()
+        self._serving = False
+        self._status_sock.close()
         if self._lock is not None:
             self._lock.close()
             self._lock = None

@@ -65,21 +65,45 @@ def _app_overrides(s: Scenario, lidar_endpoint: str, teleop_endpoint: str, out: 
     return overrides
 
 
+def _start_autopilot(kind: str, scenario: Scenario, out: Path, say):
+    """The mocked PX4 flying the scenario's vehicle, or PX4 SITL flying SIH's own (1 kg,
+    no wind: the scenario's truth, wind and gusts are the mock's)."""
+    if kind == "mock":
+        return MockPx4Process(out, free_udp_port(), *_mock_args(scenario))
+    from .px4_sitl import Px4Sitl
+
+    if tuple(scenario.start.north_east_m) != (0.0, 0.0) or scenario.start.yaw_deg != 0.0:
+        raise ValueError(f"{scenario.name}: PX4 SITL starts at the origin facing north")
+    say(f"{scenario.name}: starting PX4 SITL (SIH; the scenario's wind and mass do not apply)")
+    px4 = Px4Sitl(out / "px4")
+    try:
+        px4.wait_started()
+    except Exception:
+        px4.stop()
+        raise
+    return px4
+
+
 def run_scenario(
     scenario: Scenario,
     out_dir: str | Path,
     filter_enabled: bool = True,
     progress: Callable[[str], None] | None = print,
     figures: bool = True,
+    autopilot: str = "mock",
 ) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda _msg: None)
     scene = Scene(scenario.scene, threads=1)
     operator = ScriptedOperator(scenario.operator, scene)
-    mavlink_port = free_udp_port()
-    mock = MockPx4Process(out, mavlink_port, *_mock_args(scenario))
+    mock = _start_autopilot(autopilot, scenario, out, say)
+    mavlink_port = mock.app_port
     app = lidar = publisher = None
+    start = None
+    loop: dict = {}
+    log_path = None
+    failure: str | None = None
     truth: list[tuple[float, float, float, float, float, float, float, float]] = []
     collided_at: float | None = None
     try:
@@ -98,13 +122,21 @@ def run_scenario(
         )
         publisher = TeleopPublisher("peer", [], [teleop_endpoint], TELEOP_KEY)
         say(f"{scenario.name}: taking off (filter {'on' if filter_enabled else 'OFF'}) ...")
-        wait_until(lambda: app.status()["state"] == "flying", 90, "the app to fly")
-        wait_until(lambda: (app.status()["clouds"] or 0) > 3, 30, "LiDAR clouds to arrive")
-        app.request({"cmd": "loop_stats", "reset": True})
-        start = time.monotonic()
+        wait_until(lambda: app.status()["flight_log"] is not None, 30, "the app to start")
+        log_path = Path(app.status()["flight_log"])
+        try:
+            wait_until(lambda: app.status()["state"] == "flying", 120, "the app to fly")
+            wait_until(lambda: not app.status()["climbing"], 30, "the climb to the altitude")
+            wait_until(lambda: (app.status()["clouds"] or 0) > 3, 30, "LiDAR clouds to arrive")
+        except AssertionError as exc:  # the run is void, and says why
+            failure = f"{exc} (app state {app.status()['state']})"
+            say(f"{scenario.name}: {failure}")
+        if failure is None:
+            app.request({"cmd": "loop_stats", "reset": True})
+            start = time.monotonic()
         period = 1.0 / scenario.operator.rate_hz
-        next_tick, next_report = start, start
-        while (now := time.monotonic()) - start < scenario.duration_s:
+        next_tick = next_report = start or 0.0
+        while failure is None and (now := time.monotonic()) - start < scenario.duration_s:
             status = mock.status()
             p = np.array(status["position_ned"])
             v = np.array(status["velocity_ned"])
@@ -129,7 +161,6 @@ def run_scenario(
             next_tick += period
             time.sleep(max(0.0, next_tick - time.monotonic()))
         loop = app.request({"cmd": "loop_stats"})
-        log_path = Path(app.status()["flight_log"])
     finally:
         if publisher is not None:
             publisher.close()
@@ -138,7 +169,11 @@ def run_scenario(
         if app is not None:
             app.stop()  # SIGTERM: Hold, then the flight log is closed
         mock.stop()
-    summary = summarize_run(scenario, truth, log_path, start, loop, collided_at, filter_enabled)
+    summary = summarize_run(
+        scenario, truth, log_path, start, loop, collided_at, filter_enabled,
+        [] if failure is None else [failure],
+    )  # fmt: skip
+    summary["autopilot"] = autopilot
     np.savetxt(
         out / "truth.csv",
         np.array(truth),
@@ -152,7 +187,9 @@ def run_scenario(
     return summary
 
 
-def summarize_run(scenario, truth, log_path, start, loop, collided_at, filter_enabled) -> dict:
+def summarize_run(
+    scenario, truth, log_path, start, loop, collided_at, filter_enabled, failures=()
+) -> dict:
     """The run's summary: truth (distance, collision, hover at the end) and the flight log's
     numbers since the operator started; shared by the full and the fast mode."""
     t = np.array(truth)
@@ -163,6 +200,8 @@ def summarize_run(scenario, truth, log_path, start, loop, collided_at, filter_en
         recent = t[t[:, 0] >= t[-1, 0] - HOVER_WINDOW_S]
         hover_speed = float(np.linalg.norm(recent[:, 4:7], axis=1).max())
         hover = {"max_speed_last_s_m_s": hover_speed, "hovering": hover_speed < HOVER_SPEED_M_S}
+    if not t.size:
+        t = np.full((1, 8), np.nan)  # nothing flown: the summary says so, and the verdict
     min_distance = float(t[:, 7].min()) if t.size else math.nan
     eps_m = scenario.app.get("cbf", {}).get("eps_m", Settings().cbf.eps_m)
     # The ticks the scenario's stretch was flown on (the flight log's own clock): a run
@@ -175,6 +214,7 @@ def summarize_run(scenario, truth, log_path, start, loop, collided_at, filter_en
         rate_hz,
         collided_at is not None,
     )
+    void.extend(failures)
     if start is None:
         void.append("the scenario never started")
     return {

@@ -13,9 +13,12 @@ def test_the_verdicts():
 
 
 def test_a_run_that_held_or_flew_too_little_is_void():
-    held = [{"event": "state", "detail": {"new": "holding", "reason": "odometry stale (0.105 s old)"}}]
+    held = [
+        {"event": "state", "detail": {"new": "holding", "reason": "odometry stale (0.105 s old)"}}
+    ]
     reasons = void_reasons(held, 3000, 30.0, 100.0, collided=False)
-    assert reasons and "odometry stale" in reasons[0]
+    assert reasons
+    assert "odometry stale" in reasons[0]
     assert void_reasons([], 0, 30.0, 100.0, collided=False)  # never flew
     assert void_reasons([], 2990, 30.0, 100.0, collided=False) == []
     assert void_reasons([], 500, 30.0, 100.0, collided=True) == []  # stopped by a collision

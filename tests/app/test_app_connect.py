@@ -35,6 +35,9 @@ class FlakyLink:
     def set_wake(self, wake) -> None:
         pass
 
+    def read_param_float(self, name: str) -> float | None:
+        return None
+
     def close(self) -> None:
         self.closed += 1
 

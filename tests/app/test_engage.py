@@ -3,6 +3,8 @@ with backoff, failed with PX4's reason."""
 
 from __future__ import annotations
 
+import itertools
+
 from companion.app.engage import (
     AUTO_STEPS,
     OFFBOARD_ONLY,
@@ -43,7 +45,8 @@ def test_the_whole_sequence_one_request_at_a_time_confirmed_by_px4():
     assert seq.update(11.6, AIRBORNE_HOLD) is None
     assert not seq.done
     seq.update(12.4, OFFBOARD)
-    assert seq.done and seq.failed is None
+    assert seq.done
+    assert seq.failed is None
 
 
 def test_a_denied_request_is_retried_with_a_doubling_backoff_and_px4s_reason():
@@ -57,7 +60,7 @@ def test_a_denied_request_is_retried_with_a_doubling_backoff_and_px4s_reason():
             seq.note_px4_text("Preflight Fail: heading estimate not stable")
             seq.on_result(request, t, "COMMAND_DENIED")
         t += 0.01
-    gaps = [round(b - a, 1) for a, b in zip(sent, sent[1:])]
+    gaps = [round(b - a, 1) for a, b in itertools.pairwise(sent)]
     assert gaps[:4] == [1.0, 2.0, 4.0, 8.0]
     assert max(gaps) == 8.0  # max_backoff_s
     assert "heading estimate not stable" in seq.last_reason

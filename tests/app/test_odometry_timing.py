@@ -29,11 +29,14 @@ def test_between_samples_the_state_is_model_9s_prediction_with_what_was_sent():
     odo = odometry(1.0, [0.0, 0.0, -1.3], [1.0, 0.0, 0.0])
     thrust = MASS * G * 1.05  # climbing a little
     first = tracker.update(1.0, odo, thrust)
-    assert first.new_sample and not first.predicted and first.usable
+    assert first.new_sample
+    assert not first.predicted
+    assert first.usable
     u = np.array([0.0, 0.2, 0.0, 1.0])
     tracker.commanded(u)
     later = tracker.update(1.05, odo, thrust)  # no new sample for 50 ms
-    assert later.predicted and later.usable
+    assert later.predicted
+    assert later.usable
     expected = propagate(VehicleState(odo.position_ned, first.velocity_ned, np.eye(3), thrust),
                          u, 0.05, MASS, G)  # fmt: skip
     np.testing.assert_allclose(later.position_ned, expected.position_ned, atol=1e-9)

@@ -112,7 +112,7 @@ def test_refuse_arming_fault(peer):
 
 @pytest.mark.parametrize("peer", [2.0], indirect=True)
 def test_arming_is_denied_with_px4s_reason_until_the_estimator_is_ready(peer):
-    gcs, mock = peer
+    gcs, _mock = peer
     assert command(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_DENIED
     text = gcs.recv_match(type="STATUSTEXT", blocking=True, timeout=2)
     assert "heading estimate not stable" in text.text
@@ -125,7 +125,7 @@ def test_arming_is_denied_with_px4s_reason_until_the_estimator_is_ready(peer):
 
 
 def test_a_new_mode_shows_only_in_the_next_1_hz_heartbeat(peer):
-    gcs, mock = peer
+    gcs, _mock = peer
     custom = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=3)  # just after a heartbeat
     asked = time.monotonic()
