@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import dataclasses
 import logging
 import math
 import signal
@@ -20,7 +19,7 @@ import time
 import numpy as np
 
 from ..config import CoreParams, is_simulator_link
-from ..core.controller import Reference, reference_control
+from ..core.controller import reference_control
 from ..core.disturbance import HorizontalDisturbance
 from ..core.filter import SafetyFilter
 from ..core.frames import yaw_of
@@ -195,6 +194,7 @@ class CompanionApp:
             self._stats_window = (now, cpu)
             self.stats.compute_s.clear()
             self.stats.lateness_s.clear()
+            self.stats.to_send_s.clear()
             self.stats.overruns = 0
             self.stats.skipped = 0
             self.stats.late_ticks.clear()
@@ -202,6 +202,7 @@ class CompanionApp:
         t0, c0 = self._stats_window
         compute = np.array(self.stats.compute_s) * 1e6
         late = np.array(self.stats.lateness_s) * 1e6
+        to_send = np.array(self.stats.to_send_s) * 1e6
 
         def pct(a: np.ndarray, q: float) -> float | None:
             return float(np.percentile(a, q)) if a.size else None
@@ -211,6 +212,7 @@ class CompanionApp:
             "wall_s": now - t0,
             "cpu_share": (cpu - c0) / max(now - t0, 1e-9),
             "compute_us": {"p50": pct(compute, 50), "p99": pct(compute, 99)},
+            "to_send_us": {"p50": pct(to_send, 50), "p99": pct(to_send, 99)},
             "lateness_us": {"p50": pct(late, 50), "p99": pct(late, 99), "max": pct(late, 100)},
             "overruns": self.stats.overruns,
             "skipped": self.stats.skipped,
@@ -613,15 +615,10 @@ class CompanionApp:
         perception_ok = self._perception_fresh(now)
         command = self.teleop.command(now, yaw_of(R)) if in_control and perception_ok else None
         ref = self.reference.update(tracked.position_ned, command, dt)
-        if in_control and tracked.new_sample:
-            self.disturbance.update(
-                self.link.odometry.received_s, tracked.velocity_ned, R,
-                self.thrust.thrust_estimate_n, params.cbf.mass, params.cbf.g,
-            )  # fmt: skip
-        ref = self._compensated(ref)
         u_ref = reference_control(
-            state, ref, params.controller, params.cbf.mass, params.cbf.g
-        ).u_ref
+            state, ref, params.controller, params.cbf.mass, params.cbf.g,
+            self.disturbance.estimate_ned,
+        ).u_ref  # fmt: skip
         result = self.filter.step(state, u_ref, self.obstacles.latest(), dt)
         self.last_result = result
         if result.active:
@@ -629,8 +626,13 @@ class CompanionApp:
         u_sent = result.u_safe if self.filter_enabled else result.u_ref
         thrust = self.thrust.command(float(u_sent[3]), dt)
         self.link.send_rates_thrust(u_sent[:3], thrust.throttle)
+        self.stats.to_send_s.append(time.monotonic() - now)
         self.odometry.commanded(u_sent)
-        if in_control and tracked.new_sample:
+        if in_control and tracked.new_sample:  # after the setpoint: they act from the next tick
+            self.disturbance.update(
+                self.link.odometry.received_s, tracked.velocity_ned, R, state.thrust_n,
+                params.cbf.mass, params.cbf.g,
+            )  # fmt: skip
             self._adapt_hover(tracked, thrust.throttle)
         if self.flight_log is not None:
             self._log_tick(now, tracked, ref, command, result, thrust)
@@ -648,14 +650,6 @@ class CompanionApp:
         if last is None:
             return self.period_s
         return min(max(now - last, 0.5 * self.period_s), 3.0 * self.period_s)
-
-    def _compensated(self, ref: Reference) -> Reference:
-        """The reference's feedforward takes out the estimated horizontal disturbance."""
-        d = self.disturbance.estimate_ned
-        if not d.any():
-            return ref
-        a_d = np.zeros(3) if ref.acceleration_ned is None else ref.acceleration_ned
-        return dataclasses.replace(ref, acceleration_ned=a_d - d)
 
     def log_cloud(self, points_ned: np.ndarray, stamp_s: float) -> None:
         """A decimated scan (about once a second) for the flight log; from perception's side."""

@@ -45,6 +45,7 @@ class LoopStats:
     lateness_s: list[float] = field(default_factory=list)
     filter_active_ticks: int = 0
     late_ticks: list[tuple[float, int]] = field(default_factory=list)
+    to_send_s: list[float] = field(default_factory=list)  # tick start -> the setpoint out
 
     def record(self, now: float, lateness_s: float, compute_s: float, period_s: float) -> bool:
         """One finished tick; True when it overran."""
@@ -55,6 +56,7 @@ class LoopStats:
             self.late_ticks.append((round(now, 4), round(lateness_s * 1e6)))
         if len(self.compute_s) > 200_000:
             del self.compute_s[:100_000], self.lateness_s[:100_000]
+            del self.to_send_s[: len(self.to_send_s) // 2]
         if lateness_s + compute_s > period_s:
             self.overruns += 1
             self.consecutive_overruns += 1
@@ -125,8 +127,10 @@ async def _wait_for_sample(wake: OdometryWake, latest_s: float, earliest_s: floa
     if not wake.event.is_set():
         remaining = latest_s - time.monotonic()
         if remaining > 0:
-            with contextlib.suppress(asyncio.TimeoutError):
-                await asyncio.wait_for(wake.event.wait(), remaining)
+            # asyncio.timeout, not wait_for: no task of its own, one hop less per wake-up.
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(remaining):
+                    await wake.event.wait()
     wake.event.clear()
 
 

@@ -16,6 +16,7 @@ until it is reached or the operator commands a climb or descent of their own.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,7 +34,7 @@ class VelocityCommand:
 
 
 def _clip_norm(x: np.ndarray, limit: float) -> np.ndarray:
-    n = float(np.linalg.norm(x))
+    n = math.hypot(*x.tolist())  # not np.linalg.norm: a tick calls this often, on 2-3 floats
     return x if n <= limit else x * (limit / n)
 
 

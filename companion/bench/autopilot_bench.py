@@ -116,6 +116,7 @@ def measure(kind: str, seconds: float, tmp: Path) -> dict:
         "wire": wire,
         "compute_us": loop["compute_us"],
         "wake_latency_us": loop["lateness_us"],
+        "to_send_us": loop["to_send_us"],
         "overruns": loop["overruns"],
         "odometry_gaps": status["odometry_gaps"],
         "odometry_longest_gap_s": status["odometry_longest_gap_s"],
@@ -152,6 +153,10 @@ def format_report(result: dict) -> str:
     row("latency ms p50/p99", latency)
     row("odometry interval ms p50", lambda r: "n/a" if r["wire"] is None else
         f(r["wire"]["odometry_interval_ms"]["p50"], ".1f"))  # fmt: skip
+    row("wake-up us p50/p99", lambda r: f"{f(r['wake_latency_us']['p50'], '.0f')}/"
+        f"{f(r['wake_latency_us']['p99'], '.0f')}")  # fmt: skip
+    row("tick start to send us p50/p99", lambda r: f"{f(r['to_send_us']['p50'], '.0f')}/"
+        f"{f(r['to_send_us']['p99'], '.0f')}")  # fmt: skip
     row("compute us p50/p99", lambda r: f"{f(r['compute_us']['p50'], '.0f')}/"
         f"{f(r['compute_us']['p99'], '.0f')}")  # fmt: skip
     row("odometry gaps (longest s)", lambda r: f"{r['odometry_gaps']} "

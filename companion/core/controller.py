@@ -8,10 +8,15 @@ Signs are derived for model (9) in NED, where hovering needs ``T = m g`` along `
     Omega = -k_R (1/2) (R_d^T R - R^T R_d)^v + R^T R_d Omega_d          (10a)
     tau   = k_T (T_d - T) + T_d'                                           (10c)
 
-with ``e_x = x - x_d`` and ``e_v = v - v_d``. Because the model is third order, the current
-acceleration ``a = g e3 - (T/m) R e3`` is part of the state, so ``f_d'``, ``b3_d'``, ``Omega_d``
-and ``T_d'`` are computed exactly from the reference jerk, with no numerical differentiation.
-``T_d'`` uses the attitude rate this very law commands (the true rate is an input, not state).
+with ``e_x = x - x_d`` and ``e_v = v - v_d``. With a disturbance estimate ``d`` (the
+acceleration model (9) does not explain, ``core.disturbance``: drag, wind), the model is
+``v' = g e3 - (T/m) R e3 + d``: ``f_d`` takes ``- m (a_d - d)`` and the current
+acceleration ``a`` includes ``d`` (taken constant over the tick).
+
+Because the model is third order, the current acceleration ``a = g e3 - (T/m) R e3`` is
+part of the state, so ``f_d'``, ``b3_d'``, ``Omega_d`` and ``T_d'`` are computed exactly
+from the reference jerk, with no numerical differentiation. ``T_d'`` uses the attitude rate
+this very law commands (the true rate is an input, not state).
 """
 
 from __future__ import annotations
@@ -106,16 +111,23 @@ def _vec(value: np.ndarray | None) -> Vec3:
 
 
 def reference_control(
-    state: VehicleState, ref: Reference, gains: ControllerGains, mass: float, g: float
+    state: VehicleState,
+    ref: Reference,
+    gains: ControllerGains,
+    mass: float,
+    g: float,
+    disturbance_ned: np.ndarray | None = None,
 ) -> ControlReference:
-    """``u_ref`` of (22) for model (9) tracking ``ref`` (state and reference must be valid)."""
+    """``u_ref`` of (22) for model (9) tracking ``ref`` (state and reference must be valid),
+    cancelling the estimated acceleration disturbance ``disturbance_ned`` if given."""
     x, v = _vec(state.position_ned), _vec(state.velocity_ned)
     R = state.R_body_to_ned.tolist()
     T = state.thrust_n
     kx, kv = gains.K_x, gains.K_v
     re3 = (R[0][2], R[1][2], R[2][2])
     t_m = T / mass
-    a = (-t_m * re3[0], -t_m * re3[1], g - t_m * re3[2])
+    dist = _vec(disturbance_ned)
+    a = (-t_m * re3[0] + dist[0], -t_m * re3[1] + dist[1], g - t_m * re3[2] + dist[2])
     a_d, j_d, v_d = _vec(ref.acceleration_ned), _vec(ref.jerk_ned), _vec(ref.velocity_ned)
     e_v = (v[0] - v_d[0], v[1] - v_d[1], v[2] - v_d[2])
     e_v_dot = (a[0] - a_d[0], a[1] - a_d[1], a[2] - a_d[2])
@@ -129,7 +141,8 @@ def reference_control(
 
     mg = mass * g
     f_d = tuple(
-        kx[i] * e_x[i] + kv[i] * e_v[i] + (mg if i == 2 else 0.0) - mass * a_d[i] for i in range(3)
+        kx[i] * e_x[i] + kv[i] * e_v[i] + (mg if i == 2 else 0.0) - mass * (a_d[i] - dist[i])
+        for i in range(3)
     )
     f_d_dot = tuple(kx[i] * e_x_dot[i] + kv[i] * e_v_dot[i] - mass * j_d[i] for i in range(3))
     thrust_desired = _dot(f_d, re3)

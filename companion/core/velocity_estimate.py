@@ -40,25 +40,29 @@ class ConsistentVelocity:
         self.max_residual = max_residual_m_s
         self.max_dt = max_dt_s
         self.bias_ned = np.zeros(3)
-        self._last: tuple[float, np.ndarray, int] | None = None
+        self._last: tuple[float, list[float], int] | None = None
         self.rejected = 0
 
     def update(
         self, t_s: float, position_ned: np.ndarray, velocity_ned: np.ndarray, reset_counter: int
     ) -> np.ndarray:
-        """One odometry sample; the velocity to fly on."""
-        last, self._last = self._last, (t_s, position_ned.copy(), reset_counter)
-        if last is None or last[2] != reset_counter:
-            return velocity_ned + self.bias_ned
-        dt = t_s - last[0]
-        if not 1e-4 < dt <= self.max_dt:
-            return velocity_ned + self.bias_ned
-        residual = (position_ned - last[1]) / dt - velocity_ned
-        if not np.isfinite(residual).all() or float(np.abs(residual).max()) > self.max_residual:
-            self.rejected += 1
-            return velocity_ned + self.bias_ned
-        a = 1.0 - math.exp(-dt / self.tau_s)
-        self.bias_ned = np.clip(
-            self.bias_ned + a * (residual - self.bias_ned), -self.max_bias, self.max_bias
-        )
-        return velocity_ned + self.bias_ned
+        """One odometry sample; the velocity to fly on.
+
+        Plain floats: this runs before every setpoint, where numpy's per-call overhead on
+        3-vectors would cost more than the arithmetic."""
+        p = position_ned.tolist()
+        v = velocity_ned.tolist()
+        last, self._last = self._last, (t_s, p, reset_counter)
+        b = self.bias_ned.tolist()
+        if last is not None and last[2] == reset_counter and 1e-4 < t_s - last[0] <= self.max_dt:
+            dt = t_s - last[0]
+            residual = [(p[i] - last[1][i]) / dt - v[i] for i in range(3)]
+            worst = max(abs(r) for r in residual)
+            if not math.isfinite(worst) or worst > self.max_residual:
+                self.rejected += 1
+            else:
+                a = 1.0 - math.exp(-dt / self.tau_s)
+                lim = self.max_bias
+                b = [min(max(b[i] + a * (residual[i] - b[i]), -lim), lim) for i in range(3)]
+                self.bias_ned = np.array(b)
+        return np.array([v[0] + b[0], v[1] + b[1], v[2] + b[2]])

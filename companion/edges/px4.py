@@ -39,11 +39,9 @@ class Odometry:
     rates_frd_rad_s: np.ndarray
 
     def finite(self) -> bool:
-        return bool(
-            np.isfinite(self.position_ned).all()
-            and np.isfinite(self.velocity_ned).all()
-            and np.isfinite(self.R_body_to_ned).all()
-        )
+        # One sum: NaN or inf anywhere makes it non-finite (checked every tick).
+        total = float(self.position_ned.sum() + self.velocity_ned.sum() + self.R_body_to_ned.sum())
+        return math.isfinite(total)
 
 
 def odometry_from_mavsdk(sample: object, received_s: float) -> Odometry:

@@ -143,3 +143,21 @@ def test_untracked_position_axes_have_no_effect():
         position_ned=np.array([50.0, -40.0, -1.3]), velocity_ned=np.array([1.0, 0, 0]), yaw_rad=0.0
     )
     assert np.abs(control(state, tracked).u_ref - control(state, far).u_ref).max() > 0.1
+
+
+def test_a_known_disturbance_is_cancelled_by_the_thrust_vector():
+    """With v' = g e3 - (T/m) R e3 + d, hovering needs the thrust vector to take out d: the
+    force direction R e3 the law aims at is along g e3 + d (a drag pushing south tilts the
+    thrust to accelerate north)."""
+    from companion.config import parse_settings
+    from companion.core.controller import Reference, reference_control
+    from companion.core.model import VehicleState
+
+    p = parse_settings({})
+    m, g = p.cbf.mass, p.cbf.g
+    d = np.array([-1.0, 0.5, 0.0])
+    state = VehicleState(np.zeros(3), np.zeros(3), np.eye(3), m * g)
+    out = reference_control(state, Reference(position_ned=np.zeros(3)), p.controller, m, g, d)
+    b3 = out.R_desired[:, 2]
+    wanted = np.array([0.0, 0.0, g]) + d
+    np.testing.assert_allclose(b3, wanted / np.linalg.norm(wanted), atol=1e-12)
