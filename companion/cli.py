@@ -156,7 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
     lidar.add_argument(
         "--nice",
         type=int,
-        default=10,
+        default=5,
         help="lower its CPU priority: on a test machine it shares the app's cores",
     )
     sim = commands.add_parser(
@@ -303,10 +303,10 @@ def main(argv: list[str] | None = None) -> int:
 
         from .sim.lidar_publisher import run as run_lidar
 
+        # Below the app, but not SCHED_IDLE: the sensor it stands in for has hardware of its
+        # own, and on a busy machine an idle-class LiDAR was starved (3 scans in 40 s).
         with contextlib.suppress(OSError):
             os.nice(args.nice)
-        with contextlib.suppress(OSError):
-            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
         with contextlib.suppress(KeyboardInterrupt):
             run_lidar(
                 args.scene,

@@ -150,7 +150,7 @@ class PerceptionSection(_Section):
     window_m: Annotated[Num, Field(gt=0.0)] = 20.0
     obstacle_count: Annotated[StrictInt, Field(ge=1, le=100_000)] = 400
     stale_timeout_s: Annotated[Num, Field(gt=0.0)] = 0.5
-    cpu_policy: Literal["idle", "batch", "normal"] = "idle"
+    cpu_policy: Literal["idle", "batch", "normal"] = "batch"
     # Half the sensor's vertical field of view (OS0: 45). A surface seen at the edge of the
     # blind cones above and below is assumed to continue across them; null turns that off.
     blind_cone_half_fov_deg: Annotated[Num, Field(gt=0.0, lt=90.0)] | None = 45.0

@@ -87,8 +87,10 @@ perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel
   window_m: 20.0
   obstacle_count: 400             # the N nearest occupied voxels feed the filter
   stale_timeout_s: 0.5            # no valid cloud for this long: brake to a hover and hold
-  cpu_policy: idle                # idle: the map only gets CPU the loop leaves (it goes stale,
-                                  # and the vehicle brakes, before it delays a tick); batch; normal
+  cpu_policy: batch               # batch: SCHED_BATCH at nice 5, a share of a busy machine but
+                                  # behind the loop; idle: only CPU nothing else wants (any
+                                  # busy process starves the map: it goes stale and the vehicle
+                                  # brakes); normal
   blind_cone_half_fov_deg: 45.0   # half the vertical FOV: surfaces seen at the edge of the blind
                                   # cones above/below are assumed to continue across them
 

@@ -9,6 +9,9 @@ tests); where no PX4 SITL is found, the PX4 half is skipped with one line saying
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import pytest
 
 from companion.sim.px4_sitl import Px4Sitl, find_px4_sitl
@@ -19,6 +22,16 @@ NO_PX4 = (
     "no PX4 SITL found (../shared/px4-sitl, or set COMPANION_PX4_SITL; README 'PX4 SITL'): "
     "the PX4 half of the flight tests is skipped"
 )
+
+
+@pytest.fixture
+def busy_cpus():
+    """Two processes spinning on the CPUs for the test's length (a loaded 2-core machine)."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    yield procs
+    for proc in procs:
+        proc.kill()
+        proc.wait(5)
 
 
 @pytest.fixture

@@ -16,7 +16,7 @@ import numpy as np
 from companion.edges.flight_log import read_log
 
 from .conftest import fly
-from .harness import wait_until
+from .harness import MockPx4Process, free_udp_port, wait_until
 
 
 def sample(target, seconds: float, period: float = 0.05, app=None, ned=None) -> list[dict]:
@@ -139,10 +139,38 @@ def test_pilot_mode_flies_only_on_the_pilots_switch(autopilot, start_app):
 
 
 def test_autopilot_killed_is_a_fault_and_the_app_holds(flying):
-    """Last in the module: it kills the autopilot (the next test gets a new one)."""
+    """The autopilot dies mid-flight (each test has its own)."""
     app, target = flying
     target.fault("kill")
     wait_until(lambda: app.status()["state"] == "holding", 5, "the app to hold")
     log = app.log()
     assert "odometry stale" in log or "link to PX4 lost" in log
     assert app.proc.poll() is None  # the app stays up, waiting
+
+
+def test_flies_through_odometry_gaps_on_a_busy_machine(autopilot, start_app, busy_cpus):
+    """Two processes spinning beside it, and (on the mock) stalls of the whole simulator as
+    SIH's lockstep has on a busy machine: gaps are flown through on the prediction, counted,
+    and none is a fault."""
+    if isinstance(autopilot, MockPx4Process):
+        autopilot.stop()
+        (autopilot.log_path.parent / "stalling").mkdir()
+        autopilot = MockPx4Process(
+            autopilot.log_path.parent / "stalling", free_udp_port(),
+            "--stall-every-s", "2.0", "--stall-s", "0.12",
+        )  # fmt: skip
+    try:
+        app = fly(autopilot, start_app)
+        samples = sample(autopilot, 12.0, app=app, ned=[0.5, 0.0, 0.0])
+        status = app.status()
+        assert status["state"] == "flying", status
+        assert status["fault"] is None
+        altitudes = np.array([-s["position_ned"][2] for s in samples])
+        assert np.all(np.abs(altitudes - 1.3) < 0.3 + autopilot.estimator_error_m)
+        if isinstance(autopilot, MockPx4Process):
+            assert autopilot.status()["stalls"] >= 2
+            assert status["odometry_gaps"] >= 2  # seen, counted, flown through
+            assert "event=odometry_gap" in app.log()
+    finally:
+        if isinstance(autopilot, MockPx4Process):
+            autopilot.stop()

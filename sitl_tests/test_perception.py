@@ -71,15 +71,16 @@ def _children(pid: int) -> list[int]:
 
 
 def test_the_map_yields_the_cpu_and_the_loop_takes_it(tmp_path, mock_px4, start_app):
-    """The perception child runs at SCHED_IDLE with one native thread; with
-    loop.realtime_priority every thread of the app (MAVSDK's included) is SCHED_FIFO."""
+    """The perception child runs at SCHED_BATCH (it does not preempt the loop) with one
+    native thread; with loop.realtime_priority every thread of the app (MAVSDK's included)
+    is SCHED_FIFO."""
     rt = realtime_available()
     app, lidar = start(tmp_path, mock_px4, start_app, {"realtime_priority": 5} if rt else None)
     try:
         children = [c for c in _children(app.proc.pid) if b"spawn_main" in _cmdline(c)]
         assert len(children) == 1, children
         child = children[0]
-        assert os.sched_getscheduler(child) == os.SCHED_IDLE
+        assert os.sched_getscheduler(child) == os.SCHED_BATCH
         environ = Path(f"/proc/{child}/environ").read_bytes().split(b"\0")
         assert b"OPENBLAS_NUM_THREADS=1" in environ
         assert b"OMP_NUM_THREADS=1" in environ

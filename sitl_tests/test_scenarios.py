@@ -13,8 +13,10 @@ from companion.sim.scenario import load_scenario
 EPS_M = 0.5
 
 
-def test_hallway_reaches_the_dead_end_and_hovers_with_no_collision(tmp_path) -> None:
+def test_hallway_reaches_the_dead_end_and_hovers_with_no_collision(tmp_path, busy_cpus) -> None:
+    """On a machine as busy as a shared CI runner: two processes spinning beside it."""
     s = run_scenario(load_scenario("hallway"), tmp_path, progress=None, figures=False)
+    assert s["verdict"] == "pass", s["void_reasons"]
     assert not s["collision"]
     assert s["min_distance_m"] >= EPS_M
     assert s["final_position_ned_m"][0] > 15.0  # it went down the hallway (20 m)...

@@ -43,7 +43,7 @@ class PerceptionSettings:
     voxel_m: float
     window_m: float
     obstacle_count: int
-    cpu_policy: str = "idle"
+    cpu_policy: str = "batch"
     blind_cone_half_fov_deg: float | None = 45.0
     log_clouds: bool = False
     zenoh_config_file: str = ""
@@ -55,17 +55,19 @@ CPU_POLICIES = {"idle": os.SCHED_IDLE, "batch": os.SCHED_BATCH, "normal": os.SCH
 def _set_cpu_policy(name: str) -> None:
     """The map's share of the CPU, set before Zenoh starts its threads (they inherit it).
 
-    "idle" (the default): the map runs only on CPU the control loop leaves, because a waking
-    normal task preempts a SCHED_IDLE one at once. On 2 shared cores, at nice 5 the map's 10 ms
-    updates still made ticks up to 2.6 ms late (p99); at SCHED_IDLE 0.27 ms. On a saturated
-    machine the map then falls behind, perception goes stale, and the vehicle brakes to a
-    hover, which is the order of priorities we want.
+    "batch" (the default): SCHED_BATCH at nice 0, a fair share of a busy machine, but a batch
+    task does not preempt the waking control loop. "idle": only CPU that nothing else wants;
+    a waking normal task preempts it at once (ticks 0.27 ms late p99 on 2 shared cores, where
+    nice 5 gave 2.6 ms), but any busy process starves it: with two processes spinning beside
+    the app the map never kept up, perception went stale and the vehicle braked to a hover
+    for good. On the vehicle the loop runs SCHED_FIFO (config/orin.yaml) and preempts the map
+    whatever its policy.
     """
     try:
         os.sched_setscheduler(0, CPU_POLICIES[name], os.sched_param(0))
     except OSError as exc:
         log.warning("event=perception_cpu_policy_unavailable policy=%s error=%s", name, exc)
-    if name != "normal":
+    if name == "idle":
         with contextlib.suppress(OSError):
             os.nice(5)
 

@@ -194,7 +194,7 @@ def summarize_run(
     numbers since the operator started; shared by the full and the fast mode."""
     t = np.array(truth)
     log = read_log(log_path)
-    flight = summarize_log(log["/control"], since_s=start)
+    flight = summarize_log(log["/control"], since_s=math.inf if start is None else start)
     hover = None
     if t.size:
         recent = t[t[:, 0] >= t[-1, 0] - HOVER_WINDOW_S]
