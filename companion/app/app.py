@@ -693,13 +693,6 @@ class CompanionApp:
                 "throttle": thrust.throttle,
                 "thrust_estimate_n": self.thrust.thrust_estimate_n,
                 "hover_throttle": self.thrust.hover_throttle,
-                "climbing": self.reference.climbing,
-                # The estimate flown on (PX4's odometry, made consistent), and the ground it
-                # took off from: what "the altitude asked" is measured against.
-                "position_ned": None
-                if self.last_tracked is None
-                else self.last_tracked.position_ned.tolist(),
-                "takeoff_ground_z_ned": self.engage.ground_z_ned,
                 "disturbance_ned_m_s2": self.disturbance.estimate_ned.tolist(),
                 "h1": result.h1,
                 "h2": result.h2,
