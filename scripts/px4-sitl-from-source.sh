@@ -8,11 +8,13 @@ set -euo pipefail
 src=${1:?usage: px4-sitl-from-source.sh PX4_AUTOPILOT_DIR DEST}
 dest=${2:?usage: px4-sitl-from-source.sh PX4_AUTOPILOT_DIR DEST}
 build="$src/build/px4_sitl_default"
-[ -x "$build/bin/px4" ] || { echo "no $build/bin/px4: run 'make px4_sitl_default' in $src" >&2; exit 1; }
+for f in bin/px4 bin/px4-alias.sh etc/init.d-posix/rcS; do
+  [ -e "$build/$f" ] || { echo "no $build/$f: run 'make px4_sitl_default' in $src" >&2; exit 1; }
+done
 mkdir -p "$dest/bin"
 dest=$(cd "$dest" && pwd)
 cp "$build/bin/px4" "$dest/bin/px4"
-[ -f "$build/bin/px4-alias.sh" ] && cp "$build/bin/px4-alias.sh" "$dest/bin/px4-alias.sh"
+cp "$build/bin/px4-alias.sh" "$dest/bin/px4-alias.sh"
 rm -rf "$dest/etc" && cp -R "$build/etc" "$dest/etc"
 # PX4's startup script calls its modules as px4-<module>: the names the build made.
 (cd "$build/bin" && ls px4-* | grep -v '^px4-alias.sh$') > "$dest/px4-commands.txt"
@@ -37,7 +39,7 @@ mkdir -p "$work" && work=$(cd "$work" && pwd)
 [ -d "$work/etc" ] || { cp -R "$here/etc" "$work/etc" && chmod -R u+w "$work/etc"; }
 rm -rf "$work/bin" && mkdir -p "$work/bin"
 ln -s "$here/bin/px4" "$work/bin/px4"
-[ -f "$here/bin/px4-alias.sh" ] && cp "$here/bin/px4-alias.sh" "$work/bin/px4-alias.sh"
+cp "$here/bin/px4-alias.sh" "$work/bin/px4-alias.sh"
 while read -r name; do ln -s px4 "$work/bin/$name"; done <"$here/px4-commands.txt"
 cd "$work"
 export PX4_SIM_MODEL=${3:-sihsim_quadx} PX4_SIMULATOR=sihsim PATH="$work/bin:$PATH"

@@ -23,6 +23,7 @@ def test_a_source_build_is_laid_out_and_flies(tmp_path, monkeypatch):
     build = tmp_path / "PX4-Autopilot" / "build" / "px4_sitl_default"
     (build / "bin").mkdir(parents=True)
     os.symlink(prebuilt / "bin" / "px4", build / "bin" / "px4")
+    subprocess.run(["cp", str(prebuilt / "bin" / "px4-alias.sh"), str(build / "bin")], check=True)
     for name in (prebuilt / "px4-commands.txt").read_text().split():
         os.symlink("px4", build / "bin" / name)
     subprocess.run(["cp", "-R", str(prebuilt / "etc"), str(build / "etc")], check=True)
