@@ -99,6 +99,7 @@ class Truth:
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="common")
         self._origin: tuple[float, float, float] | None = None
         self.t_s = 0.0  # PX4's clock (the one its ODOMETRY is stamped with)
+        self._px4_clock_offset_s = 0.0
         self.position_ned = [math.nan] * 3
         self.velocity_ned = [math.nan] * 3
         self.q = [1.0, 0.0, 0.0, 0.0]
@@ -118,6 +119,10 @@ class Truth:
             kind = msg.get_type()
             if kind == "HIL_STATE_QUATERNION":
                 self._on_state(msg)
+            elif kind == "HIL_ACTUATOR_CONTROLS" and msg.time_usec > 0:
+                # PX4 leaves HIL_STATE_QUATERNION's time_usec 0: its clock (the one ODOMETRY
+                # is stamped with) comes from the actuator controls beside it, at 200 Hz.
+                self._px4_clock_offset_s = msg.time_usec * 1e-6 - time.monotonic()
             elif kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
                 main, sub = (msg.custom_mode >> 16) & 0xFF, (msg.custom_mode >> 24) & 0xFF
                 name = MODE_NAMES.get((main, sub)) or MODE_NAMES.get((main, 0))
@@ -133,7 +138,7 @@ class Truth:
         east = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
         self.position_ned = [north, east, -(alt - alt0)]
         self.velocity_ned = [msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01]
-        self.t_s = msg.time_usec * 1e-6
+        self.t_s = time.monotonic() + self._px4_clock_offset_s
         self.q = list(msg.attitude_quaternion)
         self.samples += 1
         self.history.append((time.monotonic(), self.position_ned, self.velocity_ned))
