@@ -48,7 +48,7 @@ class EngageRunner:
         steps = AUTO_STEPS if from_ground and not status.armed else OFFBOARD_ONLY
         self.sequence = EngageSequence(steps, self.settings, now_s)
         self.ground_z_ned = z_ned if steps is AUTO_STEPS else None
-        self._texts_seen = getattr(self.link, "status_text_count", 0)
+        self._texts_seen = self.link.status_text_count
         log.warning("event=engage begin steps=%s", ",".join(s.value for s in steps))
 
     @property
@@ -64,8 +64,8 @@ class EngageRunner:
         if seq is None:
             return
         self._now_s = now_s
-        count = getattr(self.link, "status_text_count", 0)
-        texts = list(getattr(self.link, "status_texts", ()))
+        count = self.link.status_text_count
+        texts = list(self.link.status_texts)
         fresh = texts[len(texts) - min(count - self._texts_seen, len(texts)) :]
         self._texts_seen = count
         for _t, severity, text in fresh:

@@ -70,6 +70,8 @@ class SimLink:
         self.rng = np.random.default_rng(s.seed)
         self.noise_m = noise_m
         self.odometry: Odometry | None = None
+        self.status_texts: list[tuple[float, str, str]] = []  # PX4's STATUSTEXT: none here
+        self.status_text_count = 0
 
     # -- Px4Link ----------------------------------------------------------------------------
     def connect(self, timeout_s: float) -> bool:

@@ -255,20 +255,6 @@ class Px4Sitl:
         else:
             raise ValueError(f"PX4 SITL cannot drill {name!r}")
 
-    def reset_to_ground(self, timeout_s: float = 40.0) -> None:
-        """Between tests on one PX4: land, disarm, back to Hold on the ground."""
-        if self.truth.armed:
-            self.shell("commander", "mode", "auto:land")
-            end = time.monotonic() + timeout_s
-            while self.truth.armed and time.monotonic() < end:
-                time.sleep(0.2)
-            if self.truth.armed:
-                self.shell("commander", "disarm", "-f")
-        self.shell("commander", "mode", "auto:loiter")
-        end = time.monotonic() + 10.0
-        while self.truth.mode != "AUTO.LOITER" and time.monotonic() < end:
-            time.sleep(0.2)
-
     def param(self, name: str) -> float:
         for line in self.shell("param", "show", name).splitlines():
             if f"{name} [" in line:
