@@ -93,6 +93,7 @@ async def run_ticks(
     clock = DeadlineClock(period_s, time.monotonic(), phase_lock_offset_s)
     last_tick = time.monotonic()
     last_arrival = arrival_s()
+    last_by_sample = True
     while not stop_event.is_set():
         if wake is None:
             deadline = clock.next_deadline()
@@ -101,13 +102,14 @@ async def run_ticks(
             timing = clock.start_tick(now)
             latency, by_sample = timing.lateness_s, False
         else:
-            latest_s = last_tick + (1.5 * period_s if last_arrival is not None else period_s)
+            # After a sample: wait up to 1.5 periods for the next; while predicting: 1 period.
+            latest_s = last_tick + (1.5 if last_by_sample else 1.0) * period_s
             await _wait_for_sample(wake, latest_s, last_tick + 0.5 * period_s)
             now = time.monotonic()
             arrival = arrival_s()
             by_sample = arrival is not None and arrival != last_arrival
             latency = now - arrival if by_sample else 0.0
-            last_arrival = arrival if by_sample else None
+            last_arrival, last_by_sample = arrival, by_sample
         if stop_event.is_set():
             break
         tick(now)
@@ -120,7 +122,7 @@ async def run_ticks(
 
 async def _wait_for_sample(wake: OdometryWake, latest_s: float, earliest_s: float) -> None:
     """Until a new sample (not before ``earliest_s``) or ``latest_s``, whichever is first.
-    A stop sets the wake too (``CompanionApp.stop``)."""
+    A stop sets the wake too (``CompanionApp._on_signal``)."""
     remaining = earliest_s - time.monotonic()
     if remaining > 0.001:
         await asyncio.sleep(remaining)

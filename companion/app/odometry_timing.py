@@ -45,7 +45,6 @@ class GapStats:
     gaps: int = 0
     predicted_ticks: int = 0
     longest_s: float = 0.0
-    intervals_s: list[float] | None = None
 
 
 class OdometryTracker:
@@ -54,7 +53,7 @@ class OdometryTracker:
         # An interval this much longer than PX4's schedule is a gap (logged, counted).
         self.gap_threshold_s = max(3.0 * expected_interval_s, 0.03)
         self.mass, self.g = mass, g
-        self.stats = GapStats(intervals_s=[])
+        self.stats = GapStats()
         self._last_sample: Odometry | None = None
         self._state: VehicleState | None = None
         self._state_s = 0.0
@@ -105,11 +104,6 @@ class OdometryTracker:
         if last is None:
             return
         interval = odo.received_s - last.received_s
-        intervals = self.stats.intervals_s
-        if intervals is not None:
-            intervals.append(interval)
-            if len(intervals) > 100_000:
-                del intervals[:50_000]
         if interval > self.gap_threshold_s:
             self.stats.gaps += 1
             self.stats.longest_s = max(self.stats.longest_s, interval)
