@@ -158,7 +158,19 @@ class Px4Sitl:
     # Its velocity: 0.25 m/s rms from the truth in PX4's own Hold, 0.48 while flying steps.
     estimator_velocity_error_m_s = 0.7
 
-    def __init__(self, work_dir: Path, sitl: Path | None = None, params: dict | None = None):
+    LOG_TOPICS = (
+        "vehicle_local_position_groundtruth", "vehicle_local_position", "vehicle_odometry",
+        "vehicle_status", "vehicle_rates_setpoint", "vehicle_thrust_setpoint",
+        "vehicle_angular_velocity",
+    )  # fmt: skip
+
+    def __init__(
+        self,
+        work_dir: Path,
+        sitl: Path | None = None,
+        params: dict | None = None,
+        extra_log_topics: tuple[str, ...] = (),
+    ):
         self.sitl = sitl or find_px4_sitl()
         if self.sitl is None:
             raise FileNotFoundError("no PX4 SITL: set COMPANION_PX4_SITL (see the README)")
@@ -176,9 +188,7 @@ class Px4Sitl:
         (etc / "extras.txt").write_text("\n".join(lines) + "\n")
         (etc / "logging").mkdir(exist_ok=True)
         (etc / "logging" / "logger_topics.txt").write_text(
-            "vehicle_local_position_groundtruth 0\nvehicle_local_position 0\n"
-            "vehicle_odometry 0\nvehicle_status 0\nvehicle_rates_setpoint 0\n"
-            "vehicle_thrust_setpoint 0\nvehicle_angular_velocity 0\n"
+            "".join(f"{topic} 0\n" for topic in (*self.LOG_TOPICS, *extra_log_topics))
         )
         self.truth = Truth(19410 + i)
         self.log_path = self.work_dir / "px4.log"
