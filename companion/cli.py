@@ -124,8 +124,10 @@ def build_parser() -> argparse.ArgumentParser:
     mock.add_argument("--gust-std", type=float, default=0.0)
     mock.add_argument("--odometry-noise-m", type=float, default=0.0)
     mock.add_argument("--odometry-delay-s", type=float, default=0.0)
-    mock.add_argument("--rate-time-constant-s", type=float, default=0.03)
-    mock.add_argument("--motor-time-constant-s", type=float, default=0.02)
+    # default: the lags identified on PX4 SITL (sim/vehicle.py's VehicleConfig)
+    mock.add_argument("--rate-time-constant-s", type=float, default=None)
+    mock.add_argument("--rate-delay-s", type=float, default=None)
+    mock.add_argument("--motor-time-constant-s", type=float, default=None)
     mock.add_argument("--duration-s", type=float, default=None)
     mock.add_argument(
         "--estimator-ready-s", type=float, default=4.0, help="arming denied until then (PX4's EKF)"
@@ -487,14 +489,18 @@ def _mock(args: argparse.Namespace) -> int:
     from .sim.mock_px4 import MockConfig, MockPX4
     from .sim.vehicle import VehicleConfig
 
+    lags = {
+        name: getattr(args, name)
+        for name in ("rate_time_constant_s", "rate_delay_s", "motor_time_constant_s")
+        if getattr(args, name) is not None
+    }
     vehicle = VehicleConfig(
         mass_kg=args.mass_kg,
         hover_throttle=args.hover_throttle,
         wind_ned_m_s=tuple(args.wind),
         gust_std_m_s=args.gust_std,
-        rate_time_constant_s=args.rate_time_constant_s,
-        motor_time_constant_s=args.motor_time_constant_s,
         thrust_curve_factor=args.thrust_curve_factor,
+        **lags,
     )
     config = MockConfig(
         mavlink_port=args.mavlink_port,

@@ -106,6 +106,9 @@ class Px4Section(_Section):
     hover_throttle_from_px4: StrictBool = True  # start from PX4's MPC_THR_HOVER when it has one
     adapt_hover_throttle: StrictBool = True
     thrust_estimate_time_constant_s: Annotated[Num, Field(gt=0.0)] = 0.05
+    # From a setpoint to the body's rates: PX4's rate loop and the motors as one dead time
+    # (core/actuation_delay.py); the controller and the filter act on the state that far ahead.
+    actuation_lag_s: Annotated[Num, Field(ge=0.0, le=0.5)] = 0.07
 
 
 class OperatorSection(_Section):

@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from ..config import CoreParams, is_simulator_link
+from ..core.actuation_delay import CommandsInFlight
 from ..core.controller import reference_control
 from ..core.disturbance import HorizontalDisturbance
 from ..core.filter import SafetyFilter
@@ -133,6 +134,7 @@ class CompanionApp:
             s.px4.odometry_timeout_s, 1.0 / s.px4.odometry_rate_hz, params.cbf.mass, params.cbf.g
         )
         self.disturbance = HorizontalDisturbance()
+        self.in_flight = CommandsInFlight(s.px4.actuation_lag_s)
         self._last_command_s: float | None = None
         self._az_filtered = 0.0
         self._wake: OdometryWake | None = None
@@ -608,9 +610,12 @@ class CompanionApp:
             self.disturbance.reset()
             if self.reference.anchor_ned is None or self.state != sm.State.YIELDED:
                 self.reference.reset(tracked.position_ned, yaw_of(R), None)
-        state = VehicleState(
+            self.in_flight.clear()
+        now_state = VehicleState(
             tracked.position_ned, tracked.velocity_ned, R, self.thrust.thrust_estimate_n
         )
+        # What this tick decides acts once the commands already in flight have.
+        state = self.in_flight.predict(now_state, now, params.cbf.mass, params.cbf.g)
         # No fresh perception: ignore the operator and brake to a hover until clouds return.
         perception_ok = self._perception_fresh(now)
         command = self.teleop.command(now, yaw_of(R)) if in_control and perception_ok else None
@@ -628,9 +633,11 @@ class CompanionApp:
         self.link.send_rates_thrust(u_sent[:3], thrust.throttle)
         self.stats.to_send_s.append(time.monotonic() - now)
         self.odometry.commanded(u_sent)
+        if in_control:
+            self.in_flight.sent(u_sent, now)
         if in_control and tracked.new_sample:  # after the setpoint: they act from the next tick
             self.disturbance.update(
-                self.link.odometry.received_s, tracked.velocity_ned, R, state.thrust_n,
+                self.link.odometry.received_s, tracked.velocity_ned, R, now_state.thrust_n,
                 params.cbf.mass, params.cbf.g,
             )  # fmt: skip
             self._adapt_hover(tracked, thrust.throttle)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -21,10 +22,28 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent.parent
 
 
+# Ports handed to the processes a run starts come from below Linux's ephemeral range
+# (32768-60999): a port the kernel picked (bind to 0) is free when picked but may be taken,
+# before our process binds it, as the local port of any outgoing connection on the machine
+# (a Zenoh peer connecting, seen: "Address already in use"). Here only another picker can.
+PICK_RANGE = (20000, 32000)
+
+
+def _free_port(kind: int) -> int:
+    rng = random.SystemRandom()
+    for _ in range(200):
+        port = rng.randrange(*PICK_RANGE)
+        with socket.socket(socket.AF_INET, kind) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        return port
+    raise RuntimeError(f"no free port in {PICK_RANGE} after 200 tries")
+
+
 def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return _free_port(socket.SOCK_DGRAM)
 
 
 def udp_request(port: int, request: dict, timeout_s: float = 1.0) -> dict:
@@ -179,6 +198,4 @@ class SimLidarProcess(Process):
 
 
 def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return _free_port(socket.SOCK_STREAM)

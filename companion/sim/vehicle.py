@@ -11,6 +11,7 @@ only against its own equations.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,8 +26,12 @@ class VehicleConfig:
     # Thrust ~ (1 - f) u + f u^2 of the throttle u (a propeller's curve; PX4's THR_MDL_FAC is
     # the same f, there to undo it): scaled so that ``hover_throttle`` still gives m g.
     thrust_curve_factor: float = 0.3
-    rate_time_constant_s: float = 0.03
-    motor_time_constant_s: float = 0.02
+    # PX4's rate loop as identified on PX4 SITL's SIH (ULog vehicle_rates_setpoint against
+    # vehicle_angular_velocity, README "Flying PX4"): a first-order lag of 0.04 s after a
+    # dead time of 0.05 s (roll/pitch); SIH's motors lag 0.05 s (SIH_T_TAU).
+    rate_time_constant_s: float = 0.04
+    rate_delay_s: float = 0.05
+    motor_time_constant_s: float = 0.05
     linear_drag_n_s_m: float = 0.3
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std_m_s: float = 0.0
@@ -77,6 +82,18 @@ class VehiclePhysics:
 
     def __post_init__(self) -> None:
         self._rng = np.random.default_rng(self.config.seed)
+        self._t_s = 0.0
+        # Rate setpoints on their way through the dead time: (time sent, setpoint).
+        self._rate_queue: deque[tuple[float, np.ndarray]] = deque()
+        self._rate_sp_acting = np.zeros(3)
+
+    def _delayed(self, rate_sp: np.ndarray) -> np.ndarray:
+        """The setpoint the rate loop acts on now: the one sent ``rate_delay_s`` ago."""
+        self._rate_queue.append((self._t_s, rate_sp))
+        due = self._t_s - self.config.rate_delay_s
+        while self._rate_queue and self._rate_queue[0][0] <= due + 1e-12:
+            self._rate_sp_acting = self._rate_queue.popleft()[1]
+        return self._rate_sp_acting
 
     @property
     def R(self) -> np.ndarray:
@@ -96,6 +113,8 @@ class VehiclePhysics:
             np.clip(rate_sp_frd, -c.max_rate_rad_s, c.max_rate_rad_s) if armed else 0 * rate_sp_frd
         )
         target_thrust = self.thrust_of_throttle(throttle) if armed else 0.0
+        self._t_s += dt
+        rate_sp = self._delayed(rate_sp)
         self.rates_frd += (dt / c.rate_time_constant_s) * (rate_sp - self.rates_frd)
         self.thrust_n += (dt / c.motor_time_constant_s) * (target_thrust - self.thrust_n)
         if c.gust_std_m_s > 0.0:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 
@@ -16,13 +15,8 @@ from companion.mapping.pointcloud import CloudFilter, encode_pointcloud2
 from companion.mapping.transform import Extrinsics, PoseHistory
 from companion.mapping.voxel_map import MapConfig
 from companion.sim.lidar import LidarModel, SimulatedLidar
+from companion.sim.processes import free_tcp_port
 from companion.sim.scene import Scene
-
-
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture

@@ -97,3 +97,20 @@ def test_a_coarser_lidar_changes_the_cloud_the_app_maps(tmp_path) -> None:
     }
     assert runs["16x256"]["lidar"] == "16x256"
     assert sizes["16x256"] < sizes["64x1024"]  # the decimated scan: fewer 0.4 m cells seen
+
+
+def test_the_forest_dive_keeps_eps_through_px4s_actuation_lag_only_when_predicted(tmp_path):
+    """The mock's rate loop lags like PX4 SITL's (a 0.05 s dead time, then 0.04 s, motors
+    0.05 s): deciding on the state now (the paper's model, ``actuation_lag_s: 0``) lets the
+    adversary's dive reach the ground; deciding on the state the command will act on keeps
+    eps (core/actuation_delay.py)."""
+    forest = load_scenario("forest").with_changes(duration_s=18.0)
+    app = forest.app
+    lagged = run_fast(forest, tmp_path / "lag")
+    unpredicted = run_fast(
+        forest.with_changes(app={**app, "px4": {**app.get("px4", {}), "actuation_lag_s": 0.0}}),
+        tmp_path / "none",
+    )
+    assert lagged["min_distance_m"] >= EPS_M, lagged["min_distance_m"]
+    assert not lagged["collision"]
+    assert unpredicted["min_distance_m"] < EPS_M

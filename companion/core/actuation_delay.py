@@ -1,0 +1,81 @@
+"""The state the next command will act on: model (9) flown through the commands in flight.
+
+The paper's model (9) takes the body rates and the thrust rate, ``u = [Omega, tau]``, as
+acting at once. A real autopilot does not: PX4's rate loop and the motors put a dead time and
+a lag between a setpoint and the body's rates (on PX4 SITL's SIH a first-order lag of 0.04 s
+after 0.05 s of dead time, README "Flying PX4"; a real airframe has 20-100 ms). A filter that
+decides on the state *now* decides too late by that much: the command it sends acts on a
+state that has already moved on with the commands still in flight, and its braking comes that
+much late. Against SIH this showed as a 1-2 Hz attitude oscillation in hover and constraints
+that stayed violated for seconds with the QP solved every tick.
+
+Approximating the actuation as a dead time ``L`` (the lag plus the dead time), the body's
+rates over ``[t, t + L)`` are the commands sent over ``[t - L, t)``, which are known. So the
+state at ``t + L``, when the command decided now takes effect, is (predictor feedback for
+input delays)
+
+    X(t + L) = Phi(X(t); u(t - L), ..., u(t - dt)),
+
+model (9) flown through each command in flight for the time it was held: the attitude and
+the thrust exactly (``R exp([Omega h]x)``, ``T + tau h``), position and velocity with the
+trapezoidal rule between the accelerations (9b) at either end of each hold (over holds of
+about 10 ms, within a millimetre of ``model.propagate``'s RK4 at a sixth of its cost: this
+runs every tick). The reference controller and the QP then work on ``X(t + L)``: the CBF conditions
+(16) and (19) hold for the delayed system exactly as they do for (9) when the dead time is
+``L``, and approximately when part of it is a first-order lag. ``L = 0`` is the paper's
+model unchanged.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from .frames import exp_so3
+from .model import VehicleState, acceleration_ned
+
+
+class CommandsInFlight:
+    """The commands sent in the last ``lag_s`` seconds, with the times they went out."""
+
+    def __init__(self, lag_s: float) -> None:
+        if not 0.0 <= lag_s <= 0.5:
+            raise ValueError(f"actuation lag must lie in [0, 0.5] s, got {lag_s}")
+        self.lag_s = lag_s
+        self._sent: deque[tuple[float, np.ndarray]] = deque()
+
+    def clear(self) -> None:
+        """Nothing of ours in flight (PX4 flies, or a new hand-over)."""
+        self._sent.clear()
+
+    def sent(self, u: np.ndarray, at_s: float) -> None:
+        """``u`` went out at ``at_s``; it is held until the next one."""
+        if self.lag_s > 0.0:
+            self._sent.append((float(at_s), np.array(u, dtype=float)))
+
+    def predict(self, state: VehicleState, now_s: float, mass: float, g: float) -> VehicleState:
+        """``X(now + L)``: ``state`` (at ``now_s``) flown through the commands in flight,
+        each over the part of its hold that lies in ``[now - L, now)``."""
+        if not self._sent:
+            return state
+        start = now_s - self.lag_s
+        # Forget what acted entirely before the window (keep the one holding at its start).
+        while len(self._sent) > 1 and self._sent[1][0] <= start:
+            self._sent.popleft()
+        sent = list(self._sent)
+        x, v = state.position_ned, state.velocity_ned
+        R, T = state.R_body_to_ned, state.thrust_n
+        a0 = acceleration_ned(R, T, mass, g)
+        for i, (at_s, u) in enumerate(sent):
+            until = sent[i + 1][0] if i + 1 < len(sent) else now_s
+            h = min(until, now_s) - max(at_s, start)
+            if h <= 0.0:
+                continue
+            R = R @ exp_so3(u[:3] * h)
+            T = T + float(u[3]) * h
+            a1 = acceleration_ned(R, T, mass, g)
+            x = x + h * v + (h * h / 6.0) * (2.0 * a0 + a1)
+            v = v + (0.5 * h) * (a0 + a1)
+            a0 = a1
+        return VehicleState(x, v, R, T)

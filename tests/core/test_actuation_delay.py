@@ -1,0 +1,101 @@
+"""The predictor through the actuation dead time: the state the next command acts on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from companion.core.actuation_delay import CommandsInFlight
+from companion.core.model import VehicleState, propagate
+from companion.core.params import CBFParams
+from companion.sim.vehicle import VehicleConfig, VehiclePhysics
+
+from .strategies import states, u_input
+
+P = CBFParams()
+
+
+def test_no_lag_is_the_papers_model():
+    c = CommandsInFlight(0.0)
+    state = VehicleState(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.eye(3), 20.0)
+    c.sent(np.array([1.0, 0.0, 0.0, 5.0]), 0.0)
+    assert c.predict(state, 0.01, P.mass, P.g) is state
+
+
+def test_nothing_in_flight_predicts_nothing():
+    state = VehicleState(np.zeros(3), np.zeros(3), np.eye(3), 20.0)
+    assert CommandsInFlight(0.07).predict(state, 1.0, P.mass, P.g) is state
+
+
+@pytest.mark.parametrize("lag_s", [-0.01, 0.6, float("nan")])
+def test_lag_outside_its_range_is_refused(lag_s):
+    with pytest.raises(ValueError, match="actuation lag"):
+        CommandsInFlight(lag_s)
+
+
+@settings(max_examples=60, deadline=None)
+@given(state=states(), u=u_input, lag_s=st.floats(0.01, 0.12))
+def test_a_held_command_predicts_model_9_over_the_lag(state, u, lag_s):
+    c = CommandsInFlight(lag_s)
+    for k in range(40):  # 10 ms ticks, all the same command, well over the lag
+        c.sent(u, k * 0.01)
+    predicted = c.predict(state, 0.4, P.mass, P.g)
+    exact = propagate(state, u, lag_s, P.mass, P.g)
+    np.testing.assert_allclose(predicted.R_body_to_ned, exact.R_body_to_ned, atol=1e-9)
+    assert predicted.thrust_n == pytest.approx(exact.thrust_n, abs=1e-9)
+    np.testing.assert_allclose(predicted.velocity_ned, exact.velocity_ned, atol=2e-3)
+    np.testing.assert_allclose(predicted.position_ned, exact.position_ned, atol=2e-4)
+
+
+def test_only_the_window_counts_and_the_oldest_command_in_part():
+    lag_s = 0.025
+    c = CommandsInFlight(lag_s)
+    hover = VehicleState(np.zeros(3), np.zeros(3), np.eye(3), P.mass * P.g)
+    c.sent(np.array([50.0, 0.0, 0.0, 0.0]), 0.00)  # over before the window opens
+    c.sent(np.array([1.0, 0.0, 0.0, 0.0]), 0.01)  # 5 ms of it inside [0.015, 0.04)
+    c.sent(np.array([0.0, 2.0, 0.0, 0.0]), 0.02)  # 10 ms
+    c.sent(np.array([0.0, 0.0, 3.0, 0.0]), 0.03)  # 10 ms, until now
+    R = c.predict(hover, 0.04, P.mass, P.g).R_body_to_ned
+    expected = propagate(hover, np.array([1.0, 0, 0, 0]), 0.005, P.mass, P.g)
+    expected = propagate(expected, np.array([0, 2.0, 0, 0]), 0.01, P.mass, P.g)
+    expected = propagate(expected, np.array([0, 0, 3.0, 0]), 0.01, P.mass, P.g)
+    np.testing.assert_allclose(R, expected.R_body_to_ned, atol=1e-12)
+
+
+def test_predicts_a_vehicle_with_that_dead_time():
+    """Against the mock's physics (independent of core): a vehicle whose rates follow the
+    setpoints after a pure dead time is where the predictor says, one dead time later."""
+    lag_s, dt = 0.05, 0.002
+    physics = VehiclePhysics(
+        VehicleConfig(rate_time_constant_s=dt, rate_delay_s=lag_s, motor_time_constant_s=dt)
+    )
+    physics.on_ground = False
+    physics.position_ned = np.array([0.0, 0.0, -5.0])
+    physics.velocity_ned = np.array([0.5, -0.3, 0.1])
+    throttle = physics.config.hover_throttle
+    physics.thrust_n = physics.thrust_of_throttle(throttle)
+    c = CommandsInFlight(lag_s)
+    rng = np.random.default_rng(3)
+    t, states_at = 0.0, {}
+    for tick in range(30):  # 10 ms ticks of random body rates, thrust held
+        rates = rng.normal(0.0, 1.0, 3)
+        c.sent(np.array([*rates, 0.0]), t)
+        for _ in range(5):
+            physics.step(dt, rates, throttle, True)
+            t += dt
+            states_at[round(t / dt)] = VehicleState(
+                physics.position_ned.copy(), physics.velocity_ned.copy(), physics.R.copy(),
+                physics.thrust_n,
+            )  # fmt: skip
+        if tick == 19:
+            now_s, now_state = t, states_at[round(t / dt)]
+            predicted = c.predict(now_state, now_s, physics.config.mass_kg, 9.81)
+    later = states_at[round((now_s + lag_s) / dt)]
+    drag = physics.config.linear_drag_n_s_m / physics.config.mass_kg * 0.6 * lag_s  # not in (9)
+    np.testing.assert_allclose(predicted.R_body_to_ned, later.R_body_to_ned, atol=5e-3)
+    np.testing.assert_allclose(predicted.velocity_ned, later.velocity_ned, atol=drag + 5e-3)
+    np.testing.assert_allclose(predicted.position_ned, later.position_ned, atol=1e-3)
+    # ... and the state now is not: the prediction matters.
+    assert np.abs(now_state.R_body_to_ned - later.R_body_to_ned).max() > 0.02
