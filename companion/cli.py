@@ -212,6 +212,13 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("log", type=Path, help="an MCAP flight log")
     plot.add_argument("--out", type=Path, default=None, help="folder (default: the log's)")
 
+    lag = commands.add_parser(
+        "actuation-lag",
+        help="a vehicle's rate-loop dead time and lag from its PX4 ULog: px4.actuation_lag_s",
+    )
+    lag.add_argument("ulog", type=Path, help="a PX4 flight log (.ulg)")
+    lag.add_argument("--json", type=Path, default=None, help="also write the fit here")
+
     teleop = commands.add_parser(
         "teleop", help="ground tool: a local joystick published as teleop over Zenoh"
     )
@@ -324,6 +331,8 @@ def main(argv: list[str] | None = None) -> int:
         return _sim(args)
     if args.command == "plot":
         return _plot(args)
+    if args.command == "actuation-lag":
+        return _actuation_lag(args)
     if args.command == "campaign":
         return _campaign(args)
     if args.command == "teleop":
@@ -429,6 +438,25 @@ def _campaign(args: argparse.Namespace) -> int:
     if void:
         print(f"{void} run(s) void or failed to fly: see their folders", file=sys.stderr)
     return 1 if broken or void else 0
+
+
+def _actuation_lag(args: argparse.Namespace) -> int:
+    from .analysis.actuation_lag import fit_axis, report
+    from .edges.ulog import RateLoopLogError, read_rate_loop
+
+    try:
+        series = read_rate_loop(args.ulog)
+        fits = [fit_axis(axis, *arrays) for axis, arrays in series.items()]
+    except (OSError, RateLoopLogError, ValueError) as exc:
+        print(f"error: {args.ulog}: {exc}", file=sys.stderr)
+        return 2
+    text, data = report(fits, args.ulog.name)
+    print(text)
+    if args.json is not None:
+        import json
+
+        args.json.write_text(json.dumps(data, indent=2) + "\n")
+    return 0 if data["actuation_lag_s"] is not None else 1
 
 
 def _plot(args: argparse.Namespace) -> int:

@@ -13,7 +13,9 @@ import time
 
 import numpy as np
 
+from companion.analysis.actuation_lag import fit_axis, recommend
 from companion.edges.flight_log import read_log
+from companion.edges.ulog import read_rate_loop
 
 from .conftest import fly
 from .harness import MockPx4Process, free_udp_port, wait_until
@@ -72,6 +74,11 @@ def test_tracks_1_m_s_velocity_steps(autopilot, start_app, tmp_path):
         errors = [np.subtract(m["velocity_ned_m_s"], ned) for m in ticks if m["t_s"] > since]
         rms = float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
         assert rms <= 0.15, (ned, rms)
+    if hasattr(autopilot, "ulogs"):  # PX4: its own log of the flight gives the rate loop's lag
+        autopilot.stop()  # the ULog complete
+        fits = [fit_axis(a, *arrays) for a, arrays in read_rate_loop(autopilot.ulogs()[-1]).items()]
+        # SIH, identified before: 0.05 s dead time, 0.04 s lag; the default 0.07 is from it
+        assert 0.05 <= recommend(fits) <= 0.09, fits
 
 
 def test_stops_in_front_of_a_static_wall(autopilot, start_app):

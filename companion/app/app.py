@@ -615,7 +615,9 @@ class CompanionApp:
             tracked.position_ned, tracked.velocity_ned, R, self.thrust.thrust_estimate_n
         )
         # What this tick decides acts once the commands already in flight have.
-        state = self.in_flight.predict(now_state, now, params.cbf.mass, params.cbf.g)
+        state = self.in_flight.predict(
+            now_state, now, params.cbf.mass, params.cbf.g, self.disturbance.estimate_ned
+        )
         # No fresh perception: ignore the operator and brake to a hover until clouds return.
         perception_ok = self._perception_fresh(now)
         command = self.teleop.command(now, yaw_of(R)) if in_control and perception_ok else None

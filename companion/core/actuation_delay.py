@@ -54,9 +54,18 @@ class CommandsInFlight:
         if self.lag_s > 0.0:
             self._sent.append((float(at_s), np.array(u, dtype=float)))
 
-    def predict(self, state: VehicleState, now_s: float, mass: float, g: float) -> VehicleState:
+    def predict(
+        self,
+        state: VehicleState,
+        now_s: float,
+        mass: float,
+        g: float,
+        disturbance_ned: np.ndarray | None = None,
+    ) -> VehicleState:
         """``X(now + L)``: ``state`` (at ``now_s``) flown through the commands in flight,
-        each over the part of its hold that lies in ``[now - L, now)``."""
+        each over the part of its hold that lies in ``[now - L, now)``; with the acceleration
+        disturbance the controller cancels (drag, wind: ``core/disturbance.py``) added to
+        (9b), or the prediction's velocity is off by ``d L`` (SIH's drag: 0.07 m/s at 1 m/s)."""
         if not self._sent:
             return state
         start = now_s - self.lag_s
@@ -66,7 +75,8 @@ class CommandsInFlight:
         sent = list(self._sent)
         x, v = state.position_ned, state.velocity_ned
         R, T = state.R_body_to_ned, state.thrust_n
-        a0 = acceleration_ned(R, T, mass, g)
+        d = np.zeros(3) if disturbance_ned is None else np.asarray(disturbance_ned, float)
+        a0 = acceleration_ned(R, T, mass, g) + d
         for i, (at_s, u) in enumerate(sent):
             until = sent[i + 1][0] if i + 1 < len(sent) else now_s
             h = min(until, now_s) - max(at_s, start)
@@ -74,7 +84,7 @@ class CommandsInFlight:
                 continue
             R = R @ exp_so3(u[:3] * h)
             T = T + float(u[3]) * h
-            a1 = acceleration_ned(R, T, mass, g)
+            a1 = acceleration_ned(R, T, mass, g) + d
             x = x + h * v + (h * h / 6.0) * (2.0 * a0 + a1)
             v = v + (0.5 * h) * (a0 + a1)
             a0 = a1

@@ -99,3 +99,14 @@ def test_predicts_a_vehicle_with_that_dead_time():
     np.testing.assert_allclose(predicted.position_ned, later.position_ned, atol=1e-3)
     # ... and the state now is not: the prediction matters.
     assert np.abs(now_state.R_body_to_ned - later.R_body_to_ned).max() > 0.02
+
+
+def test_the_disturbance_the_controller_cancels_is_predicted_too():
+    c = CommandsInFlight(0.07)
+    hover = VehicleState(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.eye(3), P.mass * P.g)
+    for k in range(10):
+        c.sent(np.zeros(4), k * 0.01)
+    drag = np.array([-1.0, 0.0, 0.0])  # SIH's: 1 m/s^2 against 1 m/s
+    predicted = c.predict(hover, 0.1, P.mass, P.g, drag)
+    np.testing.assert_allclose(predicted.velocity_ned, [1.0 - 0.07, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(predicted.position_ned, [0.07 - 0.5 * 0.07**2, 0, 0], atol=1e-9)
