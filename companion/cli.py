@@ -135,6 +135,12 @@ def build_parser() -> argparse.ArgumentParser:
     mock.add_argument("--stall-every-s", type=float, default=None, help="mean time between stalls")
     mock.add_argument("--stall-s", type=float, default=0.1, help="how long the simulator stalls")
     mock.add_argument("--odometry-height-bias-m", type=float, default=0.0)
+    mock.add_argument(
+        "--estimator",
+        choices=("none", "sih"),
+        default="none",
+        help="sih: the estimate drifts as PX4's EKF did on SIH (sim/estimator_error.py)",
+    )
     mock.add_argument("--thrust-curve-factor", type=float, default=0.3)
     mock.add_argument("--start", type=float, nargs=2, default=(0.0, 0.0), metavar=("NORTH", "EAST"))
     mock.add_argument("--start-yaw-deg", type=float, default=0.0)
@@ -543,6 +549,7 @@ def _mock(args: argparse.Namespace) -> int:
         stall_every_s=args.stall_every_s,
         stall_s=args.stall_s,
         odometry_height_bias_m=args.odometry_height_bias_m,
+        estimator=args.estimator,
     )
     mock = MockPX4(config)
     import os

@@ -31,6 +31,7 @@ from ..mapping.pointcloud import CloudFilter, encode_pointcloud2
 from ..mapping.transform import Extrinsics, PoseHistory
 from ..mapping.voxel_map import MapConfig
 from .autopilot_control import hold_position
+from .estimator_error import EstimatorDrift, EstimatorDriftConfig
 from .lidar import SimulatedLidar, lidar_model_of
 from .operators import ScriptedOperator
 from .scenario import Scenario
@@ -68,6 +69,9 @@ class SimLink:
         self.setpoint: tuple[np.ndarray, float] | None = None
         self.setpoint_s = -math.inf
         self.rng = np.random.default_rng(s.seed)
+        self.drift = (
+            EstimatorDrift(EstimatorDriftConfig(), s.seed) if s.truth.estimator == "sih" else None
+        )
         self.noise_m = noise_m
         self.odometry: Odometry | None = None
         self.status_texts: list[tuple[float, str, str]] = []  # PX4's STATUSTEXT: none here
@@ -129,16 +133,21 @@ class SimLink:
                     self.mode = "HOLD"
                     self.hold_target = p.position_ned.copy()
         p.step(dt_s, rates, throttle, self.armed)
+        if self.drift is not None:
+            self.drift.step(dt_s)
 
     def publish_odometry(self) -> None:
         p = self.physics
         noise = self.rng.normal(0.0, self.noise_m, 3) if self.noise_m > 0 else np.zeros(3)
+        position, velocity, R = p.position_ned, p.velocity_ned.copy(), quat_to_rot(p.q)
+        if self.drift is not None:
+            position, velocity, R = self.drift.apply(position, velocity, R)
         self.odometry = Odometry(
             received_s=self.clock[0],
             time_usec=int(self.clock[0] * 1e6),
-            position_ned=p.position_ned + noise,
-            velocity_ned=p.velocity_ned.copy(),
-            R_body_to_ned=quat_to_rot(p.q),
+            position_ned=position + noise,
+            velocity_ned=velocity,
+            R_body_to_ned=R,
             rates_frd_rad_s=p.rates_frd.copy(),
         )
 

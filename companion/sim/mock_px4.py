@@ -56,7 +56,8 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from .autopilot_control import hold_position
-from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot
+from .estimator_error import EstimatorDrift, EstimatorDriftConfig
+from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot, rot_to_quat
 
 # PX4 custom modes: custom_mode = main << 16 | sub << 24.
 MAIN_MANUAL, MAIN_POSCTL, MAIN_AUTO, MAIN_OFFBOARD = 1, 3, 4, 6
@@ -106,6 +107,7 @@ class MockConfig:
     stall_every_s: float | None = None  # mean time between stalls of the whole simulator
     stall_s: float = 0.1  # a stall's length: nothing is sent, simulated time stands still
     odometry_height_bias_m: float = 0.0  # the estimate's height minus the truth (NED z)
+    estimator: str = "none"  # sih: the estimate drifts as PX4's EKF did (estimator_error.py)
 
 
 class MockPX4:
@@ -143,6 +145,11 @@ class MockPX4:
         }
         self.reset_counter = 0
         self.estimate_offset_ned = np.array([0.0, 0.0, config.odometry_height_bias_m])
+        self.drift = (
+            EstimatorDrift(EstimatorDriftConfig(), config.vehicle.seed)
+            if config.estimator == "sih"
+            else None
+        )
         self._stall_rng = np.random.default_rng(1)
         self.stalls = 0
         self.faults = {
@@ -236,16 +243,20 @@ class MockPX4:
         p = self.physics
         rng = p._rng
         noise = self.config.odometry_noise_m
-        pos = p.position_ned + self.estimate_offset_ned
+        pos, vel, q = p.position_ned, p.velocity_ned, p.q
+        if self.drift is not None:
+            pos, vel, R = self.drift.apply(pos, vel, p.R)
+            q = rot_to_quat(R)
+        pos = pos + self.estimate_offset_ned
         pos = pos + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
-        vel = p.velocity_ned + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
+        vel = vel + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
         nan_cov = [math.nan] * 21
         return self.mav.odometry_encode(
             int(self.now() * 1e6),
             mav.MAV_FRAME_LOCAL_NED,
             mav.MAV_FRAME_BODY_FRD,
             *map(float, pos),
-            [float(x) for x in p.q],
+            [float(x) for x in q],
             *map(float, vel),  # NED, as current PX4 sends it
             *map(float, p.rates_frd),
             nan_cov,
@@ -691,6 +702,8 @@ class MockPX4:
             self._poll_control()
             rates, throttle = self._flight_control(now)
             self.physics.step(dt, np.asarray(rates, float), throttle, self.armed)
+            if self.drift is not None and self.armed:
+                self.drift.step(dt)
             if self.main_mode == MAIN_OFFBOARD:
                 self.min_altitude_in_offboard = min(
                     self.min_altitude_in_offboard, -self.physics.position_ned[2]

@@ -49,6 +49,7 @@ def _mock_args(s: Scenario) -> list[str]:
         "--start", *(str(c) for c in s.start.north_east_m),
         "--start-yaw-deg", str(s.start.yaw_deg),
         "--odometry-noise-m", "0.002",
+        "--estimator", s.truth.estimator,
     ]  # fmt: skip
 
 

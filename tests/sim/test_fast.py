@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from companion.edges.flight_log import read_log
@@ -114,3 +115,15 @@ def test_the_forest_dive_keeps_eps_through_px4s_actuation_lag_only_when_predicte
     assert lagged["min_distance_m"] >= EPS_M, lagged["min_distance_m"]
     assert not lagged["collision"]
     assert unpredicted["min_distance_m"] < EPS_M
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known limit (README): with PX4's EKF drift on SIH the map registered with the "
+    "estimate moves against the vehicle and the hallway comes below eps (0.34 m)",
+)
+def test_the_hallway_keeps_eps_with_an_estimate_that_drifts_like_px4s(tmp_path):
+    hallway = load_scenario("hallway")  # all of it: the drift grows over the flight
+    drifting = hallway.with_changes(truth=hallway.truth.model_copy(update={"estimator": "sih"}))
+    s = run_fast(drifting, tmp_path)
+    assert s["min_distance_m"] >= EPS_M, s["min_distance_m"]
