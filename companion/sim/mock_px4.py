@@ -20,10 +20,13 @@ Copied from PX4 SITL (upstream main with SIH, measured; ``../shared/px4-sitl/REA
   the simulated time advanced 8-16 ms);
 - estimator noise (``odometry_noise_m``), a height bias (``odometry_height_bias_m``), resets
   (the ``estimator_reset`` drill: the estimate jumps and ODOMETRY's reset_counter counts);
-- a rate loop with lag and a nonlinear thrust curve (``vehicle.py``).
+- the rate loop as identified on SIH: a 0.05 s dead time, then a 0.04 s first-order lag,
+  motors 0.05 s; and a nonlinear thrust curve (``vehicle.py``);
+- optionally (``estimator="sih"``, ``--estimator sih``) an estimate that drifts as PX4's EKF
+  did on SIH: velocity 0.3 m/s, heading 6 deg, tilt 1.5 deg (``estimator_error.py``).
 
-Not copied: PX4's EKF itself (the mock's estimate is the truth plus what is asked for; PX4's
-on SIH wanders 0.2-0.5 m from the truth), its attitude and position controllers (Hold and
+Not copied: PX4's EKF itself (the mock's estimate is the truth plus what is asked for), its
+attitude and position controllers (Hold and
 takeoff use a simple position controller, ``autopilot_control.py``), RC and its failsafes
 other than the offboard-loss one, geofence, battery, missions, and PX4's own STATUSTEXT
 beyond the arming denial.
