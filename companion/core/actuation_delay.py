@@ -28,12 +28,12 @@ model unchanged.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
 
-from .frames import exp_so3
-from .model import VehicleState, acceleration_ned
+from .model import VehicleState
 
 
 class CommandsInFlight:
@@ -43,7 +43,7 @@ class CommandsInFlight:
         if not 0.0 <= lag_s <= 0.5:
             raise ValueError(f"actuation lag must lie in [0, 0.5] s, got {lag_s}")
         self.lag_s = lag_s
-        self._sent: deque[tuple[float, np.ndarray]] = deque()
+        self._sent: deque[tuple[float, tuple[float, ...]]] = deque()
 
     def clear(self) -> None:
         """Nothing of ours in flight (PX4 flies, or a new hand-over)."""
@@ -52,7 +52,7 @@ class CommandsInFlight:
     def sent(self, u: np.ndarray, at_s: float) -> None:
         """``u`` went out at ``at_s``; it is held until the next one."""
         if self.lag_s > 0.0:
-            self._sent.append((float(at_s), np.array(u, dtype=float)))
+            self._sent.append((float(at_s), tuple(float(x) for x in u)))
 
     def predict(
         self,
@@ -73,19 +73,58 @@ class CommandsInFlight:
         while len(self._sent) > 1 and self._sent[1][0] <= start:
             self._sent.popleft()
         sent = list(self._sent)
-        x, v = state.position_ned, state.velocity_ned
-        R, T = state.R_body_to_ned, state.thrust_n
-        d = np.zeros(3) if disturbance_ned is None else np.asarray(disturbance_ned, float)
-        a0 = acceleration_ned(R, T, mass, g) + d
+        # Plain floats, not numpy: a handful of 3-vectors every tick (numpy's per-call cost
+        # would be most of it). P is the body's rotation since now, R(t) = R0 P(t).
+        R0 = state.R_body_to_ned.tolist()
+        x, v = state.position_ned.tolist(), state.velocity_ned.tolist()
+        T = state.thrust_n
+        d = (0.0, 0.0, 0.0) if disturbance_ned is None else tuple(map(float, disturbance_ned))
+        P = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        a0 = _acceleration(R0, P, T / mass, g, d)
         for i, (at_s, u) in enumerate(sent):
             until = sent[i + 1][0] if i + 1 < len(sent) else now_s
             h = min(until, now_s) - max(at_s, start)
             if h <= 0.0:
                 continue
-            R = R @ exp_so3(u[:3] * h)
-            T = T + float(u[3]) * h
-            a1 = acceleration_ned(R, T, mass, g) + d
-            x = x + h * v + (h * h / 6.0) * (2.0 * a0 + a1)
-            v = v + (0.5 * h) * (a0 + a1)
+            P = _times_exp(P, u[0] * h, u[1] * h, u[2] * h)
+            T = T + u[3] * h
+            a1 = _acceleration(R0, P, T / mass, g, d)
+            for k in range(3):
+                x[k] += h * v[k] + (h * h / 6.0) * (2.0 * a0[k] + a1[k])
+                v[k] += 0.5 * h * (a0[k] + a1[k])
             a0 = a1
-        return VehicleState(x, v, R, T)
+        R = state.R_body_to_ned @ np.array(P)
+        return VehicleState(np.array(x), np.array(v), R, T)
+
+
+def _acceleration(R0, P, t_m: float, g: float, d) -> tuple[float, float, float]:
+    """Eq. (9b) plus the disturbance, with R e3 = R0 (P e3)."""
+    c0, c1, c2 = P[0][2], P[1][2], P[2][2]
+    b3 = [R0[r][0] * c0 + R0[r][1] * c1 + R0[r][2] * c2 for r in range(3)]
+    return (d[0] - t_m * b3[0], d[1] - t_m * b3[1], g + d[2] - t_m * b3[2])
+
+
+def _times_exp(P, wx: float, wy: float, wz: float):
+    """``P exp([w]x)`` by Rodrigues' formula (``frames.exp_so3``), unrolled on plain floats:
+    ``exp([w]x) = I + a [w]x + b (w w^T - |w|^2 I)``."""
+    t2 = wx * wx + wy * wy + wz * wz
+    if t2 < 1e-16:
+        a, b = 1.0, 0.5  # sin(t)/t and (1 - cos t)/t^2 at t -> 0
+    else:
+        t = math.sqrt(t2)
+        a, b = math.sin(t) / t, (1.0 - math.cos(t)) / t2
+    e00, e11, e22 = 1.0 + b * (wx * wx - t2), 1.0 + b * (wy * wy - t2), 1.0 + b * (wz * wz - t2)
+    bxy, bxz, byz = b * wx * wy, b * wx * wz, b * wy * wz
+    e01, e10 = bxy - a * wz, bxy + a * wz
+    e02, e20 = bxz + a * wy, bxz - a * wy
+    e12, e21 = byz - a * wx, byz + a * wx
+    out = []
+    for p0, p1, p2 in P:
+        out.append(
+            [
+                p0 * e00 + p1 * e10 + p2 * e20,
+                p0 * e01 + p1 * e11 + p2 * e21,
+                p0 * e02 + p1 * e12 + p2 * e22,
+            ]
+        )
+    return out
