@@ -108,7 +108,7 @@ class Px4Section(_Section):
     thrust_estimate_time_constant_s: Annotated[Num, Field(gt=0.0)] = 0.05
     # From a setpoint to the body's rates: PX4's rate loop and the motors as one dead time
     # (core/actuation_delay.py); the controller and the filter act on the state that far ahead.
-    actuation_lag_s: Annotated[Num, Field(ge=0.0, le=0.5)] = 0.03
+    actuation_lag_s: Annotated[Num, Field(ge=0.0, le=0.5)] = 0.07
 
 
 class OperatorSection(_Section):

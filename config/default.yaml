@@ -59,10 +59,10 @@ px4:
   hover_throttle_from_px4: true   # start from PX4's MPC_THR_HOVER instead, when PX4 gives it
   adapt_hover_throttle: true      # refine it online from the measured vertical acceleration
   thrust_estimate_time_constant_s: 0.05   # T_est: low-pass of the thrust commands (Sec. V-B)
-  actuation_lag_s: 0.03           # setpoint to body rates (PX4's rate loop, the motors) as one
+  actuation_lag_s: 0.07           # setpoint to body rates (PX4's rate loop, the motors) as one
                                   # dead time: decide on the state it will act on (0: the
-                                  # paper's model). 0.03 held eps for every rate loop tried
-                                  # (SIH's measures 0.07); measure yours and set it:
+                                  # paper's model). 0.07: PX4 SITL's SIH, measured. A vehicle
+                                  # with a faster rate loop must set its own, smaller value:
                                   # `companion actuation-lag ULOG` (README, "Actuation lag")
 
 operator:                         # local JSON-over-UDP channel: engage, velocity commands
