@@ -137,7 +137,9 @@ def test_exception_in_a_tick_holds(flying):
 
 def test_consecutive_overruns_hold(flying):
     app, mock = flying
-    assert app.request({"cmd": "inject_slow_ticks", "seconds_per_tick": 0.012, "ticks": 8})["ok"]
+    # 20 ms a tick: beyond the 15 ms (1.5 periods) an overrun is, whatever the tick's own
+    # compute and its phase against PX4's 11.7 ms odometry (12 ms was 13-14.5 ms: flaky)
+    assert app.request({"cmd": "inject_slow_ticks", "seconds_per_tick": 0.02, "ticks": 8})["ok"]
     wait_until(lambda: mock.status()["mode"] == "AUTO.LOITER", 3, "Hold after overruns")
     assert "ticks in a row" in app.log()
 
