@@ -127,7 +127,9 @@ def test_operator_engage_needs_an_explicit_request(autopilot, start_app):
     assert autopilot.status()["mode"] != "OFFBOARD"  # nothing happens without the request
     assert op.request({"cmd": "engage"})["ok"]
     wait_until(lambda: op.status()["state"] == "flying", 6, "the app flying after engage")
-    assert autopilot.status()["mode"] == "OFFBOARD"
+    # The truth's mode comes from PX4's 1 Hz HEARTBEAT on another link: up to a second behind
+    # what the app saw on its own.
+    wait_until(lambda: autopilot.status()["mode"] == "OFFBOARD", 2.5, "PX4 reporting Offboard")
 
 
 def test_pilot_mode_flies_only_on_the_pilots_switch(autopilot, start_app):
