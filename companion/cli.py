@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import math
 import sys
 from pathlib import Path
@@ -393,6 +394,7 @@ def _sim(args: argparse.Namespace) -> int:
         if not args.no_figures:
             figures = plot_log(read_log(summary["flight_log"]), out, scenario.name)
             summary["figures"] = [str(p) for p in figures]
+            (out / "summary.json").write_text(json.dumps(summary, indent=2))
     else:
         summary = run_scenario(
             scenario, out, not args.no_filter, figures=not args.no_figures,

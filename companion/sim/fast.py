@@ -182,7 +182,7 @@ def run_fast(
 
 
 async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
-    from .run_sim import summarize_run
+    from .run_sim import summarize_run, write_run_files
 
     tmp = None
     if out_dir is None:
@@ -280,4 +280,6 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
     if tmp is not None:
         tmp.cleanup()
         summary["flight_log"] = None
+    else:
+        write_run_files(out, summary, truth)
     return summary

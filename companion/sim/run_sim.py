@@ -175,17 +175,22 @@ def run_scenario(
         [] if failure is None else [failure],
     )  # fmt: skip
     summary["autopilot"] = autopilot
-    np.savetxt(
-        out / "truth.csv",
-        np.array(truth),
-        delimiter=",",
-        header="t_s,north_m,east_m,down_m,v_north_m_s,v_east_m_s,v_down_m_s,distance_m",
-    )
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_run_files(out, summary, truth)
     if figures:
         summary["figures"] = [str(p) for p in plot_log(read_log(log_path), out, scenario.name)]
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def write_run_files(out: Path, summary: dict, truth: list[tuple]) -> None:
+    """``truth.csv`` (the true path, one row a tick) and ``summary.json`` into ``out``."""
+    np.savetxt(
+        out / "truth.csv",
+        np.array(truth).reshape(-1, 8),
+        delimiter=",",
+        header="t_s,north_m,east_m,down_m,v_north_m_s,v_east_m_s,v_down_m_s,distance_m",
+    )
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
 
 
 def summarize_run(
