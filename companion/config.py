@@ -53,6 +53,10 @@ class CBFSection(_Section):
     alpha1: Num = 1.0
     gamma: Num = 40.0
     kappa: Num = 20.0
+    # Robustness (core/cbf.py): the speed and acceleration at which any obstacle may appear
+    # to approach, from estimator drift and model error. 0 and 0: the paper's static chain.
+    obstacle_speed_margin_m_s: Num = 0.0
+    obstacle_accel_margin_m_s2: Num = 0.0
 
 
 class ThrustBarrierSection(_Section):
@@ -271,6 +275,8 @@ def core_params(settings: Settings) -> CoreParams:
             "p1": "cbf.p1",
             "gamma": "cbf.gamma",
             "kappa": "cbf.kappa",
+            "delta_v": "cbf.obstacle_speed_margin_m_s",
+            "delta_a": "cbf.obstacle_accel_margin_m_s2",
         },
         {
             "mass": s.vehicle.mass_kg,
@@ -280,6 +286,8 @@ def core_params(settings: Settings) -> CoreParams:
             "p1": s.cbf.p1,
             "gamma": s.cbf.gamma,
             "kappa": s.cbf.kappa,
+            "delta_v": s.cbf.obstacle_speed_margin_m_s,
+            "delta_a": s.cbf.obstacle_accel_margin_m_s2,
         },
         errors,
     )

@@ -13,6 +13,10 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   alpha1: 1.0            # class-K gain of condition (16)
   gamma: 40.0            # tanh saturation of (15)
   kappa: 20.0            # softmin sharpness of (15)
+  # Beyond the paper (README, "Obstacles that appear to move"): every obstacle taken as
+  # approaching at this speed and acceleration (estimate drift, model error). 0: static.
+  obstacle_speed_margin_m_s: 0.0
+  obstacle_accel_margin_m_s2: 0.0
 
 thrust_barrier:          # h2 = T - eps_T, eqs. (18)-(19)
   alpha2: 5.0

@@ -44,6 +44,16 @@ def test_default_file_agrees_with_code_defaults():
         ({"filter": {"thrust_limits_n": [50.0, 2.0]}}, "filter.thrust_limits_n", "50.0"),
         ({"controller": {"k_R": 0.0}}, "controller.k_R", "0.0"),
         ({"cbf": {"kappa": float("nan")}}, "cbf.kappa", "nan"),
+        (
+            {"cbf": {"obstacle_speed_margin_m_s": -0.3}},
+            "cbf.obstacle_speed_margin_m_s",
+            "-0.3",
+        ),
+        (
+            {"cbf": {"obstacle_accel_margin_m_s2": float("inf")}},
+            "cbf.obstacle_accel_margin_m_s2",
+            "inf",
+        ),
     ],
 )
 def test_impossible_values_are_refused_naming_key_and_value(doc, key, value):

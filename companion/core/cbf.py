@@ -18,9 +18,29 @@ The printed right-hand side of (16) is not used: it has slips (a factor T on the
 weights that do not sum as written). Lg h1 is written with the virtual obstacle (17),
 ``x_hat = sum w_i x_i / sum w_i``, as ``(2 W/m) (x - x_hat)^T R [T [e3]x, -e3]``, W = sum w_i.
 
-All of nu0, nu1, nu2 are affine in ``|d|^2, d.v, d.a``, which are affine in
-``[xi; |xi|^2; 1]`` (prepared once per obstacle set), so one (3 x 5) @ (5 x N) product gives
-the three chains for every obstacle at once.
+Obstacles that appear to move (beyond the paper). The map is registered with PX4's estimate,
+and the estimate drifts: in the estimate's frame a static trunk moves at the estimate's
+velocity error (0.1-0.4 m/s rms on SIH, README "Flying PX4"), and the model's acceleration
+is off by the wind, the mass and the thrust curve. The paper's chain takes every x_i as
+static, so an error of 0.3 m/s towards a surface is flown straight through eps. Each
+obstacle is therefore taken as approaching along ``n_i = d_i / |d_i|`` at ``delta_v`` and
+accelerating towards the vehicle at ``delta_a`` (the direction frozen over a tick): the chain
+is written for the relative motion
+
+    v_i = v - delta_v n_i,   a_i = a - delta_a n_i,
+    d.v_i = d.v - delta_v |d|,          |v_i|^2 = |v|^2 - 2 delta_v d.v / |d| + delta_v^2,
+    d.a_i = d.a - delta_a |d|,          v_i.a_i = v.a - (delta_a d.v + delta_v d.a) / |d|
+                                                  + delta_v delta_a,
+
+and nu0, nu1, nu2 and Lf nu2 above hold with v, a replaced by v_i, a_i (the relative
+acceleration's derivative is still a', so Lg nu2 is unchanged). For nu1 this is exactly the
+worst case over every obstacle velocity of norm <= delta_v (``d.v_i`` is smallest along
+n_i); it keeps the vehicle where it could still stop if the surface came at it, e.g. at rest
+beside a wall nu1 >= 0 needs ``|d|^2 - eps^2 >= 2 delta_v |d| / (-p0)``: 0.61 m instead of
+0.5 at delta_v = 0.3. delta_v = delta_a = 0 is the paper's chain.
+
+``|d|^2, d.v, d.a`` are affine in ``[xi; |xi|^2; 1]`` (prepared once per obstacle set), so
+one (3 x 5) @ (5 x N) product gives them for every obstacle at once; the rest is elementwise.
 """
 
 from __future__ import annotations
@@ -72,6 +92,7 @@ class CBFWorkspace:
         self.s = np.empty(0)
         self.e = np.empty(0)
         self.c = np.empty(0)
+        self._margin_n = -1
 
     def buffers(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         if n != self._n:
@@ -81,6 +102,14 @@ class CBFWorkspace:
             self.e = np.empty(n)
             self.c = np.empty(n)
         return self.chains, self.s, self.e, self.c
+
+    def margin_buffers(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(base (3, n), lf (n), r (n), t (n))``, only for a chain with margins."""
+        if n != self._margin_n:
+            self._margin_n = n
+            self.base, self.lf = np.empty((3, n)), np.empty(n)
+            self.r, self.t = np.empty(n), np.empty(n)
+        return self.base, self.lf, self.r, self.t
 
 
 def _empty_value(obstacles: ObstacleSet) -> CompositeCBFValue:
@@ -167,6 +196,10 @@ def composite_cbf(
     )
     K = np.array(((-2.0 * xr0, -2.0 * xr1, -2.0 * xr2, 1.0, nu0_c), k_nu1, k_nu2))
     np.matmul(K, obs.augmented_rows, out=chains)
+    lf_extra = None
+    if params.delta_v > 0.0 or params.delta_a > 0.0:
+        lf_extra = _add_margins(chains, obs, ws, (xr0, xr1, xr2), (v0, v1, v2), (a0, a1, a2),
+                                (xx, xv, xa), params)  # fmt: skip
     nu0_min, nu1_min, y_min = chains.min(axis=1).tolist()
     y = chains[2]  # nu2 / gamma
     np.tanh(y, out=s)
@@ -192,6 +225,8 @@ def composite_cbf(
     lf_h = (
         k_lf[0] * w_xi0 + k_lf[1] * w_xi1 + k_lf[2] * w_xi2 + k_lf[3] * w_xi_sq + k_lf[4] * w_total
     )
+    if lf_extra is not None:
+        lf_h += float(lf_extra @ e) * inv_total
     # sum_i w_i d_i = W (x - c) - sum_i w_i xi_i, expressed in the body frame.
     sd0 = w_total * xr0 - w_xi0
     sd1 = w_total * xr1 - w_xi1
@@ -221,6 +256,54 @@ def composite_cbf(
     )
 
 
+def _add_margins(chains, obs, ws, xr, v, a, dots, params) -> np.ndarray:
+    """The chain's change for obstacles approaching at delta_v, delta_a (module docstring):
+    added in place to nu1 and nu2 / gamma; returns each obstacle's change of Lf nu2.
+
+    With ``r = |d|`` and the paper's ``d.v, d.a``: d(d.v) = -dv r, d|v|^2 = -2 dv d.v / r +
+    dv^2, d(d.a) = -da r, d(v.a) = -(da d.v + dv d.a) / r + dv da, pushed through (14).
+    """
+    (xr0, xr1, xr2), (v0, v1, v2), (a0, a1, a2), (xx, xv, xa) = xr, v, a, dots
+    dv_m, da_m, p0, p1 = params.delta_v, params.delta_a, params.p0, params.p1
+    base, lf, r, t = ws.margin_buffers(obs.count)
+    K = np.array(
+        (
+            (-2.0 * xr0, -2.0 * xr1, -2.0 * xr2, 1.0, xx),
+            (-v0, -v1, -v2, 0.0, xv),
+            (-a0, -a1, -a2, 0.0, xa),
+        )
+    )
+    np.matmul(K, obs.augmented_rows, out=base)
+    dd, dv, da = base  # |d|^2, d.v, d.a per obstacle
+    np.sqrt(dd, out=r)
+    np.maximum(r, 1e-9, out=r)
+    np.divide(dv, r, out=dv)  # d.v / r
+    np.divide(da, r, out=da)  # d.a / r
+    # Changes: t <- d|v|^2, dd <- d(d.v) (r kept), dv <- d(v.a), da <- d(d.a).
+    np.multiply(dv, -2.0 * dv_m, out=t)
+    t += dv_m * dv_m
+    np.multiply(dv, -da_m, out=dv)
+    dv -= dv_m * da
+    dv += dv_m * da_m
+    np.multiply(r, -dv_m, out=dd)
+    np.multiply(r, -da_m, out=da)
+    d_vv, d_dv, d_va, d_da = t, dd, dv, da
+    # nu1 = 2 d.v - p0 nu0: d_nu1 = 2 d(d.v). nu2 = 2|v|^2 + 2 d.a - 2 p0 d.v - p1 nu1.
+    # Lf nu2 = 6 v.a - 2 p0 (|v|^2 + d.a) - p1 (2|v|^2 + 2 d.a - 2 p0 d.v).
+    chains[1] += 2.0 * d_dv
+    np.multiply(d_vv, 2.0, out=r)  # r <- 2 d|v|^2 + 2 d(d.a) - 2 p0 d(d.v)
+    r += 2.0 * d_da
+    r -= (2.0 * p0) * d_dv
+    np.multiply(d_va, 6.0, out=lf)
+    lf -= (2.0 * p0) * d_vv
+    lf -= (2.0 * p0) * d_da
+    lf -= p1 * r
+    r -= (2.0 * p1) * d_dv  # - p1 d_nu1
+    r *= 1.0 / params.gamma
+    chains[2] += r
+    return lf
+
+
 @dataclass(frozen=True)
 class NuChain:
     """Per-obstacle chain (13)-(14) and the Lie derivatives of nu2, computed directly."""
@@ -239,16 +322,22 @@ def nu_chain(
     T: float,
     points_ned: np.ndarray,
     params: CBFParams,
+    directions: np.ndarray | None = None,
 ) -> NuChain:
-    """Eqs. (13)-(14) obstacle by obstacle from ``d_i = x - x_i`` (the plain, slow reference)."""
+    """Eqs. (13)-(14) obstacle by obstacle from ``d_i = x - x_i`` (the plain, slow reference),
+    with each obstacle's relative velocity and acceleration written out as vectors; the
+    obstacles approach along ``directions`` (unit rows; default ``d_i / |d_i|``)."""
     m, g, p0, p1 = params.mass, params.g, params.p0, params.p1
     a = np.array([0.0, 0.0, g]) - (T / m) * R[:, 2]
     d = x[None, :] - np.asarray(points_ned, dtype=np.float64)
+    n = d / np.linalg.norm(d, axis=1, keepdims=True) if directions is None else directions
+    v_rel = v[None, :] - params.delta_v * n
+    a_rel = a[None, :] - params.delta_a * n
     dd = np.einsum("ij,ij->i", d, d)
-    dv = d @ v
-    da = d @ a
-    vv = float(v @ v)
-    va = float(v @ a)
+    dv = np.einsum("ij,ij->i", d, v_rel)
+    da = np.einsum("ij,ij->i", d, a_rel)
+    vv = np.einsum("ij,ij->i", v_rel, v_rel)
+    va = np.einsum("ij,ij->i", v_rel, a_rel)
     nu0 = dd - params.eps**2
     nu1 = 2.0 * dv - p0 * nu0
     nu2 = 2.0 * vv + 2.0 * da - 2.0 * p0 * dv - p1 * nu1

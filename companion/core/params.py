@@ -27,6 +27,12 @@ def _finite(name: str, value: float) -> None:
         raise ParameterError(name, value, "must be a finite number")
 
 
+def _non_negative(name: str, value: float) -> None:
+    _finite(name, value)
+    if value < 0.0:
+        raise ParameterError(name, value, "must be >= 0")
+
+
 def _positive(name: str, value: float) -> None:
     _finite(name, value)
     if value <= 0.0:
@@ -52,6 +58,9 @@ class CBFParams:
 
     mass [kg], g [m/s^2], eps [m] (safety radius of (11)/(13)), p0, p1 < 0 (poles of (14)),
     gamma > 0 (tanh saturation of (15)), kappa > 0 (softmin sharpness of (15)).
+    delta_v >= 0 [m/s], delta_a >= 0 [m/s^2]: how fast every obstacle may appear to approach
+    and accelerate towards the vehicle (estimate drift, model error; ``core/cbf.py``); 0 is
+    the paper's static obstacles.
     """
 
     mass: float = 2.58
@@ -61,6 +70,8 @@ class CBFParams:
     p1: float = -2.0
     gamma: float = 40.0
     kappa: float = 20.0
+    delta_v: float = 0.0
+    delta_a: float = 0.0
 
     def __post_init__(self) -> None:
         _positive("mass", self.mass)
@@ -70,6 +81,8 @@ class CBFParams:
         _negative("p1", self.p1)
         _positive("gamma", self.gamma)
         _positive("kappa", self.kappa)
+        _non_negative("delta_v", self.delta_v)
+        _non_negative("delta_a", self.delta_a)
 
 
 @dataclass(frozen=True)

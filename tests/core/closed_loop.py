@@ -35,7 +35,11 @@ def fly(
     gains: ControllerGains | None = None,
     control_dt_s: float = 0.01,
     substeps: int = 10,
+    velocity_error_ned: np.ndarray | None = None,
 ) -> LoopOutcome:
+    """``velocity_error_ned``: what the controller and filter see is the true velocity plus
+    this (the relative geometry stays true, as with a map re-registered on a drifting
+    estimate: obstacles then appear to move at the estimate's error)."""
     cbf = cbf or CBFParams()
     filter_params = filter_params or FilterParams()
     gains = gains or ControllerGains()
@@ -47,9 +51,13 @@ def fly(
     min_h1 = np.inf
     interventions = 0
     h = control_dt_s / substeps
+    error = np.zeros(3) if velocity_error_ned is None else np.asarray(velocity_error_ned, float)
     for _ in range(round(duration_s / control_dt_s)):
-        u_ref = reference_control(state, reference, gains, cbf.mass, cbf.g).u_ref
-        result = safety.step(state, u_ref, obstacles, control_dt_s)
+        seen = VehicleState(
+            state.position_ned, state.velocity_ned + error, state.R_body_to_ned, state.thrust_n
+        )
+        u_ref = reference_control(seen, reference, gains, cbf.mass, cbf.g).u_ref
+        result = safety.step(seen, u_ref, obstacles, control_dt_s)
         min_h1 = min(min_h1, result.h1)
         u = result.u_safe if with_filter else u_ref
         interventions += int(result.qp_cost > 0.0)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.special import logsumexp
 
 from companion.core.cbf import composite_cbf, nu_chain
 from companion.core.model import VehicleState, propagate
@@ -121,3 +124,59 @@ def test_each_nu_follows_its_chain_definition(state, u, obstacles):
         tolerance = 1e-6 * np.maximum(np.abs(expected[j]), scales[j]) + floor
         assert np.all(np.abs(numeric - expected[j]) <= tolerance), f"nu{j}"
     assert np.all(chain.Lg_nu2[:, 2] == 0.0)
+
+
+def _moving(points, directions, delta_v, delta_a, t):
+    """Obstacles approaching along fixed directions: x_i + delta_v n_i t + delta_a n_i t^2 / 2."""
+    return points + directions * (delta_v * t + 0.5 * delta_a * t * t)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    state=states(),
+    u=u_input,
+    offsets=near_obstacle_offsets(max_n=30),
+    delta_v=st.sampled_from([0.1, 0.5, 2.0]),
+    delta_a=st.sampled_from([0.0, 0.4, 3.0]),
+)
+def test_the_margins_chain_is_the_chain_of_obstacles_that_approach(
+    state, u, offsets, delta_v, delta_a
+):
+    """With margins, (14) holds along the relative motion: each obstacle moving towards the
+    vehicle along its direction at t = 0 at delta_v, accelerating at delta_a; and h1's Lie
+    derivatives (the fast path) match the finite difference of that motion."""
+    p = CBFParams(delta_v=delta_v, delta_a=delta_a)
+    points = state.position_ned + offsets
+    d0 = state.position_ned - points
+    n0 = d0 / np.linalg.norm(d0, axis=1, keepdims=True)
+
+    def chain_at(t: float):
+        # At t the obstacles' velocity towards the vehicle is delta_v + delta_a t.
+        s = propagate(state, u, t, p.mass, p.g)
+        p_t = replace(p, delta_v=delta_v + delta_a * t)
+        return nu_chain(*state_args(s), _moving(points, n0, delta_v, delta_a, t), p_t, n0)
+
+    def h1_at(t: float) -> float:
+        c = chain_at(t)
+        return float(-(p.gamma / p.kappa) * logsumexp(-p.kappa * np.tanh(c.nu2 / p.gamma)))
+
+    def derivative(fn):
+        central = lambda h: (fn(h) - fn(-h)) / (2.0 * h)  # noqa: E731
+        return (4.0 * central(FD_STEP / 2.0) - central(FD_STEP)) / 3.0
+
+    chain = chain_at(0.0)
+    expected = (
+        chain.nu1 + p.p0 * chain.nu0,
+        chain.nu2 + p.p1 * chain.nu1,
+        chain.Lf_nu2 + chain.Lg_nu2 @ u,
+    )
+    for j in range(3):
+        numeric = derivative(lambda t, j=j: (chain_at(t).nu0, chain_at(t).nu1, chain_at(t).nu2)[j])
+        value = (chain.nu0, chain.nu1, chain.nu2)[j]
+        floor = 64.0 * np.finfo(float).eps * np.maximum(np.abs(value), 1.0) / FD_STEP
+        tolerance = 1e-6 * np.maximum(np.abs(expected[j]), np.abs(value)) + floor + 1e-7
+        assert np.all(np.abs(numeric - expected[j]) <= tolerance), f"nu{j}"
+    value = composite_cbf(*state_args(state), points, p)
+    analytic = value.Lf_h + float(value.Lg_h @ u)
+    scale = abs(value.Lf_h) + float(np.abs(value.Lg_h * u).sum())
+    assert_derivative(derivative(h1_at), analytic, scale, roundoff_floor(value.h))

@@ -182,3 +182,41 @@ def test_public_entry_point_accepts_plain_sequences():
     )
     assert (a.h, a.Lf_h) == (b.h, b.Lf_h)
     np.testing.assert_array_equal(a.Lg_h, b.Lg_h)
+
+
+@settings(max_examples=120, deadline=None)
+@given(
+    state=states(),
+    points=obstacle_arrays(max_n=300),
+    delta_v=st.sampled_from([0.0, 0.05, 0.3, 2.0]),
+    delta_a=st.sampled_from([0.0, 0.1, 0.5, 3.0]),
+)
+def test_matches_the_reference_with_approaching_obstacles(state, points, delta_v, delta_a):
+    """The margins' terms (relative velocity and acceleration per obstacle) against the
+    reference, which writes v - delta_v n_i and a - delta_a n_i out as vectors."""
+    params = CBFParams(delta_v=delta_v, delta_a=delta_a)
+    value = evaluate(state, points, params)
+    h, lf, lg, chain = reference(state, points, params)
+    assert value.h == pytest.approx(h, rel=1e-12, abs=1e-11)
+    assert abs(value.Lf_h - lf) <= 1e-9 * max(abs(lf), 1e-6 * np.abs(chain.Lf_nu2).max())
+    assert np.abs(value.Lg_h - lg).max() <= 1e-9 * max(
+        np.abs(lg).max(), 1e-6 * np.abs(chain.Lg_nu2).max()
+    )
+    assert value.nu0_min == pytest.approx(chain.nu0.min(), rel=1e-10, abs=1e-9)
+    assert value.nu1_min == pytest.approx(chain.nu1.min(), rel=1e-10, abs=1e-8)
+    assert value.nu2_min == pytest.approx(chain.nu2.min(), rel=1e-10, abs=1e-8)
+
+
+@pytest.mark.parametrize("delta_v", [0.1, 0.3, 1.0])
+def test_at_rest_nu1_keeps_the_distance_a_surface_approaching_at_delta_v_needs(delta_v):
+    """nu1 >= 0 at rest: |d|^2 - eps^2 >= 2 delta_v |d| / (-p0) (0.61 m at 0.3 m/s)."""
+    params = CBFParams(delta_v=delta_v)
+    k = 2.0 * delta_v / -params.p0
+    boundary = (k + math.sqrt(k * k + 4.0 * params.eps**2)) / 2.0
+    hover = VehicleState(np.zeros(3), np.zeros(3), np.eye(3), params.mass * params.g)
+    for distance, sign in ((boundary - 1e-3, -1.0), (boundary + 1e-3, 1.0)):
+        value = evaluate(hover, np.array([[distance, 0.0, 0.0]]), params)
+        assert math.copysign(1.0, value.nu1_min) == sign
+    assert boundary > params.eps
+    if delta_v == 0.3:
+        assert boundary == pytest.approx(0.61, abs=0.005)

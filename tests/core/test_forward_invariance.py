@@ -80,3 +80,22 @@ def test_dead_end_ends_in_a_hover_in_front_of_the_wall():
     assert outcome.min_nu0 >= 0.0
     assert np.linalg.norm(outcome.final_state.velocity_ned) < 0.2
     assert outcome.final_state.position_ned[0] < START_DISTANCE_M - CBF.eps
+
+
+@pytest.mark.parametrize("name", ["wall", "floor"])
+def test_an_estimate_slow_by_delta_v_keeps_eps_only_with_the_speed_margin(name):
+    """The estimate believes the vehicle approaches 0.5 m/s slower than it does (PX4's EKF
+    on SIH was 0.2-0.9 m/s off for seconds): the paper's chain flies inside eps, the chain
+    with ``delta_v`` = 0.5 m/s (core/cbf.py) keeps it."""
+    points, start, velocity = scenario(name, 2.0)
+    direction = np.array(velocity) / np.linalg.norm(velocity)
+    reference = Reference(velocity_ned=np.array(velocity, float))
+    error = -0.5 * direction
+
+    def run(cbf: CBFParams):
+        return fly(points, start, reference, 8.0, True, cbf=cbf, velocity_error_ned=error)
+
+    assert run(CBFParams()).min_distance_m < CBF.eps - 0.02
+    margin = run(CBFParams(delta_v=0.5))
+    assert margin.min_nu0 >= 0.0, f"distance {margin.min_distance_m:.3f} m < eps"
+    assert margin.final_state.position_ned @ direction > -START_DISTANCE_M + 1.0  # it flew
