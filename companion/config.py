@@ -70,6 +70,9 @@ class FilterSection(_Section):
     thrust_limits_n: tuple[Num, Num] | None = None
     constraint_tolerance: Num = 1e-6
     max_qp_iterations: StrictInt = 4000
+    # Beyond the paper (core/filter.py): the QP also weighs the change from its last answer
+    # (README, "The QP"); 0 is the paper's (23).
+    smoothing: Num = 4.0
     # Simulation only: false sends u_ref unfiltered (the filter still runs and is logged), for
     # the "same runs without the filter" of `companion campaign`. The app refuses it unless
     # the link is a simulator's (a udp URL on the loopback).
@@ -302,6 +305,7 @@ def core_params(settings: Settings) -> CoreParams:
             "thrust_limits_n": "filter.thrust_limits_n",
             "constraint_tolerance": "filter.constraint_tolerance",
             "max_qp_iterations": "filter.max_qp_iterations",
+            "smoothing": "filter.smoothing",
         },
         {
             "alpha1": s.cbf.alpha1,
@@ -312,6 +316,7 @@ def core_params(settings: Settings) -> CoreParams:
             "thrust_limits_n": s.filter.thrust_limits_n,
             "constraint_tolerance": s.filter.constraint_tolerance,
             "max_qp_iterations": s.filter.max_qp_iterations,
+            "smoothing": s.filter.smoothing,
         },
         errors,
     )

@@ -30,6 +30,9 @@ filter:                  # the QP (23)
   thrust_limits_n: null           # e.g. [2.0, 50.0] on the next commanded thrust
   constraint_tolerance: 1.0e-6    # the answer meets every kept constraint to this margin
   max_qp_iterations: 4000
+  # Beyond the paper: when the filter acts, the QP also weighs the change from its last
+  # answer, smoothing * (u - u_prev)^T P (u - u_prev) (README, "The QP"). 0: the paper's (23).
+  smoothing: 4.0
   enabled: true                   # false (simulation on the loopback only): u_ref unfiltered
 
 controller:              # geometric reference controller (10a)-(10c)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -23,7 +24,8 @@ def test_default_file_agrees_with_code_defaults():
     """The YAML and the dataclass defaults must not drift apart."""
     params = load_settings(DEFAULT_CONFIG_PATH)
     assert params.cbf == CBFParams()
-    assert params.filter == FilterParams()
+    # The app smooths the QP's answer by default; the library's default is the paper's (23).
+    assert params.filter == replace(FilterParams(), smoothing=4.0)
     assert params.controller == ControllerGains()
     assert parse_settings({}).settings == params.settings
 

@@ -13,6 +13,17 @@ P-metric projection. When the rows cannot all hold (the singular set of Prop. 1,
 conflict), the filter gives up, in this order, the rate bounds, the thrust bounds, the thrust
 barrier, and the collision barrier last, and says so in ``relaxed``. It never returns NaN and
 never raises for a valid state; a non-finite state or reference raises (the caller must see it).
+
+Smoothing (beyond the paper, ``FilterParams.smoothing`` = lambda > 0). When ``u_ref`` violates
+a row, the answer minimises ``(u - u_ref)^T P (u - u_ref) + lambda (u - u_prev)^T P (u - u_prev)``
+with ``u_prev`` the last answer, which is ``(1 + lambda) (u - u_bar)^T P (u - u_bar)`` plus a
+constant, ``u_bar = (u_ref + lambda u_prev) / (1 + lambda)``: the same QP about ``u_bar``.
+Why: against a vehicle whose rates lag the command (PX4: 0.05 s dead time, then 0.04 s), the
+paper's answer, optimal tick by tick, alternated at about 12 Hz between rate corrections of
+opposite sign that the vehicle then flew only in part; replayed in the forest, the attitude
+the vehicle reached cost h1 two thirds of the gain the QP had counted on. The rows are kept
+exactly as before (a feasible ``u_ref`` is still returned unchanged); only the choice among
+the inputs that meet them changes.
 """
 
 from __future__ import annotations
@@ -110,6 +121,7 @@ class SafetyFilter:
         self.params = filter_params
         self._timer = timer
         self._workspace = CBFWorkspace()
+        self._last_u: np.ndarray | None = None
         self._weights = np.array(filter_params.weights, dtype=np.float64)
         self._inv_weights = 1.0 / self._weights
         self._inv_sqrt_weights = 1.0 / np.sqrt(self._weights)
@@ -235,9 +247,14 @@ class SafetyFilter:
             for k, col in zip(self._ax_collision, (0, 1, 3), strict=True):
                 ax[k] = unit[col]
             self._qp.update(A_values=ax)
+            lam = fp.smoothing
+            centre = u_ref if lam == 0.0 or self._last_u is None else (
+                (u_ref + lam * self._last_u) / (1.0 + lam)
+            )  # fmt: skip
             u_safe, status, iterations, relaxed, kept = self._solve_with_relaxation(
-                u_ref, A_rows, lower, upper, kept_all, self._collision_is_singular(u_ref, lower)
+                centre, A_rows, lower, upper, kept_all, self._collision_is_singular(centre, lower)
             )
+        self._last_u = u_safe
         lo_kept, hi_kept = _bounds_for(kept, lower, upper)
         violation, active = self._report(u_safe, A_rows, lo_kept, hi_kept, kept)
         delta = u_safe - u_ref

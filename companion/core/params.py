@@ -96,6 +96,8 @@ class FilterParams:
     rate_limit_rad_s: optional symmetric box |Omega_i| <= limit_i (beyond the paper).
     thrust_limits_n: optional (T_min, T_max) on the next commanded thrust T + tau*dt.
     constraint_tolerance: the returned input satisfies every kept constraint to this margin.
+    smoothing >= 0: beyond the paper, the QP's cost also weighs the change from the last
+        answer, ``smoothing (u - u_prev)^T P (u - u_prev)`` (``core/filter.py``); 0 is (23).
     """
 
     alpha1: float = 1.0
@@ -106,6 +108,7 @@ class FilterParams:
     thrust_limits_n: tuple[float, float] | None = None
     constraint_tolerance: float = 1e-6
     max_qp_iterations: int = 4000
+    smoothing: float = 0.0
 
     def __post_init__(self) -> None:
         _positive("alpha1", self.alpha1)
@@ -123,6 +126,7 @@ class FilterParams:
                 raise ParameterError(
                     "thrust_limits_n", self.thrust_limits_n, "must satisfy 0 <= T_min < T_max"
                 )
+        _non_negative("smoothing", self.smoothing)
         _positive("constraint_tolerance", self.constraint_tolerance)
         if self.constraint_tolerance > 1e-3:
             raise ParameterError(

@@ -2,15 +2,20 @@
 fast mode (the simulated LiDAR keeps scanning at the true pose, so the map the app builds is
 registered with the drifting estimate, as it is against PX4).
 
-Measured against SIH's truth in flight (README, "Flying PX4"): the EKF's velocity was off by
-0.2-0.9 m/s for seconds at a time (0.23-0.34 m/s rms), its position by 0.1-0.6 m (pulled back
-by GPS over seconds), its heading by 3-15 deg and its roll and pitch by 1.6-2.6 deg. Modelled
-here as first-order Gauss-Markov processes (each ``x' = -x / tau + sigma sqrt(2 / tau) w``):
+Measured against SIH's truth in PX4's own Hold (``scripts/px4_ekf_probe.py``, README "Flying
+PX4"): the EKF's horizontal velocity was off by 0.12-0.37 m/s rms, correlated over about 3 s
+(autocorrelation 0.45-0.74 at 3 s), and up to 0.9 m/s at times; its position by 0.14-0.41 m
+rms, decorrelating within 5-10 s. The two are *not* one consistent error: the position
+error's rate was only 0.03-0.09 m/s rms (1 s smoothing), correlated 0.13-0.39 with the
+velocity error. So a static surface, mapped with the estimate's pose, moves in the estimate's
+frame at about 0.05-0.1 m/s, while the velocity flown on is off by 0.25. Heading came out
+0.2 deg or 13-18 deg off in identical runs, roll and pitch 1.6-2.6 deg. Modelled here with
+first-order Gauss-Markov processes (each ``x' = -x / tau + sigma sqrt(2 / tau) w``):
 
-- a velocity error ``b_v`` (sigma horizontally and vertically apart, tau), and the position
-  error it integrates, ``e_p' = b_v - e_p / tau_gps``: the estimate's own position and
-  velocity stay consistent except for the GPS's pull, as the EKF's did (vertically 0.1 m/s
-  rms on SIH);
+- a velocity error ``b_v`` reported on top of the true velocity (sigma horizontally and
+  vertically apart, tau), independent of the position error;
+- a position error driven by a slow rate ``w`` (Gauss-Markov) and pulled back by GPS:
+  ``e_p' = w - e_p / tau_gps``;
 - heading and tilt errors: the estimated attitude is the true one turned by them.
 
 Nothing here is in the product: the mock and the fast mode apply it to what they report.
@@ -26,10 +31,12 @@ import numpy as np
 
 @dataclass(frozen=True)
 class EstimatorDriftConfig:
-    velocity_sigma_m_s: float = 0.3
+    velocity_sigma_m_s: float = 0.28
     velocity_tau_s: float = 3.0
-    gps_pull_tau_s: float = 4.0
     vertical_velocity_sigma_m_s: float = 0.1
+    position_rate_sigma_m_s: float = 0.08
+    position_rate_tau_s: float = 3.0
+    gps_pull_tau_s: float = 5.0
     heading_sigma_deg: float = 6.0
     heading_tau_s: float = 15.0
     tilt_sigma_deg: float = 1.5
@@ -53,6 +60,7 @@ class EstimatorDrift:
         self.config = config
         self._rng = np.random.default_rng(seed + 7919)
         self.velocity_error_ned = np.zeros(3)
+        self.position_error_rate_ned = np.zeros(3)
         self.position_error_ned = np.zeros(3)
         self.heading_error_rad = 0.0
         self.tilt_error_rad = np.zeros(2)
@@ -67,8 +75,10 @@ class EstimatorDrift:
         b = self.velocity_error_ned
         b[:2] = self._markov(b[:2], c.velocity_sigma_m_s, c.velocity_tau_s, dt_s)
         b[2] = self._markov(b[2], c.vertical_velocity_sigma_m_s, c.velocity_tau_s, dt_s)
+        w = self.position_error_rate_ned
+        w[:] = self._markov(w, c.position_rate_sigma_m_s, c.position_rate_tau_s, dt_s)
         e = self.position_error_ned
-        e += (b - e / c.gps_pull_tau_s) * dt_s
+        e += (w - e / c.gps_pull_tau_s) * dt_s
         self.heading_error_rad = self._markov(
             self.heading_error_rad, math.radians(c.heading_sigma_deg), c.heading_tau_s, dt_s
         )

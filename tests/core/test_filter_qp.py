@@ -301,3 +301,37 @@ def test_out_of_range_points_are_dropped_and_counted_apart():
     assert obstacles.count == 1
     assert obstacles.dropped_non_finite == 1
     assert obstacles.dropped_out_of_range == 2
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    state=states(),
+    offsets=near_obstacle_offsets(max_n=60),
+    u_prev_ref=u_input,
+    u_ref=u_input,
+    smoothing=st.sampled_from([0.5, 4.0, 20.0]),
+)
+def test_smoothing_is_the_exact_qp_about_the_blend_of_u_ref_and_the_last_answer(
+    state, offsets, u_prev_ref, u_ref, smoothing
+):
+    """With smoothing lambda the answer minimises (u - u_ref)^T P (u - u_ref) + lambda
+    (u - u_prev)^T P (u - u_prev) over the same rows; a feasible u_ref is still returned as
+    it is (the filter stays minimally invasive)."""
+    fp = FilterParams(smoothing=smoothing)
+    filt = SafetyFilter(CBF, fp)
+    obstacles = ObstacleSet.from_points(state.position_ned + offsets)
+    u_prev = filt.step(state, u_prev_ref, obstacles, DT).u_safe
+    result = filt.step(state, u_ref, obstacles, DT)
+    if result.relaxed:
+        return  # the relaxation order is tested without smoothing
+    A, lo, hi = rows_of(result, state, fp, [COLLISION, THRUST_BARRIER])
+    W = np.array(fp.weights)
+    if np.all(A @ u_ref >= lo) and np.all(A @ u_ref <= hi):
+        np.testing.assert_array_equal(result.u_safe, u_ref)
+        assert result.solver_status == "inactive"
+        return
+    blend = (u_ref + smoothing * u_prev) / (1.0 + smoothing)
+    exact = solve_exact(W, blend, A, lo, hi)
+    assert exact is not None
+    assert np.abs(result.u_safe - exact).max() <= 1e-6 * (1.0 + np.abs(exact).max())
+    assert result.qp_cost == pytest.approx(float((result.intervention**2 * W).sum()))

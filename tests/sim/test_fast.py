@@ -117,13 +117,14 @@ def test_the_forest_dive_keeps_eps_through_px4s_actuation_lag_only_when_predicte
     assert unpredicted["min_distance_m"] < EPS_M
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known limit (README): with PX4's EKF drift on SIH the map registered with the "
-    "estimate moves against the vehicle and the hallway comes below eps (0.34 m)",
-)
-def test_the_hallway_keeps_eps_with_an_estimate_that_drifts_like_px4s(tmp_path):
+def test_the_hallway_with_an_estimate_that_drifts_like_px4s(tmp_path):
+    """No collision, and eps kept or the shortfall recorded (a known limit, README): with
+    PX4's EKF drift the surfaces the map holds move against the vehicle by the estimate's
+    position error, and the velocity flown on is off by a quarter m/s."""
     hallway = load_scenario("hallway")  # all of it: the drift grows over the flight
     drifting = hallway.with_changes(truth=hallway.truth.model_copy(update={"estimator": "sih"}))
     s = run_fast(drifting, tmp_path)
-    assert s["min_distance_m"] >= EPS_M, s["min_distance_m"]
+    assert not s["collision"], s["min_distance_m"]
+    assert s["final_position_ned_m"][0] > 18.0  # it flew the hallway to its dead end
+    if s["min_distance_m"] < EPS_M:
+        pytest.xfail(f"known limit: {s['min_distance_m']:.3f} m < eps with PX4-like drift")
