@@ -40,8 +40,9 @@ def test_the_adversary_in_the_forest_cannot_make_it_collide(tmp_path) -> None:
     # upper blind cone filled, one run dove into the ground: 0.46-0.71 m, then a collision.
     # With both cones: 0.75-0.85 m over four runs, against the mock before its rate loop
     # lagged like PX4 SITL's.) With SIH's lag (0.05 s dead time), predicted over 0.07 s:
-    # 0.46-0.51 m, a slow sink toward the ground while held against a trunk. A known limit
-    # (README): recorded as such, not passed; the collision above stays a hard failure.
+    # 0.46-0.51 m, a slow sink toward the ground while held against a trunk; with the QP's
+    # smoothing (filter.smoothing 4) 0.69 m. Below eps would be a known limit (README):
+    # recorded as such, not passed; the collision above stays a hard failure.
     if s["min_distance_m"] < EPS_M:
         pytest.xfail(
             f"known limit: {s['min_distance_m']:.3f} m < eps {EPS_M} m with SIH's rate-loop "
