@@ -256,12 +256,26 @@ def composite_cbf(
     )
 
 
-def _add_margins(chains, obs, ws, xr, v, a, dots, params) -> np.ndarray:
+Vec3f = tuple[float, float, float]
+
+
+def _add_margins(
+    chains: np.ndarray,
+    obs: ObstacleSet,
+    ws: CBFWorkspace,
+    xr: Vec3f,
+    v: Vec3f,
+    a: Vec3f,
+    dots: Vec3f,
+    params: CBFParams,
+) -> np.ndarray:
     """The chain's change for obstacles approaching at delta_v, delta_a (module docstring):
     added in place to nu1 and nu2 / gamma; returns each obstacle's change of Lf nu2.
 
-    With ``r = |d|`` and the paper's ``d.v, d.a``: d(d.v) = -dv r, d|v|^2 = -2 dv d.v / r +
-    dv^2, d(d.a) = -da r, d(v.a) = -(da d.v + dv d.a) / r + dv da, pushed through (14).
+    ``xr`` is x - c, ``dots`` = (|xr|^2, xr.v, xr.a). With ``r = |d|`` and the paper's
+    ``d.v, d.a``: change of d.v = -delta_v r, of |v|^2 = -2 delta_v d.v / r + delta_v^2, of
+    d.a = -delta_a r, of v.a = -(delta_a d.v + delta_v d.a) / r + delta_v delta_a, pushed
+    through (14).
     """
     (xr0, xr1, xr2), (v0, v1, v2), (a0, a1, a2), (xx, xv, xa) = xr, v, a, dots
     dv_m, da_m, p0, p1 = params.delta_v, params.delta_a, params.p0, params.p1
