@@ -116,6 +116,9 @@ class Px4Section(_Section):
     # From a setpoint to the body's rates: PX4's rate loop and the motors as one dead time
     # (core/actuation_delay.py); the controller and the filter act on the state that far ahead.
     actuation_lag_s: Annotated[Num, Field(ge=0.0, le=0.5)] = 0.07
+    # Of that, the rate loop's first-order lag tau (the dead time is actuation_lag_s - tau/2):
+    # the prediction lags the rates from PX4's measured ones. 0: a pure dead time. 0.04: SIH.
+    rate_lag_s: Annotated[Num, Field(ge=0.0, le=1.0)] = 0.04
 
 
 class OperatorSection(_Section):
@@ -343,6 +346,12 @@ def core_params(settings: Settings) -> CoreParams:
             f"teleop.zenoh.key {s.teleop.zenoh.key!r}: give the ground station's own key "
             "(e.g. companion/teleop/ground): no wildcards, and a parent under which any "
             "other key is ignored and counted"
+        )
+    if s.px4.rate_lag_s > 2.0 * s.px4.actuation_lag_s:
+        errors.append(
+            f"px4.rate_lag_s = {s.px4.rate_lag_s!r}: must be <= 2 x px4.actuation_lag_s "
+            f"({2.0 * s.px4.actuation_lag_s:g} s): the dead time is actuation_lag_s - "
+            "rate_lag_s / 2 (companion actuation-lag ULOG measures both)"
         )
     if errors or cbf is None or filt is None or gains is None:
         raise ConfigError("\n".join(errors))

@@ -71,6 +71,9 @@ px4:
                                   # paper's model). 0.07: PX4 SITL's SIH, measured. A vehicle
                                   # with a faster rate loop must set its own, smaller value:
                                   # `companion actuation-lag ULOG` (README, "Actuation lag")
+  rate_lag_s: 0.04                # of that, the rate loop's first-order lag (dead time =
+                                  # actuation_lag_s - rate_lag_s / 2): the prediction lags
+                                  # the body's rates from PX4's measured ones. 0.04: SIH.
 
 operator:                         # local JSON-over-UDP channel: engage, velocity commands
   bind_address: 127.0.0.1

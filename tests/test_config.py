@@ -51,6 +51,7 @@ def test_default_file_agrees_with_code_defaults():
             "cbf.obstacle_speed_margin_m_s",
             "-0.3",
         ),
+        ({"px4": {"actuation_lag_s": 0.03, "rate_lag_s": 0.08}}, "px4.rate_lag_s", "0.08"),
         (
             {"cbf": {"obstacle_accel_margin_m_s2": float("inf")}},
             "cbf.obstacle_accel_margin_m_s2",

@@ -99,8 +99,19 @@ def fit_axis(
 
 def recommend(fits: list[AxisFit]) -> float | None:
     """``px4.actuation_lag_s`` from roll and pitch; None if neither was excited."""
+    axis = _slowest_tilt_axis(fits)
+    return None if axis is None else axis.actuation_lag_s
+
+
+def recommend_rate_lag(fits: list[AxisFit]) -> float | None:
+    """``px4.rate_lag_s``: the first-order lag of the axis ``recommend`` took."""
+    axis = _slowest_tilt_axis(fits)
+    return None if axis is None else axis.lag_s
+
+
+def _slowest_tilt_axis(fits: list[AxisFit]) -> AxisFit | None:
     tilt = [f for f in fits if f.axis in ("roll", "pitch") and f.excited]
-    return max(f.actuation_lag_s for f in tilt) if tilt else None
+    return max(tilt, key=lambda f: f.actuation_lag_s) if tilt else None
 
 
 def report(fits: list[AxisFit], source: str) -> tuple[str, dict]:
@@ -117,14 +128,15 @@ def report(fits: list[AxisFit], source: str) -> tuple[str, dict]:
             f"{f.actuation_lag_s:>13.3f} | {f.fit_rms_rad_s:>13.3f} | "
             f"{f.setpoint_rms_rad_s:>12.3f}{note}"
         )
-    lag = recommend(fits)
+    lag, rate_lag = recommend(fits), recommend_rate_lag(fits)
     lines.append(
         "no recommendation: roll and pitch barely moved (fly a few seconds of stick input)"
         if lag is None
-        else f"recommended px4.actuation_lag_s: {lag:.3f}"
+        else f"recommended px4.actuation_lag_s: {lag:.3f}, px4.rate_lag_s: {rate_lag:.3f}"
     )
     return "\n".join(lines), {
         "source": source,
         "axes": [asdict(f) | {"actuation_lag_s": f.actuation_lag_s} for f in fits],
         "actuation_lag_s": lag,
+        "rate_lag_s": rate_lag,
     }

@@ -134,7 +134,7 @@ class CompanionApp:
             s.px4.odometry_timeout_s, 1.0 / s.px4.odometry_rate_hz, params.cbf.mass, params.cbf.g
         )
         self.disturbance = HorizontalDisturbance()
-        self.in_flight = CommandsInFlight(s.px4.actuation_lag_s)
+        self.in_flight = CommandsInFlight(s.px4.actuation_lag_s, s.px4.rate_lag_s)
         self._last_command_s: float | None = None
         self._az_filtered = 0.0
         self._wake: OdometryWake | None = None
@@ -615,9 +615,11 @@ class CompanionApp:
             tracked.position_ned, tracked.velocity_ned, R, self.thrust.thrust_estimate_n
         )
         # What this tick decides acts once the commands already in flight have.
+        odo = self.link.odometry
         state = self.in_flight.predict(
-            now_state, now, params.cbf.mass, params.cbf.g, self.disturbance.estimate_ned
-        )
+            now_state, now, params.cbf.mass, params.cbf.g, self.disturbance.estimate_ned,
+            None if odo is None else odo.rates_frd_rad_s,
+        )  # fmt: skip
         # No fresh perception: ignore the operator and brake to a hover until clouds return.
         perception_ok = self._perception_fresh(now)
         command = self.teleop.command(now, yaw_of(R)) if in_control and perception_ok else None

@@ -24,6 +24,18 @@ runs every tick). The reference controller and the QP then work on ``X(t + L)``:
 (16) and (19) hold for the delayed system exactly as they do for (9) when the dead time is
 ``L``, and approximately when part of it is a first-order lag. ``L = 0`` is the paper's
 model unchanged.
+
+The rate loop's lag (``rate_lag_s`` = tau > 0). With a dead time ``d`` and then a first-order
+lag, ``L = d + tau / 2`` (what ``companion actuation-lag`` recommends), the body's rates are
+not the commands of ``L`` ago but their lagged response: ``w' = (u(t - d) - w) / tau`` from
+the rates PX4 measured (ODOMETRY's angular velocity), so over a hold ``h`` of a command ``u``
+the body turns by ``u h + (w - u) tau (1 - e^(-h / tau))`` and ``w`` relaxes to
+``u + (w - u) e^(-h / tau)``. Flown to ``t + L`` like this, the window needs the commands
+over ``[t - d, t + tau / 2)``; the last ``tau / 2`` of it is still to be decided and is taken as
+the newest command held. ``tau -> 0`` is the dead time above exactly. Why: with the rates
+taken as the commands, the prediction of the attitude was off by what the lag had not yet
+flown, most of all when the answers alternate; replayed in the forest, the attitude the
+vehicle reached cost h1 more than the QP's whole gain.
 """
 
 from __future__ import annotations
@@ -39,10 +51,17 @@ from .model import VehicleState
 class CommandsInFlight:
     """The commands sent in the last ``lag_s`` seconds, with the times they went out."""
 
-    def __init__(self, lag_s: float) -> None:
+    def __init__(self, lag_s: float, rate_lag_s: float = 0.0) -> None:
         if not 0.0 <= lag_s <= 0.5:
             raise ValueError(f"actuation lag must lie in [0, 0.5] s, got {lag_s}")
+        if not 0.0 <= rate_lag_s <= 2.0 * lag_s:
+            raise ValueError(
+                f"rate lag must lie in [0, 2 x actuation lag] = [0, {2.0 * lag_s:g}] s "
+                f"(the dead time is L - tau / 2 >= 0), got {rate_lag_s}"
+            )
         self.lag_s = lag_s
+        self.rate_lag_s = rate_lag_s
+        self.dead_time_s = lag_s - 0.5 * rate_lag_s
         self._sent: deque[tuple[float, tuple[float, ...]]] = deque()
 
     def clear(self) -> None:
@@ -61,13 +80,18 @@ class CommandsInFlight:
         mass: float,
         g: float,
         disturbance_ned: np.ndarray | None = None,
+        rates_frd_rad_s: np.ndarray | None = None,
     ) -> VehicleState:
         """``X(now + L)``: ``state`` (at ``now_s``) flown through the commands in flight,
         each over the part of its hold that lies in ``[now - L, now)``; with the acceleration
         disturbance the controller cancels (drag, wind: ``core/disturbance.py``) added to
-        (9b), or the prediction's velocity is off by ``d L`` (SIH's drag: 0.07 m/s at 1 m/s)."""
+        (9b), or the prediction's velocity is off by ``d L`` (SIH's drag: 0.07 m/s at 1 m/s).
+        With a rate lag, ``rates_frd_rad_s`` are the body's measured rates at ``now_s``
+        (None: taken as the command then acting)."""
         if not self._sent:
             return state
+        if self.rate_lag_s > 0.0:
+            return self._predict_lagged(state, now_s, mass, g, disturbance_ned, rates_frd_rad_s)
         start = now_s - self.lag_s
         # Forget what acted entirely before the window (keep the one holding at its start).
         while len(self._sent) > 1 and self._sent[1][0] <= start:
@@ -89,6 +113,53 @@ class CommandsInFlight:
             P = _times_exp(P, u[0] * h, u[1] * h, u[2] * h)
             T = T + u[3] * h
             a1 = _acceleration(R0, P, T / mass, g, d)
+            for k in range(3):
+                x[k] += h * v[k] + (h * h / 6.0) * (2.0 * a0[k] + a1[k])
+                v[k] += 0.5 * h * (a0[k] + a1[k])
+            a0 = a1
+        R = state.R_body_to_ned @ np.array(P)
+        return VehicleState(np.array(x), np.array(v), R, T)
+
+    def _predict_lagged(
+        self,
+        state: VehicleState,
+        now_s: float,
+        mass: float,
+        g: float,
+        disturbance_ned: np.ndarray | None,
+        rates: np.ndarray | None,
+    ) -> VehicleState:
+        """The same flight, the rates lagged (module docstring): holds of the commands sent
+        over ``[now - d, now)`` and the newest one held on to ``now + L - d``."""
+        d_s, tau = self.dead_time_s, self.rate_lag_s
+        start = now_s - d_s
+        while len(self._sent) > 1 and self._sent[1][0] <= start:
+            self._sent.popleft()
+        sent = list(self._sent)
+        holds = []  # (duration, u) in the order they drive the lag, from now on
+        for i, (at_s, u) in enumerate(sent):
+            until = sent[i + 1][0] if i + 1 < len(sent) else now_s
+            h = min(until, now_s) - max(at_s, start)
+            if h > 0.0:
+                holds.append((h, u))
+        covered = sum(h for h, _ in holds)
+        if self.lag_s - covered > 1e-12:
+            holds.append((self.lag_s - covered, sent[-1][1]))
+        w = list(holds[0][1][:3]) if rates is None else [float(r) for r in rates]
+        R0 = state.R_body_to_ned.tolist()
+        x, v = state.position_ned.tolist(), state.velocity_ned.tolist()
+        T = state.thrust_n
+        dist = (0.0, 0.0, 0.0) if disturbance_ned is None else tuple(map(float, disturbance_ned))
+        P = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        a0 = _acceleration(R0, P, T / mass, g, dist)
+        for h, u in holds:
+            decay = math.exp(-h / tau)
+            gain = tau * (1.0 - decay)
+            turn = [u[k] * h + (w[k] - u[k]) * gain for k in range(3)]
+            w = [u[k] + (w[k] - u[k]) * decay for k in range(3)]
+            P = _times_exp(P, *turn)
+            T = T + u[3] * h
+            a1 = _acceleration(R0, P, T / mass, g, dist)
             for k in range(3):
                 x[k] += h * v[k] + (h * h / 6.0) * (2.0 * a0[k] + a1[k])
                 v[k] += 0.5 * h * (a0[k] + a1[k])

@@ -46,6 +46,8 @@ def test_roll_and_pitch_decide_and_a_still_axis_does_not():
     assert "recommended px4.actuation_lag_s" in text
     assert "too little motion" in text
     assert data["actuation_lag_s"] == pytest.approx(roll.actuation_lag_s)
+    assert data["rate_lag_s"] == pytest.approx(roll.lag_s)
+    assert "px4.rate_lag_s" in text
     quiet = fit_axis("roll", sp_t, sp * 0.001, gyro_t, gyro * 0.001)
     assert recommend([quiet]) is None
 

@@ -110,3 +110,71 @@ def test_the_disturbance_the_controller_cancels_is_predicted_too():
     predicted = c.predict(hover, 0.1, P.mass, P.g, drag)
     np.testing.assert_allclose(predicted.velocity_ned, [1.0 - 0.07, 0.0, 0.0], atol=1e-9)
     np.testing.assert_allclose(predicted.position_ned, [0.07 - 0.5 * 0.07**2, 0, 0], atol=1e-9)
+
+
+def test_with_the_rate_lag_it_predicts_a_vehicle_with_a_dead_time_and_a_lag():
+    """Against the mock's physics: rates that follow the setpoints after 0.05 s of dead time
+    through a 0.04 s first-order lag (SIH's). From the body's rates now, the lagged prediction
+    (rate_lag_s 0.04, L = 0.05 + 0.04 / 2) is where the vehicle is one L later, and closer
+    than taking the rates as the commands of L ago."""
+    dead_s, tau_s, dt = 0.05, 0.04, 0.001
+    lag_s = dead_s + tau_s / 2
+    physics = VehiclePhysics(
+        VehicleConfig(rate_time_constant_s=tau_s, rate_delay_s=dead_s, motor_time_constant_s=dt)
+    )
+    physics.on_ground = False
+    physics.position_ned = np.array([0.0, 0.0, -5.0])
+    physics.velocity_ned = np.array([0.5, -0.3, 0.1])
+    throttle = physics.config.hover_throttle
+    physics.thrust_n = physics.thrust_of_throttle(throttle)
+    lagged, plain = CommandsInFlight(lag_s, tau_s), CommandsInFlight(lag_s)
+    rng = np.random.default_rng(5)
+    t, states_at = 0.0, {}
+    rates = np.zeros(3)
+    for tick in range(40):  # 10 ms ticks of alternating random body rates, thrust held
+        if tick <= 20:  # after "now" (tick 20) the newest command is held, as predicted
+            rates = rng.normal(0.0, 1.5, 3) * (-1) ** tick
+        for c in (lagged, plain):
+            c.sent(np.array([*rates, 0.0]), t)
+        for _ in range(10):
+            physics.step(dt, rates, throttle, True)
+            t += dt
+            states_at[round(t / dt)] = VehicleState(
+                physics.position_ned.copy(), physics.velocity_ned.copy(), physics.R.copy(),
+                physics.thrust_n,
+            )  # fmt: skip
+        if tick == 20:
+            now_s, now_state = t, states_at[round(t / dt)]
+            measured = physics.rates_frd.copy()
+            mass = physics.config.mass_kg
+            predicted = lagged.predict(now_state, now_s, mass, 9.81, None, measured)
+            as_commands = plain.predict(now_state, now_s, mass, 9.81)
+    later = states_at[round((now_s + lag_s) / dt)]
+
+    def angle(R):
+        return float(np.arccos(np.clip((np.trace(R.T @ later.R_body_to_ned) - 1) / 2, -1, 1)))
+
+    assert angle(predicted.R_body_to_ned) < 2e-3
+    assert angle(as_commands.R_body_to_ned) > 3.0 * angle(predicted.R_body_to_ned)
+    drag = physics.config.linear_drag_n_s_m / physics.config.mass_kg * 0.6 * lag_s  # not in (9)
+    np.testing.assert_allclose(predicted.velocity_ned, later.velocity_ned, atol=drag + 5e-3)
+    np.testing.assert_allclose(predicted.position_ned, later.position_ned, atol=1e-3)
+
+
+def test_a_vanishing_rate_lag_is_the_dead_time_model():
+    state = VehicleState(np.zeros(3), np.array([1.0, 0.2, 0.0]), np.eye(3), 24.0)
+    rng = np.random.default_rng(9)
+    a, b = CommandsInFlight(0.07), CommandsInFlight(0.07, 1e-7)
+    for k in range(20):
+        u = rng.normal(0.0, 1.0, 4)
+        a.sent(u, k * 0.01)
+        b.sent(u, k * 0.01)
+    pa, pb = a.predict(state, 0.2, P.mass, P.g), b.predict(state, 0.2, P.mass, P.g, None, None)
+    np.testing.assert_allclose(pb.R_body_to_ned, pa.R_body_to_ned, atol=1e-5)
+    np.testing.assert_allclose(pb.position_ned, pa.position_ned, atol=1e-6)
+
+
+@pytest.mark.parametrize("rate_lag_s", [-0.01, 0.2])
+def test_a_rate_lag_beyond_twice_the_actuation_lag_is_refused(rate_lag_s):
+    with pytest.raises(ValueError, match="rate lag"):
+        CommandsInFlight(0.07, rate_lag_s)

@@ -109,7 +109,9 @@ def test_the_forest_dive_keeps_eps_through_px4s_actuation_lag_only_when_predicte
     app = forest.app
     lagged = run_fast(forest, tmp_path / "lag")
     unpredicted = run_fast(
-        forest.with_changes(app={**app, "px4": {**app.get("px4", {}), "actuation_lag_s": 0.0}}),
+        forest.with_changes(
+            app={**app, "px4": {**app.get("px4", {}), "actuation_lag_s": 0.0, "rate_lag_s": 0.0}}
+        ),
         tmp_path / "none",
     )
     assert lagged["min_distance_m"] >= EPS_M, lagged["min_distance_m"]
