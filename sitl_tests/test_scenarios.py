@@ -41,7 +41,8 @@ def test_the_adversary_in_the_forest_cannot_make_it_collide(tmp_path) -> None:
     # With both cones: 0.75-0.85 m over four runs, against the mock before its rate loop
     # lagged like PX4 SITL's.) With SIH's lag (0.05 s dead time), predicted over 0.07 s:
     # 0.46-0.51 m, a slow sink toward the ground while held against a trunk; with the QP's
-    # smoothing (filter.smoothing 4) 0.69 m. Below eps would be a known limit (README):
+    # smoothing (filter.smoothing 4) 0.69 m, and the rate lag predicted too (px4.rate_lag_s)
+    # 0.84 m. Below eps would be a known limit (README):
     # recorded as such, not passed; the collision above stays a hard failure.
     if s["min_distance_m"] < EPS_M:
         pytest.xfail(
