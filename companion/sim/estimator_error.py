@@ -9,7 +9,7 @@ rms, decorrelating within 5-10 s. The two are *not* one consistent error: the po
 error's rate was only 0.03-0.09 m/s rms (1 s smoothing), correlated 0.13-0.39 with the
 velocity error. So a static surface, mapped with the estimate's pose, moves in the estimate's
 frame at about 0.05-0.1 m/s, while the velocity flown on is off by 0.25. Heading came out
-0.2 deg or 13-18 deg off in identical runs, roll and pitch 1.6-2.6 deg. Modelled here with
+0.2 deg or 13-20 deg off in identical runs, roll and pitch 1.6-2.6 deg. Modelled here with
 first-order Gauss-Markov processes (each ``x' = -x / tau + sigma sqrt(2 / tau) w``):
 
 - a velocity error ``b_v`` reported on top of the true velocity (sigma horizontally and

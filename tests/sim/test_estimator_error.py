@@ -33,7 +33,7 @@ def test_the_drift_is_as_large_as_pxs_ekf_on_sih_and_as_inconsistent():
     rate = (p_err[step:, :2] - p_err[:-step, :2]) / 1.0  # the 1 s rate, as measured
     assert 0.02 <= np.sqrt(np.mean(rate**2)) <= 0.1
     assert abs(np.corrcoef(rate[:, 0], v_err[step:, 0])[0, 1]) < 0.4
-    assert math.degrees(np.abs(heading).max()) > 8.0  # SIH: up to 18 deg
+    assert math.degrees(np.abs(heading).max()) > 8.0  # SIH: up to 20 deg
 
 
 def test_the_reported_attitude_is_the_truth_turned_by_the_errors():
