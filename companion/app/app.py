@@ -648,7 +648,6 @@ class CompanionApp:
         if self.flight_log is not None:
             self._log_tick(now, tracked, ref, command, result, thrust)
         # After the setpoint is out: handing the pose over wakes a queue-feeder thread.
-        odo = self.link.odometry
         if self.perception is not None and tracked.new_sample:
             stamp = odo.time_usec * 1e-6
             if stamp > self._last_pose_stamp:

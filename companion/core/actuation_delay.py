@@ -90,13 +90,11 @@ class CommandsInFlight:
         (None: taken as the command then acting)."""
         if not self._sent:
             return state
-        if self.rate_lag_s > 0.0:
-            return self._predict_lagged(state, now_s, mass, g, disturbance_ned, rates_frd_rad_s)
-        start = now_s - self.lag_s
-        # Forget what acted entirely before the window (keep the one holding at its start).
-        while len(self._sent) > 1 and self._sent[1][0] <= start:
-            self._sent.popleft()
-        sent = list(self._sent)
+        holds = self._holds(now_s)
+        if not holds:
+            return state
+        tau = self.rate_lag_s
+        w = list(holds[0][1][:3]) if rates_frd_rad_s is None else list(map(float, rates_frd_rad_s))
         # Plain floats, not numpy: a handful of 3-vectors every tick (numpy's per-call cost
         # would be most of it). P is the body's rotation since now, R(t) = R0 P(t).
         R0 = state.R_body_to_ned.tolist()
@@ -105,12 +103,15 @@ class CommandsInFlight:
         d = (0.0, 0.0, 0.0) if disturbance_ned is None else tuple(map(float, disturbance_ned))
         P = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
         a0 = _acceleration(R0, P, T / mass, g, d)
-        for i, (at_s, u) in enumerate(sent):
-            until = sent[i + 1][0] if i + 1 < len(sent) else now_s
-            h = min(until, now_s) - max(at_s, start)
-            if h <= 0.0:
-                continue
-            P = _times_exp(P, u[0] * h, u[1] * h, u[2] * h)
+        for h, u in holds:
+            if tau > 0.0:  # the body turns by the lagged rates, which relax towards u
+                decay = math.exp(-h / tau)
+                gain = tau * (1.0 - decay)
+                turn = [u[k] * h + (w[k] - u[k]) * gain for k in range(3)]
+                w = [u[k] + (w[k] - u[k]) * decay for k in range(3)]
+            else:
+                turn = [u[0] * h, u[1] * h, u[2] * h]
+            P = _times_exp(P, *turn)
             T = T + u[3] * h
             a1 = _acceleration(R0, P, T / mass, g, d)
             for k in range(3):
@@ -120,52 +121,24 @@ class CommandsInFlight:
         R = state.R_body_to_ned @ np.array(P)
         return VehicleState(np.array(x), np.array(v), R, T)
 
-    def _predict_lagged(
-        self,
-        state: VehicleState,
-        now_s: float,
-        mass: float,
-        g: float,
-        disturbance_ned: np.ndarray | None,
-        rates: np.ndarray | None,
-    ) -> VehicleState:
-        """The same flight, the rates lagged (module docstring): holds of the commands sent
-        over ``[now - d, now)`` and the newest one held on to ``now + L - d``."""
-        d_s, tau = self.dead_time_s, self.rate_lag_s
-        start = now_s - d_s
+    def _holds(self, now_s: float) -> list[tuple[float, tuple[float, ...]]]:
+        """``(duration, u)`` in the order they act from now on: each command over the part of
+        its hold in ``[now - d, now)`` (d the dead time), then the newest one held for the
+        ``L - d`` still to be decided (0 without a rate lag)."""
+        start = now_s - self.dead_time_s
+        # Forget what acted entirely before the window (keep the one holding at its start).
         while len(self._sent) > 1 and self._sent[1][0] <= start:
             self._sent.popleft()
         sent = list(self._sent)
-        holds = []  # (duration, u) in the order they drive the lag, from now on
+        holds = []
         for i, (at_s, u) in enumerate(sent):
             until = sent[i + 1][0] if i + 1 < len(sent) else now_s
             h = min(until, now_s) - max(at_s, start)
             if h > 0.0:
                 holds.append((h, u))
-        covered = sum(h for h, _ in holds)
-        if self.lag_s - covered > 1e-12:
-            holds.append((self.lag_s - covered, sent[-1][1]))
-        w = list(holds[0][1][:3]) if rates is None else [float(r) for r in rates]
-        R0 = state.R_body_to_ned.tolist()
-        x, v = state.position_ned.tolist(), state.velocity_ned.tolist()
-        T = state.thrust_n
-        dist = (0.0, 0.0, 0.0) if disturbance_ned is None else tuple(map(float, disturbance_ned))
-        P = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-        a0 = _acceleration(R0, P, T / mass, g, dist)
-        for h, u in holds:
-            decay = math.exp(-h / tau)
-            gain = tau * (1.0 - decay)
-            turn = [u[k] * h + (w[k] - u[k]) * gain for k in range(3)]
-            w = [u[k] + (w[k] - u[k]) * decay for k in range(3)]
-            P = _times_exp(P, *turn)
-            T = T + u[3] * h
-            a1 = _acceleration(R0, P, T / mass, g, dist)
-            for k in range(3):
-                x[k] += h * v[k] + (h * h / 6.0) * (2.0 * a0[k] + a1[k])
-                v[k] += 0.5 * h * (a0[k] + a1[k])
-            a0 = a1
-        R = state.R_body_to_ned @ np.array(P)
-        return VehicleState(np.array(x), np.array(v), R, T)
+        if self.lag_s > self.dead_time_s:
+            holds.append((self.lag_s - self.dead_time_s, sent[-1][1]))
+        return holds
 
 
 def _acceleration(R0, P, t_m: float, g: float, d) -> tuple[float, float, float]:

@@ -17,6 +17,29 @@ from .strategies import states, u_input
 P = CBFParams()
 
 
+def _flying(config: VehicleConfig) -> tuple[VehiclePhysics, float]:
+    """The mock's physics in the air at 5 m, moving, at its hover throttle."""
+    physics = VehiclePhysics(config)
+    physics.on_ground = False
+    physics.position_ned = np.array([0.0, 0.0, -5.0])
+    physics.velocity_ned = np.array([0.5, -0.3, 0.1])
+    throttle = physics.config.hover_throttle
+    physics.thrust_n = physics.thrust_of_throttle(throttle)
+    return physics, throttle
+
+
+def _step(physics: VehiclePhysics, rates, throttle, dt, n, t, states_at) -> float:
+    """``n`` physics steps of ``dt`` at ``rates``; each state kept by its step index."""
+    for _ in range(n):
+        physics.step(dt, rates, throttle, True)
+        t += dt
+        states_at[round(t / dt)] = VehicleState(
+            physics.position_ned.copy(), physics.velocity_ned.copy(), physics.R.copy(),
+            physics.thrust_n,
+        )  # fmt: skip
+    return t
+
+
 def test_no_lag_is_the_papers_model():
     c = CommandsInFlight(0.0)
     state = VehicleState(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.eye(3), 20.0)
@@ -68,27 +91,16 @@ def test_predicts_a_vehicle_with_that_dead_time():
     """Against the mock's physics (independent of core): a vehicle whose rates follow the
     setpoints after a pure dead time is where the predictor says, one dead time later."""
     lag_s, dt = 0.05, 0.002
-    physics = VehiclePhysics(
+    physics, throttle = _flying(
         VehicleConfig(rate_time_constant_s=dt, rate_delay_s=lag_s, motor_time_constant_s=dt)
     )
-    physics.on_ground = False
-    physics.position_ned = np.array([0.0, 0.0, -5.0])
-    physics.velocity_ned = np.array([0.5, -0.3, 0.1])
-    throttle = physics.config.hover_throttle
-    physics.thrust_n = physics.thrust_of_throttle(throttle)
     c = CommandsInFlight(lag_s)
     rng = np.random.default_rng(3)
     t, states_at = 0.0, {}
     for tick in range(30):  # 10 ms ticks of random body rates, thrust held
         rates = rng.normal(0.0, 1.0, 3)
         c.sent(np.array([*rates, 0.0]), t)
-        for _ in range(5):
-            physics.step(dt, rates, throttle, True)
-            t += dt
-            states_at[round(t / dt)] = VehicleState(
-                physics.position_ned.copy(), physics.velocity_ned.copy(), physics.R.copy(),
-                physics.thrust_n,
-            )  # fmt: skip
+        t = _step(physics, rates, throttle, dt, 5, t, states_at)
         if tick == 19:
             now_s, now_state = t, states_at[round(t / dt)]
             predicted = c.predict(now_state, now_s, physics.config.mass_kg, 9.81)
@@ -119,14 +131,9 @@ def test_with_the_rate_lag_it_predicts_a_vehicle_with_a_dead_time_and_a_lag():
     than taking the rates as the commands of L ago."""
     dead_s, tau_s, dt = 0.05, 0.04, 0.001
     lag_s = dead_s + tau_s / 2
-    physics = VehiclePhysics(
+    physics, throttle = _flying(
         VehicleConfig(rate_time_constant_s=tau_s, rate_delay_s=dead_s, motor_time_constant_s=dt)
     )
-    physics.on_ground = False
-    physics.position_ned = np.array([0.0, 0.0, -5.0])
-    physics.velocity_ned = np.array([0.5, -0.3, 0.1])
-    throttle = physics.config.hover_throttle
-    physics.thrust_n = physics.thrust_of_throttle(throttle)
     lagged, plain = CommandsInFlight(lag_s, tau_s), CommandsInFlight(lag_s)
     rng = np.random.default_rng(5)
     t, states_at = 0.0, {}
@@ -136,13 +143,7 @@ def test_with_the_rate_lag_it_predicts_a_vehicle_with_a_dead_time_and_a_lag():
             rates = rng.normal(0.0, 1.5, 3) * (-1) ** tick
         for c in (lagged, plain):
             c.sent(np.array([*rates, 0.0]), t)
-        for _ in range(10):
-            physics.step(dt, rates, throttle, True)
-            t += dt
-            states_at[round(t / dt)] = VehicleState(
-                physics.position_ned.copy(), physics.velocity_ned.copy(), physics.R.copy(),
-                physics.thrust_n,
-            )  # fmt: skip
+        t = _step(physics, rates, throttle, dt, 10, t, states_at)
         if tick == 20:
             now_s, now_state = t, states_at[round(t / dt)]
             measured = physics.rates_frd.copy()
