@@ -3,6 +3,8 @@ LiDAR, a scripted operator publishing teleop over Zenoh; the truth comes from th
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -57,23 +59,8 @@ WALL_AHEAD = [
 ]
 
 
-def test_without_the_filter_the_same_operator_collides_and_with_it_stops(tmp_path) -> None:
-    wall = load_scenario("hallway").with_changes(
-        name="wall", scene=WALL_AHEAD, duration_s=12.0, expect_hover_at_end=False
-    )
-    unfiltered = run_scenario(
-        wall, tmp_path / "off", filter_enabled=False, progress=None, figures=False
-    )
-    assert unfiltered["collision"]
-    assert unfiltered["min_distance_m"] < 0.25
-    truth = np.loadtxt(tmp_path / "off" / "truth.csv", delimiter=",")
-    assert truth.shape[1] == 8
-    filtered = run_scenario(wall, tmp_path / "on", progress=None, figures=False)
-    assert not filtered["collision"]
-    assert filtered["min_distance_m"] >= EPS_M
-
-
 def test_a_campaign_compares_the_same_draws_with_and_without_the_filter(tmp_path) -> None:
+    """Without the filter the same operator collides; with it the vehicle stops."""
     import json
     import subprocess
     import sys
@@ -81,7 +68,7 @@ def test_a_campaign_compares_the_same_draws_with_and_without_the_filter(tmp_path
     import yaml
 
     wall = load_scenario("hallway").model_dump(mode="json")
-    wall.update(name="wall", scene=WALL_AHEAD, duration_s=10.0, expect_hover_at_end=False)
+    wall.update(name="wall", scene=WALL_AHEAD, duration_s=8.0, expect_hover_at_end=False)
     path = tmp_path / "wall.yaml"
     path.write_text(yaml.safe_dump(wall))
     out = tmp_path / "campaign"
@@ -96,3 +83,14 @@ def test_a_campaign_compares_the_same_draws_with_and_without_the_filter(tmp_path
     off = next(r for r in table if not r["filter"])
     assert (on["collisions"], off["collisions"]) == (0, 1)
     assert "collisions" in proc.stdout
+    # The same draw, run by run: without the filter the operator flies into the wall, with it
+    # the vehicle stops outside eps (judged on the mock's truth, written beside each run).
+    runs = json.loads((out / "campaign.json").read_text())["runs"]
+    filtered = next(r for r in runs if r["filter"])
+    unfiltered = next(r for r in runs if not r["filter"])
+    assert unfiltered["collision"]
+    assert unfiltered["min_distance_m"] < 0.25
+    assert not filtered["collision"]
+    assert filtered["min_distance_m"] >= EPS_M
+    truth = np.loadtxt(Path(unfiltered["run"]) / "truth.csv", delimiter=",")
+    assert truth.shape[1] == 8
