@@ -201,6 +201,12 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument(
         "--fast", action="store_true", help="one process per run on a simulated clock"
     )
+    campaign.add_argument(
+        "--start-clearance-m",
+        type=float,
+        default=1.0,
+        help="each drawn start's distance from every surface (default %(default)s m)",
+    )
     _add_lidar_argument(campaign)
 
     certs = commands.add_parser(
@@ -409,7 +415,7 @@ def _sim(args: argparse.Namespace) -> int:
 def _campaign(args: argparse.Namespace) -> int:
     import time
 
-    from .sim.campaign import format_table, format_throughput, run_campaign
+    from .sim.campaign import Randomisation, format_table, format_throughput, run_campaign
     from .sim.scenario import LidarSpec, ScenarioError, load_scenario
 
     try:
@@ -423,18 +429,26 @@ def _campaign(args: argparse.Namespace) -> int:
     if args.runs < 1 or args.jobs < 1:
         print("error: --runs and --jobs must be >= 1", file=sys.stderr)
         return 2
+    if not args.start_clearance_m >= 0.0:
+        print("error: --start-clearance-m must be >= 0", file=sys.stderr)
+        return 2
     if args.duration_s is not None:
         scenarios = [s.with_changes(duration_s=args.duration_s) for s in scenarios]
     out = args.out or Path("sim-results") / f"campaign-{time.strftime('%Y%m%d-%H%M%S')}"
-    result = run_campaign(
-        scenarios,
-        args.runs,
-        out,
-        args.jobs,
-        args.seed,
-        unfiltered=not args.no_unfiltered,
-        fast=args.fast,
-    )
+    try:
+        result = run_campaign(
+            scenarios,
+            args.runs,
+            out,
+            args.jobs,
+            args.seed,
+            unfiltered=not args.no_unfiltered,
+            randomisation=Randomisation(min_start_clearance_m=args.start_clearance_m),
+            fast=args.fast,
+        )
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(format_table(result["table"]))
     print(format_throughput(result["throughput"]))
     print(f"wrote {out / 'campaign.json'}")

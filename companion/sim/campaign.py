@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .run_sim import run_scenario
-from .scenario import Scenario
+from .scenario import Scenario, ScenarioError
 from .scene import Scene
 
 
@@ -28,7 +28,7 @@ class Randomisation:
     start_jitter_m: float = 0.5
     yaw_jitter_deg: float = 20.0
     speed_factor: tuple[float, float] = (0.7, 1.4)  # operator aggressiveness
-    max_wind_m_s: float = 1.0
+    max_wind_m_s: float = 1.0  # added to the scenario's wind, in a random direction
     mass_factor: tuple[float, float] = (0.92, 1.12)
     hover_throttle_factor: tuple[float, float] = (0.9, 1.1)
     min_start_clearance_m: float = 1.0
@@ -39,10 +39,13 @@ def randomise(scenario: Scenario, rng: np.random.Generator, r: Randomisation) ->
     for _ in range(100):
         ne = np.array(scenario.start.north_east_m) + rng.uniform(-1, 1, 2) * r.start_jitter_m
         start = np.array([ne[0], ne[1], -scenario.altitude_m])
-        if scene.distance(start)[0] >= r.min_start_clearance_m:
+        if scene.clearance(start)[0] >= r.min_start_clearance_m:
             break
     else:
-        raise ValueError(f"{scenario.name}: no start pose with clearance found")
+        raise ScenarioError(
+            f"{scenario.name}: no start within {r.start_jitter_m} m of its own has "
+            f"{r.min_start_clearance_m} m of clearance (campaign --start-clearance-m)"
+        )
     factor = float(rng.uniform(*r.speed_factor))
     op = scenario.operator.model_copy(
         update={
@@ -50,8 +53,10 @@ def randomise(scenario: Scenario, rng: np.random.Generator, r: Randomisation) ->
             "velocity_ned_m_s": tuple(v * factor for v in scenario.operator.velocity_ned_m_s),
         }
     )
+    # Around the scenario's own wind, not instead of it: a windy scene stays windy.
     heading = rng.uniform(0, 2 * math.pi)
-    wind = rng.uniform(0, r.max_wind_m_s)
+    extra = rng.uniform(0, r.max_wind_m_s)
+    base_wind = scenario.wind_ned_m_s
     truth = scenario.truth.model_copy(
         update={
             "mass_kg": scenario.truth.mass_kg * float(rng.uniform(*r.mass_factor)),
@@ -69,7 +74,11 @@ def randomise(scenario: Scenario, rng: np.random.Generator, r: Randomisation) ->
             }
         ),
         operator=op,
-        wind_ned_m_s=(wind * math.cos(heading), wind * math.sin(heading), 0.0),
+        wind_ned_m_s=(
+            base_wind[0] + extra * math.cos(heading),
+            base_wind[1] + extra * math.sin(heading),
+            base_wind[2],
+        ),
         truth=truth,
         seed=int(rng.integers(0, 2**31)),
     )

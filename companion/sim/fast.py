@@ -34,7 +34,7 @@ from .autopilot_control import hold_position
 from .estimator_error import EstimatorDrift, EstimatorDriftConfig
 from .lidar import SimulatedLidar, lidar_model_of
 from .operators import ScriptedOperator
-from .scenario import Scenario
+from .scenario import SIMULATED_APP_BASE, Scenario, app_config
 from .scene import Scene
 from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot
 
@@ -157,18 +157,15 @@ async def _inline(fn, *args):
 
 
 def _settings(scenario: Scenario, filter_enabled: bool, log_dir: Path):
-    config: dict = {
+    base: dict = {
         # A loopback URL: the app treats this as a simulator (the filter may be bypassed).
-        "px4": {"connection_url": "udpin://127.0.0.1:1", "engage": "auto",
-                "takeoff_altitude_m": scenario.altitude_m},
+        "px4": {**SIMULATED_APP_BASE["px4"], "takeoff_altitude_m": scenario.altitude_m},
         "filter": {"enabled": filter_enabled},
         "teleop": {"source": "operator"},
         # A simulation on a nearly full disk still logs (the vehicle keeps 500 MB free).
         "flight_log": {"directory": str(log_dir), "min_free_mb": 20},
-    }  # fmt: skip
-    for section, values in scenario.app.items():
-        config.setdefault(section, {}).update(values)
-    return parse_settings(config, f"scenario {scenario.name}")
+    }
+    return parse_settings(app_config(scenario, base), f"scenario {scenario.name}")
 
 
 def run_fast(

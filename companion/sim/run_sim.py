@@ -32,7 +32,7 @@ from .processes import (
     free_udp_port,
     wait_until,
 )
-from .scenario import Scenario
+from .scenario import Scenario, app_config
 from .scene import Scene
 
 TELEOP_KEY = "companion/teleop/ground"
@@ -54,16 +54,14 @@ def _mock_args(s: Scenario) -> list[str]:
 
 
 def _app_overrides(s: Scenario, lidar_endpoint: str, teleop_endpoint: str, out: Path, filt: bool):
-    overrides: dict = {
+    base: dict = {
         "px4": {"takeoff_altitude_m": s.altitude_m},
         "perception": {"enabled": True, "listen": [lidar_endpoint]},
         "teleop": {"source": "zenoh", "zenoh": {"listen": [teleop_endpoint], "key": TELEOP_KEY}},
         "flight_log": {"directory": str(out), "min_free_mb": 20},
         "filter": {"enabled": filt},
     }
-    for section, values in s.app.items():
-        overrides.setdefault(section, {}).update(values)
-    return overrides
+    return app_config(s, base)
 
 
 def _start_autopilot(kind: str, scenario: Scenario, out: Path, say):

@@ -1,6 +1,11 @@
 """Scenario files: the scene, the start pose, the operator, the duration, wind and model
 mismatch. ``hallway`` (experiment A) and ``forest`` (experiment B) are built in
 (``companion/sim/scenarios/``); any YAML file with the same keys is a scenario too.
+
+A scenario is checked whole when it is loaded, as the app's configuration is: every scene
+object (``scene.py``), the ``app:`` overrides (as the app would parse them), mesh files
+(relative to the scenario file; a missing one is named), and the start: the hover point above
+``start`` at ``altitude_m`` must be clear of every surface by ``vehicle_radius_m``.
 """
 
 from __future__ import annotations
@@ -8,8 +13,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
+import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from ..config import ConfigError, parse_settings
+from .scene import Mesh, Scene, SceneError, parse_objects
 
 BUILT_IN = Path(__file__).resolve().parent / "scenarios"
 
@@ -102,6 +111,21 @@ def built_in_names() -> list[str]:
     return sorted(p.stem for p in BUILT_IN.glob("*.yaml"))
 
 
+# What every simulated run gives the app before a scenario's overrides (a loopback link).
+SIMULATED_APP_BASE = {"px4": {"connection_url": "udpin://127.0.0.1:1", "engage": "auto"}}
+
+
+def app_config(scenario: Scenario, base: dict) -> dict:
+    """``base`` with the scenario's ``app:`` overrides merged in, section by section."""
+    config = {section: dict(values) for section, values in base.items()}
+    for section, values in scenario.app.items():
+        if isinstance(values, dict):
+            config.setdefault(section, {}).update(values)
+        else:
+            config[section] = values
+    return config
+
+
 def load_scenario(name_or_path: str) -> Scenario:
     path = Path(name_or_path)
     if not path.is_file():
@@ -113,11 +137,57 @@ def load_scenario(name_or_path: str) -> Scenario:
         )
     try:
         data = yaml.safe_load(path.read_text())
-        return Scenario.model_validate(data)
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{path}: not YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: a scenario is a mapping, got {type(data).__name__}")
+    base = path.resolve().parent
+    try:
+        if "scene" in data:
+            data["scene"] = _resolved_objects(data["scene"], base)
+        scenario = Scenario.model_validate(data)
+        parse_settings(app_config(scenario, SIMULATED_APP_BASE), "app")
+        check_start_clear(scenario, Scene(scenario.scene, base, threads=1))
     except ValidationError as exc:
         problems = "; ".join(
             f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors()
         )
         raise ScenarioError(f"{path}: {problems}") from None
+    except (SceneError, ConfigError, ScenarioError) as exc:
+        one_line = " ".join(line.strip() for line in str(exc).splitlines())
+        raise ScenarioError(f"{path}: {one_line}") from None
+    return scenario
+
+
+def _resolved_objects(objects: object, base: Path) -> list[dict]:
+    """The scene's objects checked, with each mesh file made absolute against ``base`` (the
+    scenario's folder), so that every mode and process finds it wherever it runs."""
+    parsed = parse_objects(objects)
+    resolved = []
+    for i, obj in enumerate(parsed):
+        if isinstance(obj, Mesh):
+            file = obj.path(base)
+            if not file.is_file():
+                raise SceneError(f"scene object {i} (mesh): file {obj.file!r} not found at {file}")
+            obj = obj.model_copy(update={"file": str(file)})
+        resolved.append(obj.model_dump(mode="json"))
+    return resolved
+
+
+def start_point_ned(scenario: Scenario) -> np.ndarray:
+    """Where the scenario's flight begins: above ``start`` at ``altitude_m``."""
+    north, east = scenario.start.north_east_m
+    return np.array([north, east, -scenario.altitude_m])
+
+
+def check_start_clear(scenario: Scenario, scene: Scene, clearance_m: float | None = None) -> None:
+    """Refuse a start inside an object or closer than ``clearance_m`` (the vehicle's radius
+    unless told) to a surface: such a run would measure nothing but its own start."""
+    need = scenario.vehicle_radius_m if clearance_m is None else clearance_m
+    have = float(scene.clearance(start_point_ned(scenario))[0])
+    if have < need:
+        where = "inside an object" if have < 0 else f"{have:.2f} m from a surface"
+        raise ScenarioError(
+            f"start {tuple(round(v, 2) for v in start_point_ned(scenario))} (NED, at "
+            f"altitude_m) is {where}; it needs {need:.2f} m of clearance"
+        )

@@ -19,7 +19,8 @@ def test_draws_are_seeded_within_their_ranges_and_start_clear_of_obstacles() -> 
         s = randomise(base, rng, r)
         start = np.array([*s.start.north_east_m, -s.altitude_m])
         assert scene.distance(start)[0] >= r.min_start_clearance_m
-        assert np.linalg.norm(s.wind_ned_m_s) <= r.max_wind_m_s + 1e-9
+        extra = np.subtract(s.wind_ned_m_s, base.wind_ned_m_s)  # around the scenario's own
+        assert np.linalg.norm(extra) <= r.max_wind_m_s + 1e-9
         ratio = s.operator.speed_m_s / base.operator.speed_m_s
         assert r.speed_factor[0] <= ratio <= r.speed_factor[1]
         assert r.mass_factor[0] <= s.truth.mass_kg / base.truth.mass_kg <= r.mass_factor[1]
