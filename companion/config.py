@@ -52,7 +52,9 @@ class CBFSection(_Section):
     p1: Num = -2.0
     alpha1: Num = 1.0
     gamma: Num = 40.0
-    kappa: Num = 20.0
+    # The paper's 20 with the direction-binned set still creeps down corridors (README, "One
+    # kappa"); the core's CBFParams default stays the paper's.
+    kappa: Num = 50.0
     # Robustness (core/cbf.py): the speed and acceleration at which any obstacle may appear
     # to approach, from estimator drift and model error. 0 and 0: the paper's static chain.
     obstacle_speed_margin_m_s: Num = 0.0
@@ -162,6 +164,10 @@ class PerceptionSection(_Section):
     voxel_m: Annotated[Num, Field(gt=0.0)] = 0.2
     window_m: Annotated[Num, Field(gt=0.0)] = 20.0
     obstacle_count: Annotated[StrictInt, Field(ge=1, le=100_000)] = 400
+    # The filter's set: the nearest point in each direction bin of about this size (world
+    # frame, mapping/selection.py), at most obstacle_count; null: the obstacle_count nearest.
+    direction_bin_deg: Annotated[Num, Field(ge=0.5, le=90.0)] | None = 10.0
+    obstacles_per_direction: Annotated[StrictInt, Field(ge=1, le=100)] = 1
     stale_timeout_s: Annotated[Num, Field(gt=0.0)] = 0.5
     cpu_policy: Literal["idle", "batch", "normal"] = "batch"
     # Half the sensor's vertical field of view (OS0: 45). A surface seen at the edge of the

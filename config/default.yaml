@@ -12,7 +12,8 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   p1: -2.0
   alpha1: 1.0            # class-K gain of condition (16)
   gamma: 40.0            # tanh saturation of (15)
-  kappa: 20.0            # softmin sharpness of (15)
+  kappa: 50.0            # softmin sharpness of (15); the paper's 20 creeps in corridors
+                         # (README, "One kappa")
   # Beyond the paper (README, "Obstacles that appear to move"): every obstacle taken as
   # approaching at this speed and acceleration (estimate drift, model error). 0: static.
   obstacle_speed_margin_m_s: 0.0
@@ -100,7 +101,9 @@ perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel
   self_box_max_m: [0.35, 0.35, 0.1]
   voxel_m: 0.2
   window_m: 20.0
-  obstacle_count: 400             # the N nearest occupied voxels feed the filter
+  obstacle_count: 400             # at most this many map points feed the filter:
+  direction_bin_deg: 10.0         # the nearest in each direction bin of about this size
+  obstacles_per_direction: 1      # (mapping/selection.py); null bins: the N nearest
   stale_timeout_s: 0.5            # no valid cloud for this long: brake to a hover and hold
   cpu_policy: batch               # batch: SCHED_BATCH at nice 5, a share of a busy machine but
                                   # behind the loop; idle: only CPU nothing else wants (any

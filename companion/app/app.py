@@ -429,6 +429,8 @@ class CompanionApp:
                 obstacle_count=pc.obstacle_count,
                 cpu_policy=pc.cpu_policy,
                 blind_cone_half_fov_deg=pc.blind_cone_half_fov_deg,
+                direction_bin_deg=pc.direction_bin_deg,
+                obstacles_per_direction=pc.obstacles_per_direction,
                 log_clouds=self.flight_log is not None,
                 zenoh_config_file=pc.zenoh_config_file,
             ),

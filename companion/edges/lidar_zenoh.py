@@ -23,6 +23,7 @@ import zenoh
 from ..core.obstacles import ObstacleSet
 from ..mapping.blind_cone import blind_cone_points
 from ..mapping.pointcloud import CloudDecodeError, CloudFilter, decode_pointcloud2
+from ..mapping.selection import DirectionBins, select_per_direction
 from ..mapping.transform import Extrinsics, PoseHistory, sensor_to_world
 from ..mapping.voxel_map import (
     MapConfig,
@@ -69,6 +70,11 @@ def decimate(points: np.ndarray, voxel_m: float) -> np.ndarray:
     return voxel_centers(keys, voxel_m).astype(np.float32)
 
 
+def selection_of(bin_deg: float | None, per_bin: int) -> DirectionBins | None:
+    """The configured selection (``perception.direction_bin_deg``); None: the nearest N."""
+    return None if bin_deg is None else DirectionBins(float(bin_deg), int(per_bin))
+
+
 class PerceptionWorker:
     def __init__(
         self,
@@ -82,6 +88,7 @@ class PerceptionWorker:
         map_config: MapConfig,
         obstacle_count: int,
         blind_cone_half_fov_rad: float | None = None,
+        selection: DirectionBins | None = None,
         clock: Callable[[], float] = time.monotonic,
         cloud_sink: Callable[[np.ndarray, float], None] | None = None,
         cloud_period_s: float = 1.0,
@@ -106,6 +113,7 @@ class PerceptionWorker:
         self.map = VoxelMap(map_config)
         self.count = obstacle_count
         self.blind_cone_half_fov_rad = blind_cone_half_fov_rad
+        self.selection = selection
         self.stats = PerceptionStats()
         self._stop = False
         self._last_log = 0.0
@@ -166,12 +174,15 @@ class PerceptionWorker:
             self.cloud_sink(decimate(world, LOG_CLOUD_VOXEL_M), cloud.stamp_s)
         latest = self.vehicle_position()  # newer than the scan's pose, when there is one
         here = position if latest is None else latest
-        occupied = self.map.occupied_centers()
+        occupied = self.map.occupied_surface()
         if self.blind_cone_half_fov_rad is not None:
             virtual = blind_cone_points(occupied, here, self.blind_cone_half_fov_rad)
             occupied = np.vstack((occupied, virtual))
-        nearest = nearest_points(occupied, here, self.count)
-        obstacles = ObstacleSet.from_points(nearest, stamp_s=self.clock())
+        if self.selection is None:
+            chosen = nearest_points(occupied, here, self.count)
+        else:
+            chosen = select_per_direction(occupied, here, self.count, self.selection)
+        obstacles = ObstacleSet.from_points(chosen, stamp_s=self.clock())
         self.publish(obstacles)
         self.stats.clouds += 1
         self.stats.pipeline_s.append(time.perf_counter() - t0)

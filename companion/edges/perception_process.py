@@ -45,6 +45,8 @@ class PerceptionSettings:
     obstacle_count: int
     cpu_policy: str = "batch"
     blind_cone_half_fov_deg: float | None = 45.0
+    direction_bin_deg: float | None = 10.0
+    obstacles_per_direction: int = 1
     log_clouds: bool = False
     zenoh_config_file: str = ""
 
@@ -86,7 +88,7 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
     from ..mapping.pointcloud import CloudFilter
     from ..mapping.transform import Extrinsics, PoseHistory
     from ..mapping.voxel_map import MapConfig
-    from .lidar_zenoh import PerceptionWorker, zenoh_config
+    from .lidar_zenoh import PerceptionWorker, selection_of, zenoh_config
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     s = settings
@@ -111,6 +113,7 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
         MapConfig(voxel_m=s.voxel_m, window_m=s.window_m),
         s.obstacle_count,
         None if s.blind_cone_half_fov_deg is None else math.radians(s.blind_cone_half_fov_deg),
+        selection_of(s.direction_bin_deg, s.obstacles_per_direction),
         cloud_sink=publish_cloud if s.log_clouds else None,
     )
 

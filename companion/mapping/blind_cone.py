@@ -13,7 +13,7 @@ weighs little against hundreds of ground points the vehicle is climbing away fro
 Both cones: below is the same problem mirrored. In the forest the adversary held the
 vehicle over one spot and then drove it down into ground it only saw as a shrinking ring
 (a collision with the filter on, upper cone only). Filling the lower cone too had made the
-hallway climb away from its own floor at the paper's kappa of 20; at the scenarios' 50 it does
+hallway climb away from its own floor at the paper's kappa of 20; at the default 50 it does
 not. Conservative on purpose: a branch seen at the cone's edge also stops a climb beneath it.
 Elevation is measured in the world frame (the sensor is assumed mounted level, as the
 default extrinsics are).

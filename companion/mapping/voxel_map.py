@@ -7,6 +7,16 @@ sensor model is assumed), and if the measured range in that direction is beyond 
 beam passed through free space there. So a person who walks away is cleared within a few
 scans, while what the sensor cannot see (above its field of view, hidden behind something)
 keeps its evidence. Voxels outside a window around the vehicle are forgotten.
+
+What an occupied voxel hands on is where its surface was measured, not its centre: the mean of
+the points that fell in it (a running mean over the last ``surface_memory`` scans that hit it,
+so that it follows the estimate's slow drift). A voxel centre can be up to half the voxel's
+diagonal (0.17 m at 0.2 m) from the surface; eps kept from centres was a wall 0.31-0.42 m
+away instead of 0.5 (issue 12). The mean of points on a plane lies on the plane, whatever the
+grid's alignment; at an edge or corner it lies inside the surface's convex hull (nearer the
+object than its outermost points by at most the surface's curvature over one voxel).
+Each scan is downsampled with Open3D first (one mean per Open3D voxel); those means are then
+averaged per map voxel, since Open3D's grid starts at the cloud's own corner, not ours.
 """
 
 from __future__ import annotations
@@ -30,6 +40,7 @@ class MapConfig:
     miss: float = 0.6
     max_evidence: float = 3.0
     occupied_threshold: float = 0.9
+    surface_memory: int = 8  # scans over which a voxel's surface point is averaged
 
 
 def voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
@@ -72,11 +83,14 @@ def voxel_centers(keys: np.ndarray, voxel_m: float) -> np.ndarray:
 class VoxelMap:
     def __init__(self, config: MapConfig | None = None) -> None:
         self.config = config or MapConfig()
-        # Sorted keys, and for each its evidence and its centre (kept so that a scan does not
-        # recompute every centre of a forest's 60k voxels).
+        # Sorted keys, and for each its evidence, its centre (kept so that a scan does not
+        # recompute every centre of a forest's 60k voxels), its measured surface point and
+        # the number of scans that point averages (capped at surface_memory).
         self.keys = np.empty(0, dtype=np.int64)
         self.evidence = np.empty(0)
         self.centers = np.empty((0, 3))
+        self.surface = np.empty((0, 3))
+        self.samples = np.empty(0)
         self._angles: tuple[tuple[int, ...], np.ndarray, np.ndarray] | None = None
         self._angle_age = 0
 
@@ -92,26 +106,23 @@ class VoxelMap:
         sensor-frame points enable free-space clearing; without them only hits are added."""
         c = self.config
         pts = np.asarray(points_world, dtype=np.float64)
-        if pts.size:
-            cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-            down = np.asarray(cloud.voxel_down_sample(c.voxel_m).points)
-            hits = np.unique(voxel_keys(down, c.voxel_m))
-        else:
-            hits = np.empty(0, dtype=np.int64)
+        hits, means = scan_surface_points(pts, c.voxel_m)
         if ranges_m is not None and points_sensor_image is not None and self.keys.size:
             seen_free = self._seen_free(
                 sensor_origin_ned, R_world_sensor, ranges_m, points_sensor_image
             )
             self.evidence[seen_free] -= c.miss
-        self._add_hits(hits)
+        self._add_hits(hits, means)
         np.clip(self.evidence, 0.0, c.max_evidence, out=self.evidence)
         near = np.abs(self.centers - sensor_origin_ned).max(axis=1) <= c.window_m
         alive = (self.evidence > 0.0) & near
         self.keys, self.evidence = self.keys[alive], self.evidence[alive]
-        self.centers = self.centers[alive]
+        self.centers, self.surface = self.centers[alive], self.surface[alive]
+        self.samples = self.samples[alive]
 
-    def _add_hits(self, hits: np.ndarray) -> None:
-        """Merge the sorted unique ``hits`` into the sorted map (no re-sort of the map)."""
+    def _add_hits(self, hits: np.ndarray, means: np.ndarray) -> None:
+        """Merge the sorted unique ``hits`` (with this scan's surface point in each) into the
+        sorted map (no re-sort of the map)."""
         pos = np.searchsorted(self.keys, hits)
         known = np.zeros(hits.size, dtype=bool)
         inside = pos < self.keys.size
@@ -121,7 +132,13 @@ class VoxelMap:
             self.keys = np.insert(self.keys, at, new)
             self.evidence = np.insert(self.evidence, at, 0.0)
             self.centers = np.insert(self.centers, at, voxel_centers(new, self.config.voxel_m), 0)
-        self.evidence[np.searchsorted(self.keys, hits)] += self.config.hit
+            self.surface = np.insert(self.surface, at, means[~known], 0)
+            self.samples = np.insert(self.samples, at, 0.0)
+        idx = np.searchsorted(self.keys, hits)
+        self.evidence[idx] += self.config.hit
+        n = np.minimum(self.samples[idx] + 1.0, self.config.surface_memory)
+        self.surface[idx] += (means - self.surface[idx]) / n[:, None]
+        self.samples[idx] = n
 
     def _seen_free(
         self,
@@ -178,9 +195,33 @@ class VoxelMap:
     def occupied_centers(self) -> np.ndarray:
         return self.centers[self.evidence >= self.config.occupied_threshold]
 
+    def occupied_surface(self) -> np.ndarray:
+        """The measured surface point of each occupied voxel (see the module's docstring)."""
+        return self.surface[self.evidence >= self.config.occupied_threshold]
+
     def nearest(self, position_ned: np.ndarray, count: int) -> np.ndarray:
-        """The ``count`` occupied voxel centres closest to ``position_ned``."""
-        return nearest_points(self.occupied_centers(), position_ned, count)
+        """The ``count`` occupied voxels' surface points closest to ``position_ned``."""
+        return nearest_points(self.occupied_surface(), position_ned, count)
+
+
+def scan_surface_points(points: np.ndarray, voxel_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The sorted keys of the map voxels a scan hit, and the mean of its points in each.
+
+    Open3D's downsampling first (one mean per voxel of its own grid, which starts at the
+    cloud's corner), then those means averaged per map voxel.
+    """
+    if not points.size:
+        return np.empty(0, dtype=np.int64), np.empty((0, 3))
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    down = np.asarray(cloud.voxel_down_sample(voxel_m).points)
+    keys, inverse, counts = np.unique(
+        voxel_keys(down, voxel_m), return_inverse=True, return_counts=True
+    )
+    means = np.empty((keys.size, 3))
+    for axis in range(3):
+        means[:, axis] = np.bincount(inverse, weights=down[:, axis], minlength=keys.size)
+    means /= counts[:, None]
+    return keys, means
 
 
 def nearest_points(points: np.ndarray, position_ned: np.ndarray, count: int) -> np.ndarray:

@@ -25,7 +25,7 @@ from ..app.reference import VelocityCommand
 from ..app.state_machine import State
 from ..app.teleop_input import to_ned
 from ..config import parse_settings
-from ..edges.lidar_zenoh import PerceptionWorker
+from ..edges.lidar_zenoh import PerceptionWorker, selection_of
 from ..edges.px4 import Odometry, Px4Status
 from ..mapping.pointcloud import CloudFilter, encode_pointcloud2
 from ..mapping.transform import Extrinsics, PoseHistory
@@ -208,6 +208,7 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
         MapConfig(voxel_m=pc.voxel_m, window_m=pc.window_m),
         pc.obstacle_count,
         None if pc.blind_cone_half_fov_deg is None else math.radians(pc.blind_cone_half_fov_deg),
+        selection_of(pc.direction_bin_deg, pc.obstacles_per_direction),
         clock=lambda: clock[0],
         cloud_sink=lambda points, stamp: app.flight_log.put(
             "/cloud",

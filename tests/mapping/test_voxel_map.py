@@ -75,7 +75,7 @@ def test_what_is_outside_the_field_of_view_is_kept():
 def test_nearest_returns_the_closest_occupied_voxels():
     vmap = VoxelMap()
     scan_into(vmap, Scene([WALL, PILLAR]))
-    occ = vmap.occupied_centers()
+    occ = vmap.occupied_surface()
     near = vmap.nearest(POSE[0], 50)
     assert near.shape == (50, 3)
     d_near = np.linalg.norm(near - POSE[0], axis=1).max()
@@ -116,3 +116,19 @@ def test_merging_hits_keeps_the_map_what_a_union_of_every_scan_would_be(scans) -
     assert np.all(np.diff(vmap.keys) > 0)
     assert dict(zip(vmap.keys.tolist(), vmap.evidence.tolist(), strict=True)) == counts
     np.testing.assert_allclose(vmap.centers, voxel_centers(vmap.keys, 1.0))
+
+
+@pytest.mark.parametrize("offset_cm", range(0, 21))
+def test_the_surface_kept_is_the_measured_one_whatever_the_grid_alignment(offset_cm) -> None:
+    """A wall whose face is 0.00-0.20 m off the 0.2 m grid: the nearest point handed on is
+    within 2 cm of the true distance (voxel centres were up to 0.17 m nearer or farther)."""
+    face_m = 3.0 + offset_cm / 100.0
+    wall = {"type": "box", "center": [face_m + 0.2, 0.0, -1.5], "size": [0.4, 6.0, 3.0]}
+    vmap = VoxelMap()
+    for _ in range(3):
+        scan_into(vmap, Scene([wall]))
+    surface = vmap.occupied_surface()
+    nearest = np.linalg.norm(surface - POSE[0], axis=1).min()
+    assert nearest == pytest.approx(face_m, abs=0.02)
+    on_face = surface[np.abs(surface[:, 1]) < 2.0]
+    assert np.abs(on_face[:, 0] - face_m).max() <= 0.02  # every point on the face, not behind

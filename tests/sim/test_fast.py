@@ -130,3 +130,23 @@ def test_the_hallway_with_an_estimate_that_drifts_like_px4s(tmp_path):
     assert s["final_position_ned_m"][0] > 18.0  # it flew the hallway to its dead end
     if s["min_distance_m"] < EPS_M:
         pytest.xfail(f"known limit: {s['min_distance_m']:.3f} m < eps with PX4-like drift")
+
+
+@pytest.mark.parametrize("speed_m_s", [1.5, 3.0])
+def test_the_corner_corridors_end_wall_stops_it_at_up_to_3_m_s(tmp_path, speed_m_s) -> None:
+    """A corridor 2.5 m wide with floor and ceiling, flown into its end wall: with the 400
+    nearest voxels the wall entered the set too late (a collision at 1.5 m/s); with the
+    nearest surface per direction it stops outside eps and near the wall, not creeping."""
+    corner = load_scenario("corner")
+    scenario = corner.with_changes(
+        duration_s=14.0 if speed_m_s < 2 else 10.0,
+        operator=corner.operator.model_copy(update={"velocity_ned_m_s": (speed_m_s, 0.0, 0.0)}),
+        app={"operator": {"max_speed_m_s": 3.0, "max_descent_m_s": 1.5}},
+    )
+    s = run_fast(scenario, tmp_path / "on")
+    assert s["verdict"] == "pass", s["void_reasons"]
+    assert s["min_distance_m"] >= EPS_M
+    assert s["final_position_ned_m"][0] > 13.1 - 1.5  # at the end wall (x = 13.1), not short
+    if speed_m_s > 2:
+        off = run_fast(scenario, tmp_path / "off", filter_enabled=False)
+        assert off["collision"]
