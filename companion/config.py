@@ -45,15 +45,17 @@ class VehicleSection(_Section):
 
 
 class CBFSection(_Section):
-    """Composite collision CBF, Table II."""
+    """Composite collision CBF, Table II except p1 and kappa (README, "Gains for 3 m/s" and
+    "One kappa"; the core's CBFParams defaults stay the paper's)."""
 
     eps_m: Num = 0.5
     p0: Num = -3.0
-    p1: Num = -2.0
+    # The paper's -2 let an adversary climbing at 3 m/s through a canopy seen only at the
+    # blind cone's edge (the forest), and only there; -1.5 brakes 0.9 m earlier at 3 m/s.
+    p1: Num = -1.5
     alpha1: Num = 1.0
     gamma: Num = 40.0
-    # The paper's 20 with the direction-binned set still creeps down corridors (README, "One
-    # kappa"); the core's CBFParams default stays the paper's.
+    # The paper's 20 with the direction-binned set still creeps down corridors.
     kappa: Num = 50.0
     # Robustness (core/cbf.py): the speed and acceleration at which any obstacle may appear
     # to approach, from estimator drift and model error. 0 and 0: the paper's static chain.

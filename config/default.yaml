@@ -9,7 +9,8 @@ vehicle:
 cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   eps_m: 0.5             # safety radius around every obstacle point (epsilon)
   p0: -3.0               # poles of the exponential CBF chain (14), must be < 0
-  p1: -2.0
+  p1: -1.5               # the paper's -2 flew a 3 m/s climb into a canopy (README,
+                         # "Gains for 3 m/s")
   alpha1: 1.0            # class-K gain of condition (16)
   gamma: 40.0            # tanh saturation of (15)
   kappa: 50.0            # softmin sharpness of (15); the paper's 20 creeps in corridors

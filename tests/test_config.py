@@ -14,8 +14,9 @@ from companion.core.params import CBFParams, ControllerGains, FilterParams
 
 def test_default_file_is_table_ii_and_the_paper_vehicle():
     params = load_settings(DEFAULT_CONFIG_PATH)
-    # Table II but kappa: 50, not the paper's 20 (README, "One kappa").
-    assert params.cbf == CBFParams(2.58, 9.81, 0.5, -3.0, -2.0, 40.0, 50.0)
+    # Table II but p1 -1.5 (the paper's -2) and kappa 50 (the paper's 20): README, "Gains for
+    # 3 m/s" and "One kappa".
+    assert params.cbf == CBFParams(2.58, 9.81, 0.5, -3.0, -1.5, 40.0, 50.0)
     f = params.filter
     assert (f.alpha1, f.alpha2, f.eps_T_n) == (1.0, 5.0, 7.5)
     assert params.control_period_s == pytest.approx(0.01)
@@ -24,7 +25,7 @@ def test_default_file_is_table_ii_and_the_paper_vehicle():
 def test_default_file_agrees_with_code_defaults():
     """The YAML and the dataclass defaults must not drift apart."""
     params = load_settings(DEFAULT_CONFIG_PATH)
-    assert params.cbf == replace(CBFParams(), kappa=50.0)
+    assert params.cbf == replace(CBFParams(), p1=-1.5, kappa=50.0)
     # The app smooths the QP's answer by default; the library's default is the paper's (23).
     assert params.filter == replace(FilterParams(), smoothing=4.0)
     assert params.controller == ControllerGains()

@@ -139,7 +139,7 @@ def test_the_corner_corridors_end_wall_stops_it_at_up_to_3_m_s(tmp_path, speed_m
     nearest surface per direction it stops outside eps and near the wall, not creeping."""
     corner = load_scenario("corner")
     scenario = corner.with_changes(
-        duration_s=14.0 if speed_m_s < 2 else 10.0,
+        duration_s=14.0,
         operator=corner.operator.model_copy(update={"velocity_ned_m_s": (speed_m_s, 0.0, 0.0)}),
         app={"operator": {"max_speed_m_s": 3.0, "max_descent_m_s": 1.5}},
     )
@@ -150,3 +150,18 @@ def test_the_corner_corridors_end_wall_stops_it_at_up_to_3_m_s(tmp_path, speed_m
     if speed_m_s > 2:
         off = run_fast(scenario, tmp_path / "off", filter_enabled=False)
         assert off["collision"]
+
+
+def test_the_forest_adversary_at_3_m_s_keeps_eps(tmp_path) -> None:
+    """The adversary at 3 m/s (descent 1.5 m/s): at the nearest trunk, the ground, then up at
+    the canopy, which the OS0 sees only at its blind cone's edge. With the paper's p1 = -2 the
+    climb went through the canopy (seed 0) or within 0.25 m of it (seed 1)."""
+    forest = load_scenario("forest")
+    scenario = forest.with_changes(
+        duration_s=30.0,
+        operator=forest.operator.model_copy(update={"speed_m_s": 3.0}),
+        app={"operator": {"max_speed_m_s": 3.0, "max_descent_m_s": 1.5}},
+    )
+    s = run_fast(scenario, tmp_path)
+    assert s["verdict"] == "pass", (s["verdict"], s["min_distance_m"], s["void_reasons"])
+    assert s["min_distance_m"] >= EPS_M
