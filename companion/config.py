@@ -116,6 +116,10 @@ class Px4Section(_Section):
     hover_throttle: Annotated[Num, Field(gt=0.0, lt=1.0)] = 0.5
     hover_throttle_from_px4: StrictBool = True  # start from PX4's MPC_THR_HOVER when it has one
     adapt_hover_throttle: StrictBool = True
+    # How far the starting hover throttle may be off the vehicle flown (relative): right
+    # after the hand-over it is learnt fast, and the barrier allows g times this error,
+    # decaying as it is learnt (core/thrust.py). 0.2: mass 0.7-1.4x or a 20% wrong throttle.
+    hover_throttle_uncertainty: Annotated[Num, Field(ge=0.0, le=0.5)] = 0.2
     thrust_estimate_time_constant_s: Annotated[Num, Field(gt=0.0)] = 0.05
     # From a setpoint to the body's rates: PX4's rate loop and the motors as one dead time
     # (core/actuation_delay.py); the controller and the filter act on the state that far ahead.

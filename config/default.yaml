@@ -67,6 +67,8 @@ px4:
   hover_throttle: 0.5             # PX4 normalised thrust that holds the vehicle's weight
   hover_throttle_from_px4: true   # start from PX4's MPC_THR_HOVER instead, when PX4 gives it
   adapt_hover_throttle: true      # refine it online from the measured vertical acceleration
+  hover_throttle_uncertainty: 0.2 # how far that start may be off (relative): learnt fast after
+                                  # the hand-over, the barrier allowing g x this, decaying
   thrust_estimate_time_constant_s: 0.05   # T_est: low-pass of the thrust commands (Sec. V-B)
   actuation_lag_s: 0.07           # setpoint to body rates (PX4's rate loop, the motors) as one
                                   # dead time: decide on the state it will act on (0: the

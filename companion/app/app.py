@@ -630,7 +630,10 @@ class CompanionApp:
             state, ref, params.controller, params.cbf.mass, params.cbf.g,
             self.disturbance.estimate_ned,
         ).u_ref  # fmt: skip
-        result = self.filter.step(state, u_ref, self.obstacles.latest(), dt)
+        margin = self.thrust.acceleration_error_bound_m_s2(
+            self.settings.px4.hover_throttle_uncertainty
+        )
+        result = self.filter.step(state, u_ref, self.obstacles.latest(), dt, margin)
         self.last_result = result
         if result.active:
             self.stats.filter_active_ticks += 1

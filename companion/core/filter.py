@@ -28,6 +28,7 @@ the inputs that meet them changes.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -187,8 +188,15 @@ class SafetyFilter:
         u_ref: np.ndarray,
         obstacles: ObstacleSet,
         dt_s: float,
+        accel_margin_m_s2: float = 0.0,
     ) -> FilterResult:
-        """Filter ``u_ref`` for ``state`` among ``obstacles``; ``dt_s`` is the control period."""
+        """Filter ``u_ref`` for ``state`` among ``obstacles``; ``dt_s`` is the control period.
+
+        ``accel_margin_m_s2``: this tick's bound on the model's acceleration error (e.g.
+        while the hover throttle is learnt, ``ThrustInterface.acceleration_error_bound_m_s2``);
+        the barrier then takes every obstacle as accelerating towards the vehicle at the
+        larger of it and ``CBFParams.delta_a`` (``core/cbf.py``, "Obstacles that appear to
+        move")."""
         t_start = self._timer()
         x, v, R, T = state.position_ned, state.velocity_ned, state.R_body_to_ned, state.thrust_n
         validate_state(x, v, R, T)
@@ -199,7 +207,10 @@ class SafetyFilter:
             raise InvalidInputError(f"dt_s must be a positive finite period, got {dt_s!r}")
 
         fp = self.params
-        cbf = composite_cbf(x, v, R, T, obstacles, self.cbf_params, self._workspace)
+        cbf_params = self.cbf_params
+        if accel_margin_m_s2 > cbf_params.delta_a:
+            cbf_params = dataclasses.replace(cbf_params, delta_a=float(accel_margin_m_s2))
+        cbf = composite_cbf(x, v, R, T, obstacles, cbf_params, self._workspace)
         h2 = thrust_barrier(T, fp.eps_T_n, fp.alpha2)
 
         inf = math.inf

@@ -31,6 +31,8 @@ class ThrustInterface:
         estimate_time_constant_s: float = 0.05,
         adapt_time_constant_s: float | None = 4.0,
         hover_throttle_bounds: tuple[float, float] = (0.1, 0.9),
+        learn_time_constant_s: float = 0.3,
+        learn_duration_s: float = 2.0,
     ) -> None:
         if not 0.0 < hover_throttle < 1.0:
             raise ValueError(f"hover_throttle must be in (0, 1), got {hover_throttle}")
@@ -40,11 +42,34 @@ class ThrustInterface:
         self.tau_est_s = estimate_time_constant_s
         self.tau_adapt_s = adapt_time_constant_s
         self.bounds = hover_throttle_bounds
+        self.learn_tau_s = learn_time_constant_s
+        self.learn_duration_s = learn_duration_s
         self.thrust_estimate_n = mass_kg * g
+        self.adapted_s = 0.0  # steady-flight time adapted since the app last took over
 
     def reset(self, thrust_n: float | None = None) -> None:
         """Start T_est from ``thrust_n`` (default: hover) when the app takes over."""
         self.thrust_estimate_n = self.mass_kg * self.g if thrust_n is None else thrust_n
+        self.adapted_s = 0.0
+
+    @property
+    def learning(self) -> bool:
+        """Right after the hand-over the hover throttle is learnt fast (see ``adapt``)."""
+        return self.tau_adapt_s is not None and self.adapted_s < self.learn_duration_s
+
+    def acceleration_error_bound_m_s2(self, initial_error: float) -> float:
+        """A bound on the error of model (9)'s acceleration while the hover throttle is learnt.
+
+        With the starting hover throttle off by at most ``initial_error`` (relative), the
+        thrust the model believes is off by that share of the hover thrust, ``g e0`` in
+        acceleration. The learning is a first-order filter of the measured error, so
+        ``|e(t)| <= e0 exp(-t / tau_learn)`` once the vertical acceleration is measured; the
+        bound is that, and 0 once the learning phase is over (the slow adaptation then holds
+        the hover throttle within what the controller's feedback absorbs).
+        """
+        if not self.learning:
+            return 0.0
+        return self.g * initial_error * math.exp(-self.adapted_s / self.learn_tau_s)
 
     def throttle_of(self, thrust_n: float) -> tuple[float, bool]:
         raw = self.hover_throttle * thrust_n / (self.mass_kg * self.g)
@@ -84,7 +109,13 @@ class ThrustInterface:
         if thrust_true <= 0.2 * self.mass_kg * self.g or not math.isfinite(thrust_true):
             return
         measured = throttle * self.mass_kg * self.g / thrust_true
-        a = min(dt_s / self.tau_adapt_s, 1.0)
+        # The first seconds after the hand-over learn fast: PX4's MPC_THR_HOVER (or the
+        # config's guess) may be 20% off the vehicle flown, and 20% of the hover thrust is
+        # 2 m/s^2 that the barrier's model does not know (a 0.65 m climb right after the
+        # hand-over at 4 s). Then slowly, so that noise and manoeuvres do not move it.
+        tau = self.learn_tau_s if self.learning else self.tau_adapt_s
+        self.adapted_s += dt_s
+        a = min(dt_s / tau, 1.0)
         lo, hi = self.bounds
         self.hover_throttle = min(
             max(self.hover_throttle + a * (measured - self.hover_throttle), lo), hi

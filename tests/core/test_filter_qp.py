@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -335,3 +336,21 @@ def test_smoothing_is_the_exact_qp_about_the_blend_of_u_ref_and_the_last_answer(
     assert exact is not None
     assert np.abs(result.u_safe - exact).max() <= 1e-6 * (1.0 + np.abs(exact).max())
     assert result.qp_cost == pytest.approx(float((result.intervention**2 * W).sum()))
+
+
+def test_a_tick_s_acceleration_margin_is_the_barrier_with_that_delta_a():
+    """``step(..., accel_margin_m_s2)`` filters as a filter built with that delta_a would, and
+    a margin below the configured delta_a changes nothing."""
+    state = VehicleState(np.array([0, 0, -1.3]), np.array([1.0, 0, 0]), np.eye(3), HOVER_T)
+    wall = wall_ahead(2.5)
+    u_ref = np.array([0.0, -0.3, 0.0, 5.0])
+    margin = SafetyFilter(CBF, FilterParams()).step(state, u_ref, wall, DT, 2.0)
+    built = SafetyFilter(replace(CBF, delta_a=2.0), FilterParams()).step(state, u_ref, wall, DT)
+    plain = SafetyFilter(CBF, FilterParams()).step(state, u_ref, wall, DT)
+    assert margin.h1 == pytest.approx(built.h1)
+    np.testing.assert_allclose(margin.u_safe, built.u_safe, atol=1e-6)
+    assert margin.h1 < plain.h1  # the wall taken as accelerating towards the vehicle
+    stronger = SafetyFilter(replace(CBF, delta_a=3.0), FilterParams())
+    assert stronger.step(state, u_ref, wall, DT, 2.0).h1 == pytest.approx(
+        SafetyFilter(replace(CBF, delta_a=3.0), FilterParams()).step(state, u_ref, wall, DT).h1
+    )

@@ -60,3 +60,31 @@ def test_adaptation_finds_the_true_hover_throttle():
 def test_rejects_impossible_hover_throttle(bad):
     with pytest.raises(ValueError, match="hover_throttle"):
         ThrustInterface(M, G, bad)
+
+
+@pytest.mark.parametrize("true_hover", [0.4, 0.6])
+def test_right_after_the_hand_over_the_hover_throttle_is_learnt_fast_then_slowly(true_hover):
+    """20% off at the hand-over: within 2% of the truth after 1 s (the slow 4 s adaptation
+    alone was still 15% off), and the bound on the model's acceleration error covers the
+    error that remains all along, then is 0 once the learning phase ends."""
+    t = ThrustInterface(M, G, 0.5)
+    t.reset()
+    assert t.learning
+    steps = 0
+    while t.learning:
+        throttle = t.hover_throttle
+        accel_down = G - G * throttle / true_hover
+        error_m_s2 = abs(accel_down)  # what model (9) does not know this tick
+        assert t.acceleration_error_bound_m_s2(0.25) >= error_m_s2 - 1e-9
+        t.adapt(throttle, accel_down, 1.0, 0.01)
+        steps += 1
+        if steps == 100:
+            assert t.hover_throttle == pytest.approx(true_hover, rel=0.02)
+    assert steps == 200  # learn_duration_s 2 s at 100 Hz
+    assert t.acceleration_error_bound_m_s2(0.25) == 0.0
+    before = t.hover_throttle
+    t.adapt(before, G - G * before / (true_hover * 1.1), 1.0, 0.01)  # now the slow way
+    assert abs(t.hover_throttle - before) < 0.01 * abs(true_hover * 1.1 - before) + 1e-6
+    t.reset()  # the next hand-over learns again
+    assert t.learning
+    assert t.acceleration_error_bound_m_s2(0.2) == pytest.approx(0.2 * G)

@@ -165,3 +165,31 @@ def test_the_forest_adversary_at_3_m_s_keeps_eps(tmp_path) -> None:
     s = run_fast(scenario, tmp_path)
     assert s["verdict"] == "pass", (s["verdict"], s["min_distance_m"], s["void_reasons"])
     assert s["min_distance_m"] >= EPS_M
+
+
+LOW_ROOM = [
+    {"type": "plane", "z": 0.0, "size": 40},
+    {"type": "plane", "z": -2.1, "size": 40},  # a ceiling 0.8 m above the 1.3 m hover
+]
+
+
+@pytest.mark.parametrize(
+    ("mass_factor", "true_hover"), [(0.7, 0.4), (1.4, 0.6), (1.4, 0.4), (0.7, 0.6)]
+)
+def test_an_unknown_vehicle_keeps_eps_from_the_hand_over_on(tmp_path, mass_factor, true_hover):
+    """The app believes 2.58 kg and PX4's MPC_THR_HOVER 0.5; the vehicle is 0.7-1.4x as heavy
+    and hovers at 0.4 or 0.6 (20% off). Learnt slowly (4 s) the hover throttle let the vehicle
+    climb 0.65 m after the hand-over; learnt fast, with the barrier allowing for the error
+    that remains, it keeps eps under a ceiling 0.8 m above and settles at the height asked."""
+    base = load_scenario("hallway")
+    hover = base.with_changes(
+        name="low-room", scene=LOW_ROOM, duration_s=10.0, expect_hover_at_end=True,
+        operator=base.operator.model_copy(update={"type": "none"}),
+        truth=base.truth.model_copy(
+            update={"mass_kg": 2.58 * mass_factor, "hover_throttle": true_hover}
+        ),
+    )  # fmt: skip
+    s = run_fast(hover, tmp_path)
+    assert s["verdict"] == "pass", (s["verdict"], s["void_reasons"])
+    assert s["min_distance_m"] >= EPS_M
+    assert s["final_position_ned_m"][2] == pytest.approx(-1.3, abs=0.08)
