@@ -171,7 +171,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim = commands.add_parser(
         "sim", help="fly a scenario: mock PX4, simulated LiDAR, scripted operator, the real app"
     )
-    sim.add_argument("scenario", help="a built-in scenario (hallway, forest) or a YAML file")
+    sim.add_argument(
+        "scenario", nargs="?", help="a built-in scenario (hallway, forest, ...) or a YAML file"
+    )
+    sim.add_argument(
+        "--draw", default=None, help="re-fly one draw of a campaign: CAMPAIGN_JSON:K (its index)"
+    )
     sim.add_argument("--out", type=Path, default=None, help="output folder (default sim-results/)")
     sim.add_argument("--no-filter", action="store_true", help="send u_ref unfiltered (compare)")
     sim.add_argument("--duration-s", type=float, default=None, help="override the duration")
@@ -191,7 +196,13 @@ def build_parser() -> argparse.ArgumentParser:
     campaign = commands.add_parser(
         "campaign", help="randomised runs of scenarios, with the filter and without it"
     )
-    campaign.add_argument("scenarios", nargs="+", help="built-in names or YAML files")
+    campaign.add_argument("scenarios", nargs="*", help="built-in names or YAML files")
+    campaign.add_argument(
+        "--worlds",
+        choices=["random"],
+        default=None,
+        help="fly --runs generated worlds (rooms, corridors, forests, poles and wires) instead",
+    )
     campaign.add_argument("--runs", type=int, default=5, help="random draws per scenario")
     campaign.add_argument("--jobs", type=int, default=1, help="runs flown at once")
     campaign.add_argument("--seed", type=int, default=0)
@@ -371,8 +382,16 @@ def _sim(args: argparse.Namespace) -> int:
     from .sim.run_sim import format_summary, run_scenario
     from .sim.scenario import LidarSpec, ScenarioError, load_scenario
 
+    if (args.scenario is None) == (args.draw is None):
+        print("error: give a scenario or --draw CAMPAIGN_JSON:K", file=sys.stderr)
+        return 2
     try:
-        scenario = load_scenario(args.scenario)
+        if args.draw is not None:
+            from .sim.campaign import load_draw
+
+            scenario = load_draw(args.draw)
+        else:
+            scenario = load_scenario(args.scenario)
         lidar = None if args.lidar is None else LidarSpec.parse(args.lidar)
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -418,8 +437,16 @@ def _campaign(args: argparse.Namespace) -> int:
     from .sim.campaign import Randomisation, format_table, format_throughput, run_campaign
     from .sim.scenario import LidarSpec, ScenarioError, load_scenario
 
+    if bool(args.scenarios) == (args.worlds is not None):
+        print("error: give scenarios or --worlds random, not both or neither", file=sys.stderr)
+        return 2
     try:
-        scenarios = [load_scenario(name) for name in args.scenarios]
+        if args.worlds is not None:
+            from .sim.worlds import generate_world, world_seeds
+
+            scenarios = [generate_world(seed) for seed in world_seeds(args.seed, args.runs)]
+        else:
+            scenarios = [load_scenario(name) for name in args.scenarios]
         if args.lidar is not None:
             lidar = LidarSpec.parse(args.lidar)
             scenarios = [s.with_changes(lidar=lidar) for s in scenarios]
@@ -445,6 +472,7 @@ def _campaign(args: argparse.Namespace) -> int:
             unfiltered=not args.no_unfiltered,
             randomisation=Randomisation(min_start_clearance_m=args.start_clearance_m),
             fast=args.fast,
+            randomise_draws=args.worlds is None,
         )
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -93,9 +93,15 @@ def run_campaign(
     unfiltered: bool = True,
     randomisation: Randomisation | None = None,
     fast: bool = False,
+    randomise_draws: bool = True,
 ) -> dict:
     """``fast``: each run on the simulated clock in a process of its own (``jobs`` at once),
-    instead of the full MAVLink/Zenoh setup."""
+    instead of the full MAVLink/Zenoh setup. ``randomise_draws`` False: each scenario is one
+    draw as it is (generated worlds carry their own randomness), ``runs`` ignored.
+
+    ``campaign.json`` holds every draw whole (``draws``, each flown with the filter and
+    without), and each run's ``draw`` index into it: ``companion sim --draw FILE:K``
+    re-flies draw K alone."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
@@ -104,13 +110,16 @@ def run_campaign(
     out = Path(out_dir)
     rng = np.random.default_rng(seed)
     r = randomisation or Randomisation()
-    tasks = []
+    tasks, draws = [], []
     for scenario in scenarios:
-        for k in range(runs):
-            drawn = randomise(scenario, rng, r)
+        for k in range(runs if randomise_draws else 1):
+            drawn = randomise(scenario, rng, r) if randomise_draws else scenario
+            draws.append(drawn)
             for filt in (True, False) if unfiltered else (True,):
-                name = f"{scenario.name}-{k:03d}-{'filter' if filt else 'nofilter'}"
-                tasks.append((scenario.name, filt, drawn, out / name))
+                name = f"{drawn.name}-{k:03d}-{'filter' if filt else 'nofilter'}"
+                # A generated world's group is its kind (room-17 -> room).
+                group = scenario.name if randomise_draws else scenario.name.rsplit("-", 1)[0]
+                tasks.append((group, filt, drawn, out / name, len(draws) - 1))
     results = []
     started = time.monotonic()
     if fast:  # CPU-bound: processes, not threads (the GIL); spawned, not forked
@@ -119,21 +128,21 @@ def run_campaign(
         pool = ThreadPoolExecutor(max_workers=jobs)
     with pool, tqdm(total=len(tasks), desc="campaign", unit="run") as bar:
         futures = {}
-        for name, filt, drawn, path in tasks:
+        for name, filt, drawn, path, draw in tasks:
             if fast:
                 future = pool.submit(_fast_run, drawn, path, filt)
             else:
                 future = pool.submit(run_scenario, drawn, path, filt, None, False)
-            futures[future] = (name, filt, path)
+            futures[future] = (name, filt, path, draw)
         for future in as_completed(futures):
-            name, filt, path = futures[future]
+            name, filt, path, draw = futures[future]
+            head = {"scenario": name, "filter": filt, "run": str(path), "draw": draw}
             try:
-                s = future.result()
-                results.append({"scenario": name, "filter": filt, "run": str(path), **s})
+                results.append({**future.result(), **head})
             except Exception as exc:  # a run that could not fly is reported, not hidden
-                results.append({"scenario": name, "filter": filt, "run": str(path),
-                                "error": f"{type(exc).__name__}: {exc}"})  # fmt: skip
+                results.append({**head, "error": f"{type(exc).__name__}: {exc}"})
             bar.update(1)
+    results.sort(key=lambda run: (run["draw"], not run["filter"]))
     table = summarise_campaign(results)
     throughput = {
         "runs": len(results),
@@ -143,7 +152,12 @@ def run_campaign(
         "flown_s": sum(r.get("flown_s", 0.0) for r in results),
         "simulated_s": sum(r.get("simulated_s", 0.0) for r in results),  # fast mode only
     }
-    result = {"table": table, "throughput": throughput, "runs": results}
+    result = {
+        "table": table,
+        "throughput": throughput,
+        "runs": results,
+        "draws": [d.model_dump(mode="json") for d in draws],
+    }
     (out / "campaign.json").write_text(json.dumps(result, indent=2))
     return result
 
@@ -197,6 +211,11 @@ def summarise_campaign(results: list[dict]) -> list[dict]:
                     "void": sum(1 for r in flown if r.get("verdict") == "void"),
                     "min_distance_m": float(d.min()) if d.size else None,
                     "median_min_distance_m": float(np.median(d)) if d.size else None,
+                    # Without the filter a draw should be dangerous (a collision or below
+                    # eps); one that is not tested nothing.
+                    "dangerous": sum(
+                        1 for r in flown if r["collision"] or r.get("verdict") == "below eps"
+                    ),
                 }
             )
     return rows
@@ -220,3 +239,28 @@ def format_table(rows: list[dict]) -> str:
             f"{f(r['median_min_distance_m']):>17} | {r['failed_to_fly']}"
         )
     return "\n".join(lines)
+
+
+def load_draw(reference: str) -> Scenario:
+    """Draw K of a campaign, from ``CAMPAIGN_JSON:K``, checked as a scenario file is."""
+    from pydantic import ValidationError
+
+    from .scenario import check_start_clear
+
+    path_text, sep, index_text = reference.rpartition(":")
+    if not sep or not index_text.isdigit():
+        raise ScenarioError(f"--draw {reference!r}: give CAMPAIGN_JSON:K, e.g. campaign.json:17")
+    path = Path(path_text)
+    try:
+        draws = json.loads(path.read_text())["draws"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ScenarioError(f"--draw {reference!r}: no campaign draws in {path}: {exc}") from None
+    k = int(index_text)
+    if not 0 <= k < len(draws):
+        raise ScenarioError(f"--draw {reference!r}: {path} has draws 0-{len(draws) - 1}")
+    try:
+        scenario = Scenario.model_validate(draws[k])
+    except ValidationError as exc:
+        raise ScenarioError(f"--draw {reference!r}: {exc.errors()[0]['msg']}") from None
+    check_start_clear(scenario, Scene(scenario.scene, threads=1))
+    return scenario
