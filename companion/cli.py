@@ -213,6 +213,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--fast", action="store_true", help="one process per run on a simulated clock"
     )
     campaign.add_argument(
+        "--scheduler",
+        default=None,
+        help="fast runs on this Dask cluster (tcp://HOST:8786) instead of a local one",
+    )
+    campaign.add_argument(
         "--start-clearance-m",
         type=float,
         default=1.0,
@@ -473,6 +478,7 @@ def _campaign(args: argparse.Namespace) -> int:
             randomisation=Randomisation(min_start_clearance_m=args.start_clearance_m),
             fast=args.fast,
             randomise_draws=args.worlds is None,
+            scheduler=args.scheduler,
         )
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -42,5 +42,5 @@ PY
 
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip
-.venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test]'
+.venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test,campaign]'
 echo "setup: ready ($(.venv/bin/python --version), companion $(.venv/bin/python -c 'import companion; print(companion.__version__)'))"

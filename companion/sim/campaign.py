@@ -94,6 +94,7 @@ def run_campaign(
     randomisation: Randomisation | None = None,
     fast: bool = False,
     randomise_draws: bool = True,
+    scheduler: str | None = None,
 ) -> dict:
     """``fast``: each run on the simulated clock in a process of its own (``jobs`` at once),
     instead of the full MAVLink/Zenoh setup. ``randomise_draws`` False: each scenario is one
@@ -101,10 +102,12 @@ def run_campaign(
 
     ``campaign.json`` holds every draw whole (``draws``, each flown with the filter and
     without), and each run's ``draw`` index into it: ``companion sim --draw FILE:K``
-    re-flies draw K alone."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
+    re-flies draw K alone.
 
+    Fast runs are distributed with Dask: a ``LocalCluster`` of ``jobs`` single-threaded
+    worker processes by default, or the cluster whose scheduler is at ``scheduler``
+    (``tcp://HOST:8786``; its workers need this package installed, and write each run's
+    folder on their own machine under ``out_dir``)."""
     from tqdm import tqdm
 
     out = Path(out_dir)
@@ -122,10 +125,9 @@ def run_campaign(
                 tasks.append((group, filt, drawn, out / name, len(draws) - 1))
     results = []
     started = time.monotonic()
-    if fast:  # CPU-bound: processes, not threads (the GIL); spawned, not forked
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
-    else:  # each full run is a set of processes of its own; a thread only supervises it
-        pool = ThreadPoolExecutor(max_workers=jobs)
+    # Fast runs are CPU-bound: processes on a Dask cluster, local or not. A full run is a set
+    # of processes of its own; a thread only supervises it.
+    pool = dask_executor(jobs, scheduler) if fast else ThreadPoolExecutor(max_workers=jobs)
     with pool, tqdm(total=len(tasks), desc="campaign", unit="run") as bar:
         futures = {}
         for name, filt, drawn, path, draw in tasks:
@@ -160,6 +162,48 @@ def run_campaign(
     }
     (out / "campaign.json").write_text(json.dumps(result, indent=2))
     return result
+
+
+class _DaskExecutor:
+    """A ``concurrent.futures`` executor over a Dask client, closing what it opened."""
+
+    def __init__(self, client, cluster) -> None:
+        self.client, self.cluster = client, cluster
+        self._executor = client.get_executor(pure=False)
+
+    def submit(self, fn, *args):
+        return self._executor.submit(fn, *args)
+
+    def __enter__(self) -> _DaskExecutor:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def dask_executor(jobs: int, scheduler: str | None = None) -> _DaskExecutor:
+    """Dask's client on ``scheduler``, or on a local cluster of ``jobs`` worker processes
+    (one thread each: a run is CPU-bound and Open3D's threads are limited to one per run)
+    with no dashboard and every port picked free."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ScenarioError(
+            "a fast campaign needs Dask: pip install 'companion[campaign]' (distributed)"
+        ) from None
+    if scheduler is not None:
+        return _DaskExecutor(Client(scheduler, timeout=30), None)
+    cluster = LocalCluster(
+        n_workers=jobs,
+        threads_per_worker=1,
+        processes=True,
+        scheduler_port=0,
+        dashboard_address=None,
+        silence_logs=50,
+    )
+    return _DaskExecutor(Client(cluster), cluster)
 
 
 def format_throughput(t: dict) -> str:

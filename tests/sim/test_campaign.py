@@ -41,3 +41,32 @@ def test_the_table_counts_collisions_per_scenario_and_filter() -> None:
     text = format_table(rows)
     assert "OFF" in text
     assert "0.70" in text
+
+
+def test_a_fast_campaign_runs_on_a_dask_cluster_it_is_given(tmp_path) -> None:
+    """``--scheduler``: the runs go to that cluster's workers (here a LocalCluster started by
+    the test, on ports picked free) and come back as the local one's do."""
+    import json
+    import subprocess
+    import sys
+
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, scheduler_port=0,
+                      dashboard_address=None) as cluster, Client(cluster) as client:  # fmt: skip
+        out = tmp_path / "c"
+        proc = subprocess.run(
+            [sys.executable, "-m", "companion.cli", "campaign", "hallway", "--runs", "1",
+             "--fast", "--duration-s", "5", "--lidar", "32x512", "--no-unfiltered",
+             "--scheduler", cluster.scheduler_address, "--out", str(out)],
+            capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        runs = json.loads((out / "campaign.json").read_text())["runs"]
+        assert len(runs) == 1
+        assert runs[0]["simulated_s"] > 4.0
+        # The cluster's own scheduler handed the run to its workers.
+        prefixes = client.run_on_scheduler(
+            lambda dask_scheduler: sorted(dask_scheduler.task_prefixes)
+        )
+        assert "fast_run" in prefixes  # the key of a _fast_run task
