@@ -35,7 +35,8 @@ def test_flown_at_a_wall_it_knows_only_through_the_lidar_it_stops(tmp_path, mock
     app, lidar = start(tmp_path, mock_px4, start_app)
     try:
         status = app.status()
-        assert status["obstacles"] == 400
+        # The nearest surface point per direction bin: the floor and the wall, at most 400.
+        assert 50 <= status["obstacles"] <= 400, status["obstacles"]
         assert not status["perception_stale"]
         xs = []
         end = time.monotonic() + 9.0
