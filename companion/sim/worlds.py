@@ -53,7 +53,7 @@ def _box(center, size, yaw_deg=0.0) -> dict:
     }
 
 
-def _wall_with_openings(rng, x0, x1, y, height, thick, openings) -> list[dict]:
+def _wall_with_openings(x0, x1, y, height, thick, openings) -> list[dict]:
     """A wall along x from x0 to x1 at y, with openings ``(x_start, x_end, z_low, z_high)``
     (heights above the floor): the solid parts as boxes."""
     parts, x = [], x0
@@ -76,12 +76,8 @@ def _room(rng: np.random.Generator) -> tuple[list[dict], dict]:
     door_x = rng.uniform(-w / 2 + 0.5, w / 2 - 1.5)
     win_x = rng.uniform(-w / 2 + 0.5, w / 2 - 1.7)
     objects = [{"type": "plane", "z": -h, "size": 60.0}]  # the ceiling, h above the floor
-    objects += _wall_with_openings(
-        rng, -w / 2, w / 2, -d / 2, h, t, [(door_x, door_x + 1.0, 0.0, 2.0)]
-    )
-    objects += _wall_with_openings(
-        rng, -w / 2, w / 2, d / 2, h, t, [(win_x, win_x + 1.2, 0.9, 2.0)]
-    )
+    objects += _wall_with_openings(-w / 2, w / 2, -d / 2, h, t, [(door_x, door_x + 1.0, 0.0, 2.0)])
+    objects += _wall_with_openings(-w / 2, w / 2, d / 2, h, t, [(win_x, win_x + 1.2, 0.9, 2.0)])
     objects.append(_box((-w / 2 - t / 2, 0.0, -h / 2), (t, d + 2 * t, h)))
     objects.append(_box((w / 2 + t / 2, 0.0, -h / 2), (t, d + 2 * t, h)))
     for _ in range(int(rng.integers(0, 4))):
