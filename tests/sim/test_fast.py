@@ -173,9 +173,9 @@ LOW_ROOM = [
 ]
 
 
-@pytest.mark.parametrize(
-    ("mass_factor", "true_hover"), [(0.7, 0.4), (1.4, 0.6), (1.4, 0.4), (0.7, 0.6)]
-)
+# The mass matters to model (9) only through the hover throttle (drag and wind aside), so the
+# two ends of the thrust error: 25% too much (0.4 for 0.5) and 17% too little (0.6).
+@pytest.mark.parametrize(("mass_factor", "true_hover"), [(1.4, 0.4), (0.7, 0.6)])
 def test_an_unknown_vehicle_keeps_eps_from_the_hand_over_on(tmp_path, mass_factor, true_hover):
     """The app believes 2.58 kg and PX4's MPC_THR_HOVER 0.5; the vehicle is 0.7-1.4x as heavy
     and hovers at 0.4 or 0.6 (20% off). Learnt slowly (4 s) the hover throttle let the vehicle
