@@ -630,6 +630,8 @@ class CompanionApp:
             state, ref, params.controller, params.cbf.mass, params.cbf.g,
             self.disturbance.estimate_ned,
         ).u_ref  # fmt: skip
+        # Right after a hand-over the hover throttle is still being learnt: the barrier
+        # allows the thrust error that may remain (README, "a vehicle the app does not know").
         margin = self.thrust.acceleration_error_bound_m_s2(
             self.settings.px4.hover_throttle_uncertainty
         )
