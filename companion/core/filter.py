@@ -311,9 +311,12 @@ class SafetyFilter:
             if collision_singular and COLLISION in kept:
                 continue
             lo, hi = _bounds_for(kept, lower, upper)
-            # (u_ref is known to violate the full set; a relaxed set may already admit it.)
-            if relaxed and _max_violation(u_ref, A_rows, lo, hi) <= 0.0:
-                return u_ref.copy(), "inactive", iterations, relaxed, kept
+            # u_ref here is the QP's centre: the caller's u_ref, known to violate the full set
+            # (a relaxed set may admit it), or the smoothing's blend, which may meet every row
+            # and is then the optimum itself. OSQP is not asked: it would say so on stdout
+            # (osqp/osqp#785: "Polishing not needed" is printed whatever `verbose` says).
+            if _max_violation(u_ref, A_rows, lo, hi) <= 0.0:
+                return u_ref.copy(), "inactive" if relaxed else "solved", iterations, relaxed, kept
             # Row bounds for z: A u = A u_ref + (A sqrt(P)^-1) z, rows divided by their norms.
             self._qp.update(
                 lower=np.array([(b - c) / n for b, c, n in zip(lo, Au_ref, norms, strict=True)]),
