@@ -287,9 +287,7 @@ def format_table(rows: list[dict]) -> str:
 
 def load_draw(reference: str) -> Scenario:
     """Draw K of a campaign, from ``CAMPAIGN_JSON:K``, checked as a scenario file is."""
-    from pydantic import ValidationError
-
-    from .scenario import check_start_clear
+    from .scenario import scenario_from_data
 
     path_text, sep, index_text = reference.rpartition(":")
     if not sep or not index_text.isdigit():
@@ -302,9 +300,4 @@ def load_draw(reference: str) -> Scenario:
     k = int(index_text)
     if not 0 <= k < len(draws):
         raise ScenarioError(f"--draw {reference!r}: {path} has draws 0-{len(draws) - 1}")
-    try:
-        scenario = Scenario.model_validate(draws[k])
-    except ValidationError as exc:
-        raise ScenarioError(f"--draw {reference!r}: {exc.errors()[0]['msg']}") from None
-    check_start_clear(scenario, Scene(scenario.scene, threads=1))
-    return scenario
+    return scenario_from_data(draws[k], path.resolve().parent, f"{path}:{k}")

@@ -139,9 +139,15 @@ def load_scenario(name_or_path: str) -> Scenario:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{path}: not YAML: {exc}") from None
+    return scenario_from_data(data, path.resolve().parent, str(path))
+
+
+def scenario_from_data(data: object, base: Path, source: str) -> Scenario:
+    """A parsed scenario document checked whole (see the module's docstring); every problem
+    is a :class:`ScenarioError` of one line that starts with ``source``."""
     if not isinstance(data, dict):
-        raise ScenarioError(f"{path}: a scenario is a mapping, got {type(data).__name__}")
-    base = path.resolve().parent
+        raise ScenarioError(f"{source}: a scenario is a mapping, got {type(data).__name__}")
+    data = dict(data)
     try:
         if "scene" in data:
             data["scene"] = _resolved_objects(data["scene"], base)
@@ -152,10 +158,10 @@ def load_scenario(name_or_path: str) -> Scenario:
         problems = "; ".join(
             f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors()
         )
-        raise ScenarioError(f"{path}: {problems}") from None
+        raise ScenarioError(f"{source}: {problems}") from None
     except (SceneError, ConfigError, ScenarioError) as exc:
         one_line = " ".join(line.strip() for line in str(exc).splitlines())
-        raise ScenarioError(f"{path}: {one_line}") from None
+        raise ScenarioError(f"{source}: {one_line}") from None
     return scenario
 
 
