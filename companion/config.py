@@ -61,6 +61,10 @@ class CBFSection(_Section):
     # to approach, from estimator drift and model error. 0 and 0: the paper's static chain.
     obstacle_speed_margin_m_s: Num = 0.0
     obstacle_accel_margin_m_s2: Num = 0.0
+    # One composite per face of the NED cube around the vehicle, each a row of the QP
+    # (core/cbf.py, sector_cbfs): h1's gradient cancelled in a window (README, "Sectors").
+    # 1 is the paper's single h1.
+    sectors: int = 6
 
 
 class ThrustBarrierSection(_Section):
@@ -295,6 +299,7 @@ def core_params(settings: Settings) -> CoreParams:
             "kappa": "cbf.kappa",
             "delta_v": "cbf.obstacle_speed_margin_m_s",
             "delta_a": "cbf.obstacle_accel_margin_m_s2",
+            "sectors": "cbf.sectors",
         },
         {
             "mass": s.vehicle.mass_kg,
@@ -306,6 +311,7 @@ def core_params(settings: Settings) -> CoreParams:
             "kappa": s.cbf.kappa,
             "delta_v": s.cbf.obstacle_speed_margin_m_s,
             "delta_a": s.cbf.obstacle_accel_margin_m_s2,
+            "sectors": s.cbf.sectors,
         },
         errors,
     )

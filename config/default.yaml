@@ -19,6 +19,8 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   # approaching at this speed and acceleration (estimate drift, model error). 0: static.
   obstacle_speed_margin_m_s: 0.0
   obstacle_accel_margin_m_s2: 0.0
+  sectors: 6             # one composite per face of the cube around the vehicle, each a row
+                         # of the QP (README, "Sectors"); 1: the paper's single h1
 
 thrust_barrier:          # h2 = T - eps_T, eqs. (18)-(19)
   alpha2: 5.0

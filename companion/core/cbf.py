@@ -54,6 +54,8 @@ import numpy as np
 from .obstacles import ObstacleSet
 from .params import CBFParams
 
+Vec3f = tuple[float, float, float]
+
 # cosh overflows float64 past |y| ~ 710; sech^2 is 0 to float64 precision long before 350.
 _SECH_ARG_CLIP = 350.0
 
@@ -153,16 +155,79 @@ def composite_cbf(
     if n == 0:
         return _empty_value(obs)
     ws = workspace if workspace is not None else CBFWorkspace()
-    chains, s, e, c = ws.buffers(n)
+    return _compose(_prepare(x, v, R, T, obs, params, ws), obs, None, ws)
 
+
+# The directions of the sectors, in the order sector_cbfs returns them.
+SECTOR_NAMES = ("north", "east", "down", "south", "west", "up")
+
+
+def sector_labels(obstacles: ObstacleSet, x: np.ndarray) -> np.ndarray:
+    """Each obstacle's sector (an index into SECTOR_NAMES): the face of the NED cube around
+    the vehicle at ``x`` that the direction towards it leaves through (its largest component
+    and that component's sign)."""
+    x_rel = np.asarray(x, dtype=np.float64) - obstacles.center_ned
+    towards = obstacles.augmented_rows[0:3] - x_rel[:, None]  # x_i - x
+    return np.argmax(np.concatenate((towards, -towards)), axis=0)
+
+
+def sector_cbfs(
+    x: np.ndarray,
+    v: np.ndarray,
+    R: np.ndarray,
+    T: float,
+    obstacles: ObstacleSet,
+    params: CBFParams,
+    workspace: CBFWorkspace | None = None,
+) -> tuple[CompositeCBFValue, ...]:
+    """The composite (15)-(17) once per sector of directions around the vehicle (beyond the
+    paper), in the order of SECTOR_NAMES; an empty sector's h is +inf.
+
+    Why: h1's gradient is the weighted sum of the obstacles' ``d_i``, and between surfaces on
+    opposite sides at similar nu2 those cancel. In a window (sill 0.9 m below, lintel 0.5 m
+    above) the generated-world campaign found Lg h1 = [0.08, -0.03, 0, -0.001]: the singular
+    set of Prop. 1, reached in an ordinary opening. Meeting (16) there took an 18 rad/s roll
+    command; one tick later the tilt had made the sill the heavier side, the reference's
+    +300 N/s thrust rate met (16) as written, and the vehicle climbed into the lintel. One row
+    per sector keeps surfaces on opposite sides in different rows (within a sector the
+    directions are at most 109 deg apart, so their terms cannot cancel), and every row is a
+    CBF of its own: ``h_k <= gamma min tanh(nu2_i / gamma)`` over its obstacles, so all rows
+    >= 0 still means every nu2_i >= 0, the paper's guarantee point by point. With one sector
+    this is the paper's h1.
+    """
+    obs = obstacles
+    if obs.count == 0:
+        return tuple(_empty_value(obs) for _ in SECTOR_NAMES)
+    x = np.asarray(x, dtype=np.float64)
+    ws = workspace if workspace is not None else CBFWorkspace()
+    chain = _prepare(x, np.asarray(v, float), np.asarray(R, float), T, obs, params, ws)
+    labels = sector_labels(obs, x)
+    values = []
+    for k in range(len(SECTOR_NAMES)):
+        index = np.flatnonzero(labels == k)
+        values.append(_compose(chain, obs, index, ws) if index.size else _empty_value(obs))
+    return tuple(values)
+
+
+def _prepare(
+    x: np.ndarray,
+    v: np.ndarray,
+    R: np.ndarray,
+    T: float,
+    obs: ObstacleSet,
+    params: CBFParams,
+    ws: CBFWorkspace,
+) -> _Chain:
+    """The chain (13)-(14) of every obstacle at one state, into ``ws``'s buffers."""
+    chains = ws.buffers(obs.count)[0]
     m, g, eps = params.mass, params.g, params.eps
-    p0, p1, gamma, kappa = params.p0, params.p1, params.gamma, params.kappa
+    p0, p1, gamma = params.p0, params.p1, params.gamma
     cx, cy, cz = obs.center_ned.tolist()
     x0, x1, x2 = x.tolist()
     xr0, xr1, xr2 = x0 - cx, x1 - cy, x2 - cz
     v0, v1, v2 = v.tolist()
     t_m = float(T) / m
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    r02, r12, r22 = R[:, 2].tolist()
     a0, a1, a2 = -t_m * r02, -t_m * r12, g - t_m * r22
     xx = xr0 * xr0 + xr1 * xr1 + xr2 * xr2
     xv = xr0 * v0 + xr1 * v1 + xr2 * v2
@@ -200,6 +265,36 @@ def composite_cbf(
     if params.delta_v > 0.0 or params.delta_a > 0.0:
         lf_extra = _add_margins(chains, obs, ws, (xr0, xr1, xr2), (v0, v1, v2), (a0, a1, a2),
                                 (xx, xv, xa), params)  # fmt: skip
+    return _Chain(chains, lf_extra, k_lf, (xr0, xr1, xr2), R, float(T), params)
+
+
+class _Chain(NamedTuple):
+    """One tick's per-obstacle chain (3, N) = [nu0, nu1, nu2 / gamma] and what composing needs."""
+
+    chains: np.ndarray
+    lf_extra: np.ndarray | None  # each obstacle's change of Lf nu2 from the margins
+    k_lf: tuple[float, float, float, float, float]  # Lf nu2 over [xi; |xi|^2; 1]
+    xr: Vec3f  # x - c
+    R: np.ndarray
+    T: float
+    params: CBFParams
+
+
+def _compose(
+    chain: _Chain, obs: ObstacleSet, index: np.ndarray | None, ws: CBFWorkspace | None
+) -> CompositeCBFValue:
+    """(15)-(17) over the obstacles ``index`` (all when None) of a prepared chain."""
+    params = chain.params
+    gamma, kappa, m = params.gamma, params.kappa, params.mass
+    chains, rows, lf_extra = chain.chains, obs.augmented_rows, chain.lf_extra
+    if index is None:
+        n = obs.count
+        _, s, e, c = ws.buffers(n)
+    else:
+        n = int(index.size)
+        chains, rows = chains[:, index], rows[:, index]
+        lf_extra = None if lf_extra is None else lf_extra[index]
+        s, e, c = np.empty(n), np.empty(n), np.empty(n)
     nu0_min, nu1_min, y_min = chains.min(axis=1).tolist()
     y = chains[2]  # nu2 / gamma
     np.tanh(y, out=s)
@@ -217,10 +312,9 @@ def composite_cbf(
     # Normalised sums [sum w xi, sum w |xi|^2, sum w]: everything per-obstacle left in h1's
     # derivatives is affine in [xi; |xi|^2; 1], so these five numbers carry all of it.
     inv_total = 1.0 / total
-    w_xi0, w_xi1, w_xi2, w_xi_sq, w_total = (
-        value * inv_total for value in (obs.augmented_rows @ e).tolist()
-    )
+    w_xi0, w_xi1, w_xi2, w_xi_sq, w_total = (value * inv_total for value in (rows @ e).tolist())
 
+    k_lf = chain.k_lf
     h = gamma * s_min - (gamma / kappa) * math.log(total)
     lf_h = (
         k_lf[0] * w_xi0 + k_lf[1] * w_xi1 + k_lf[2] * w_xi2 + k_lf[3] * w_xi_sq + k_lf[4] * w_total
@@ -228,18 +322,22 @@ def composite_cbf(
     if lf_extra is not None:
         lf_h += float(lf_extra @ e) * inv_total
     # sum_i w_i d_i = W (x - c) - sum_i w_i xi_i, expressed in the body frame.
+    xr0, xr1, xr2 = chain.xr
     sd0 = w_total * xr0 - w_xi0
     sd1 = w_total * xr1 - w_xi1
     sd2 = w_total * xr2 - w_xi2
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = chain.R.tolist()
     scale = 2.0 / m
     rb0 = scale * (r00 * sd0 + r10 * sd1 + r20 * sd2)
     rb1 = scale * (r01 * sd0 + r11 * sd1 + r21 * sd2)
     rb2 = scale * (r02 * sd0 + r12 * sd1 + r22 * sd2)
     # r^T [e3]x Omega = Omega . (r x e3) = r_y Omega_x - r_x Omega_y.
-    lg_h = np.array((float(T) * rb1, -float(T) * rb0, 0.0, -rb2))
+    T = chain.T
+    lg_h = np.array((T * rb1, -T * rb0, 0.0, -rb2))
 
     virtual = None
     if w_total > 0.0:
+        cx, cy, cz = obs.center_ned.tolist()
         virtual = np.array((cx + w_xi0 / w_total, cy + w_xi1 / w_total, cz + w_xi2 / w_total))
     return CompositeCBFValue(
         h=h,
@@ -254,9 +352,6 @@ def composite_cbf(
         dropped_non_finite=obs.dropped_non_finite,
         dropped_out_of_range=obs.dropped_out_of_range,
     )
-
-
-Vec3f = tuple[float, float, float]
 
 
 def _add_margins(

@@ -39,18 +39,16 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .cbf import CBFWorkspace, composite_cbf
+from .cbf import SECTOR_NAMES, CBFWorkspace, composite_cbf, sector_cbfs
 from .model import InvalidStateError, VehicleState, validate_state
 from .obstacles import ObstacleSet
 from .osqp_handle import OSQPHandle
 from .params import CBFParams, FilterParams
 from .thrust_barrier import thrust_barrier
 
-ROW_COLLISION = 0
-ROW_THRUST_BARRIER = 1
-ROWS_RATE = (2, 3, 4)
-ROW_THRUST_BOUNDS = 5
-N_ROWS = 6
+# Rows of A: one collision row per sector (CBFParams.sectors; 1 is the paper's h1), then
+# the thrust barrier, the three rate bounds and the thrust bounds.
+N_OTHER_ROWS = 5
 # A correction of u_ref larger than this (P-norm, ~rad/s) means Lg h1 is numerically zero.
 MAX_CORRECTION_NORM = 1.0e6
 LG_NOISE_RELATIVE = 1.0e-9
@@ -62,12 +60,19 @@ THRUST_BOUNDS = "thrust_bounds"
 
 # Constraint groups in the order they are given up when the QP is infeasible.
 RELAXATION_ORDER = (RATE_BOUNDS, THRUST_BOUNDS, THRUST_BARRIER, COLLISION)
-_GROUP_ROWS = {
-    COLLISION: (ROW_COLLISION,),
-    THRUST_BARRIER: (ROW_THRUST_BARRIER,),
-    RATE_BOUNDS: ROWS_RATE,
-    THRUST_BOUNDS: (ROW_THRUST_BOUNDS,),
-}
+
+
+def group_rows(sectors: int) -> dict[str, tuple[int, ...]]:
+    """The rows of each constraint group with ``sectors`` collision rows."""
+    k = sectors
+    return {
+        COLLISION: tuple(range(k)),
+        THRUST_BARRIER: (k,),
+        RATE_BOUNDS: (k + 1, k + 2, k + 3),
+        THRUST_BOUNDS: (k + 4,),
+    }
+
+
 _SOLVED = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 _INFEASIBLE = (
     osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE,
@@ -126,35 +131,47 @@ class SafetyFilter:
         self._weights = np.array(filter_params.weights, dtype=np.float64)
         self._inv_weights = 1.0 / self._weights
         self._inv_sqrt_weights = 1.0 / np.sqrt(self._weights)
-        # Constant rows of A; row 0 (Lg h1) is written every tick.
-        self._A_rows = np.zeros((N_ROWS, 4))
-        self._A_rows[ROW_THRUST_BARRIER, 3] = 1.0
-        for k, row in enumerate(ROWS_RATE):
+        self._groups = group_rows(cbf_params.sectors)
+        self._collision_rows = self._groups[COLLISION]
+        names = SECTOR_NAMES if cbf_params.sectors > 1 else ("all",)
+        self._sector_names = dict(zip(self._collision_rows, names, strict=True))
+        self._sector_drop_order: list[int] = []
+        self._n_rows = n_rows = cbf_params.sectors + N_OTHER_ROWS
+        (self._row_thrust_barrier,) = self._groups[THRUST_BARRIER]
+        self._rows_rate = self._groups[RATE_BOUNDS]
+        (self._row_thrust_bounds,) = self._groups[THRUST_BOUNDS]
+        # Constant rows of A; the collision rows (Lg h1 per sector) are written every tick.
+        self._A_rows = np.zeros((n_rows, 4))
+        self._A_rows[self._row_thrust_barrier, 3] = 1.0
+        for k, row in enumerate(self._rows_rate):
             self._A_rows[row, k] = 1.0
-        self._A_rows[ROW_THRUST_BOUNDS, 3] = 1.0
-        # Sparsity of A: row 0 holds Omega_x, Omega_y and tau (its yaw column is always 0).
+        self._A_rows[self._row_thrust_bounds, 3] = 1.0
+        # Sparsity of A: a collision row holds Omega_x, Omega_y and tau (yaw's column is 0).
         pattern = self._A_rows != 0.0
-        pattern[ROW_COLLISION, [0, 1, 3]] = True
+        for row in self._collision_rows:
+            pattern[row, [0, 1, 3]] = True
         rows, cols = np.nonzero(pattern)
-        A = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(N_ROWS, 4))
+        A = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(n_rows, 4))
         A.sort_indices()
         # OSQP solves (23) in the whitened step z = sqrt(P) (u - u_ref): min |z|^2 over rows of
         # unit norm. That is the same problem, but well conditioned whatever the weights and the
         # size of Lg h1, so ADMM converges in tens of iterations instead of thousands.
         self._ax = np.array([self._A_rows[r, c] for r, c in self._csc_entries(A)])
         entries = self._csc_entries(A)
-        self._ax_collision = [entries.index((ROW_COLLISION, c)) for c in (0, 1, 3)]
+        self._ax_collision = {
+            row: [entries.index((row, c)) for c in (0, 1, 3)] for row in self._collision_rows
+        }
         # Norm of each row of A sqrt(P)^-1; the constant rows are unit vectors of u.
-        self._row_norms = np.ones(N_ROWS)
-        for row in range(1, N_ROWS):
+        self._row_norms = np.ones(n_rows)
+        for row in range(cbf_params.sectors, n_rows):
             (col,) = np.nonzero(self._A_rows[row])[0]
             self._row_norms[row] = self._inv_sqrt_weights[col]
         self._qp = OSQPHandle(
             sp.csc_matrix(2.0 * np.eye(4)),
             np.zeros(4),
             A,
-            np.full(N_ROWS, -np.inf),
-            np.full(N_ROWS, np.inf),
+            np.full(n_rows, -np.inf),
+            np.full(n_rows, np.inf),
             use_extension=use_osqp_extension,
             verbose=False,
             # Polishing makes the answer exact once ADMM has found the active set; the verify
@@ -210,63 +227,80 @@ class SafetyFilter:
         cbf_params = self.cbf_params
         if accel_margin_m_s2 > cbf_params.delta_a:
             cbf_params = dataclasses.replace(cbf_params, delta_a=float(accel_margin_m_s2))
-        cbf = composite_cbf(x, v, R, T, obstacles, cbf_params, self._workspace)
+        if cbf_params.sectors == 1:
+            values = (composite_cbf(x, v, R, T, obstacles, cbf_params, self._workspace),)
+        else:
+            values = sector_cbfs(x, v, R, T, obstacles, cbf_params, self._workspace)
+        # What is reported as h1: the most critical row's composite.
+        cbf = min(values, key=lambda value: value.h)
         h2 = thrust_barrier(T, fp.eps_T_n, fp.alpha2)
 
         inf = math.inf
-        lower = [-inf] * N_ROWS
-        upper = [inf] * N_ROWS
+        lower = [-inf] * self._n_rows
+        upper = [inf] * self._n_rows
         A_rows = self._A_rows
-        # Entries below 1e-9 of the row's norm are rounding noise of a symmetric sum (e.g. the
-        # tau column in front of a wall centred on the vehicle); left in, they would let the QP
-        # "meet" (16) with a thrust rate of 1e15 N/s instead of reporting the conflict.
-        lg = cbf.Lg_h.tolist()
-        noise = LG_NOISE_RELATIVE * max(abs(value) for value in lg)
-        A_rows[ROW_COLLISION] = [value if abs(value) >= noise else 0.0 for value in lg]
         in_force: list[str] = []
-        if cbf.n_obstacles > 0:
-            b1 = -cbf.Lf_h - fp.alpha1 * cbf.h
-            if not (math.isfinite(b1) and math.isfinite(float(cbf.Lg_h @ cbf.Lg_h))):
+        for row, value in zip(self._collision_rows, values, strict=True):
+            # Entries below 1e-9 of the row's norm are rounding noise of a symmetric sum (e.g.
+            # the tau column in front of a wall centred on the vehicle); left in, they would
+            # let the QP "meet" (16) with a thrust rate of 1e15 N/s instead of reporting it.
+            lg = value.Lg_h.tolist()
+            noise = LG_NOISE_RELATIVE * max(abs(entry) for entry in lg)
+            A_rows[row] = [entry if abs(entry) >= noise else 0.0 for entry in lg]
+            if value.n_obstacles == 0:
+                continue
+            b1 = -value.Lf_h - fp.alpha1 * value.h
+            if not (math.isfinite(b1) and math.isfinite(float(value.Lg_h @ value.Lg_h))):
                 raise InvalidStateError(
-                    f"collision barrier is not finite at this state (h1={cbf.h}, "
-                    f"Lf_h1={cbf.Lf_h}, Lg_h1={cbf.Lg_h.tolist()})"
+                    f"collision barrier is not finite at this state (h1={value.h}, "
+                    f"Lf_h1={value.Lf_h}, Lg_h1={lg})"
                 )
-            lower[ROW_COLLISION] = b1
+            lower[row] = b1
+        if any(lower[row] > -inf for row in self._collision_rows):
             in_force.append(COLLISION)
-        lower[ROW_THRUST_BARRIER] = h2.lower_bound_tau
+        # The order in which conflicting sector rows are given up: the least critical first.
+        critical = sorted(
+            ((value.h, row) for row, value in zip(self._collision_rows, values, strict=True)
+             if value.n_obstacles > 0),
+            reverse=True,
+        )  # fmt: skip
+        self._sector_drop_order = [row for _, row in critical]
+        lower[self._row_thrust_barrier] = h2.lower_bound_tau
         in_force.append(THRUST_BARRIER)
         if fp.rate_limit_rad_s is not None:
-            for row, limit in zip(ROWS_RATE, fp.rate_limit_rad_s, strict=True):
+            for row, limit in zip(self._rows_rate, fp.rate_limit_rad_s, strict=True):
                 lower[row], upper[row] = -limit, limit
             in_force.append(RATE_BOUNDS)
         if fp.thrust_limits_n is not None:
             t_min, t_max = fp.thrust_limits_n
-            lower[ROW_THRUST_BOUNDS] = (t_min - T) / dt_s
-            upper[ROW_THRUST_BOUNDS] = (t_max - T) / dt_s
+            lower[self._row_thrust_bounds] = (t_min - T) / dt_s
+            upper[self._row_thrust_bounds] = (t_max - T) / dt_s
             in_force.append(THRUST_BOUNDS)
         kept_all = tuple(in_force)
 
         if _max_violation(u_ref, A_rows, lower, upper) <= 0.0:
             # u_ref is feasible, hence the unique minimiser of (23): no QP to solve.
-            u_safe, status, iterations, relaxed, kept = u_ref.copy(), "inactive", 0, (), kept_all
+            u_safe, status, iterations, relaxed = u_ref.copy(), "inactive", 0, ()
+            kept, opened = kept_all, ()
         else:
-            scaled = A_rows[ROW_COLLISION] * self._inv_sqrt_weights
-            norm = math.sqrt(float(scaled @ scaled))
-            self._row_norms[ROW_COLLISION] = norm if norm > 0.0 else 1.0
-            unit = scaled / self._row_norms[ROW_COLLISION]
             ax = self._ax
-            for k, col in zip(self._ax_collision, (0, 1, 3), strict=True):
-                ax[k] = unit[col]
+            for row in self._collision_rows:
+                scaled = A_rows[row] * self._inv_sqrt_weights
+                norm = math.sqrt(float(scaled @ scaled))
+                self._row_norms[row] = norm if norm > 0.0 else 1.0
+                unit = scaled / self._row_norms[row]
+                for k, col in zip(self._ax_collision[row], (0, 1, 3), strict=True):
+                    ax[k] = unit[col]
             self._qp.update(A_values=ax)
             lam = fp.smoothing
             centre = u_ref if lam == 0.0 or self._last_u is None else (
                 (u_ref + lam * self._last_u) / (1.0 + lam)
             )  # fmt: skip
-            u_safe, status, iterations, relaxed, kept = self._solve_with_relaxation(
+            u_safe, status, iterations, relaxed, kept, opened = self._solve_with_relaxation(
                 centre, A_rows, lower, upper, kept_all, self._collision_is_singular(centre, lower)
             )
         self._last_u = u_safe
-        lo_kept, hi_kept = _bounds_for(kept, lower, upper)
+        lo_kept, hi_kept = self._bounds_for(kept, lower, upper, opened)
         violation, active = self._report(u_safe, A_rows, lo_kept, hi_kept, kept)
         delta = u_safe - u_ref
         return FilterResult(
@@ -277,17 +311,17 @@ class SafetyFilter:
             h1=cbf.h,
             h2=h2.h,
             Lf_h1=cbf.Lf_h,
-            Lg_h1=A_rows[ROW_COLLISION].copy(),
-            nu0_min=cbf.nu0_min,
-            nu1_min=cbf.nu1_min,
-            nu2_min=cbf.nu2_min,
+            Lg_h1=cbf.Lg_h.copy(),
+            nu0_min=min(value.nu0_min for value in values),
+            nu1_min=min(value.nu1_min for value in values),
+            nu2_min=min(value.nu2_min for value in values),
             virtual_obstacle_ned=cbf.virtual_obstacle_ned,
             active=active,
             relaxed=relaxed,
             solver_status=status,
             qp_iterations=iterations,
             max_violation=violation,
-            n_obstacles=cbf.n_obstacles,
+            n_obstacles=sum(value.n_obstacles for value in values),
             dropped_obstacles=cbf.dropped_non_finite + cbf.dropped_out_of_range,
             compute_time_s=self._timer() - t_start,
         )
@@ -300,23 +334,25 @@ class SafetyFilter:
         upper: Bounds,
         in_force: tuple[str, ...],
         collision_singular: bool,
-    ) -> tuple[np.ndarray, str, int, tuple[str, ...], tuple[str, ...]]:
-        """Solve with every group in force, then give groups up per :func:`relaxation_sequence`."""
+    ) -> tuple[np.ndarray, str, int, tuple[str, ...], tuple[str, ...], tuple[int, ...]]:
+        """Solve with every group in force, then give groups up per :meth:`_attempts`."""
         iterations = 0
         tolerance = self.params.constraint_tolerance
         Au_ref = (A_rows @ u_ref).tolist()
         norms = self._row_norms.tolist()
-        for relaxed in relaxation_sequence(in_force):
+        for relaxed, opened in self._attempts(in_force):
             kept = tuple(n for n in in_force if n not in relaxed)
             if collision_singular and COLLISION in kept:
                 continue
-            lo, hi = _bounds_for(kept, lower, upper)
+            lo, hi = self._bounds_for(kept, lower, upper, opened)
             # u_ref here is the QP's centre: the caller's u_ref, known to violate the full set
             # (a relaxed set may admit it), or the smoothing's blend, which may meet every row
             # and is then the optimum itself. OSQP is not asked: it would say so on stdout
             # (osqp/osqp#785: "Polishing not needed" is printed whatever `verbose` says).
+            relaxed = relaxed + tuple(f"{COLLISION}:{self._sector_names[r]}" for r in opened)
             if _max_violation(u_ref, A_rows, lo, hi) <= 0.0:
-                return u_ref.copy(), "inactive" if relaxed else "solved", iterations, relaxed, kept
+                status = "inactive" if relaxed else "solved"
+                return u_ref.copy(), status, iterations, relaxed, kept, opened
             # Row bounds for z: A u = A u_ref + (A sqrt(P)^-1) z, rows divided by their norms.
             self._qp.update(
                 lower=np.array([(b - c) / n for b, c, n in zip(lo, Au_ref, norms, strict=True)]),
@@ -333,21 +369,52 @@ class SafetyFilter:
                 u = self._repair(u, A_rows, lo, hi)
                 if _max_violation(u, A_rows, lo, hi) > tolerance:
                     continue
-            return u, _status_name(solution.status), iterations, relaxed, kept
+            return u, _status_name(solution.status), iterations, relaxed, kept, opened
         # The last attempt keeps nothing and returns above; this line is never reached.
         raise AssertionError("relaxation sequence exhausted")
 
+    def _attempts(self, in_force: tuple[str, ...]):
+        """(groups given up, collision rows opened) in the order tried: the groups of
+        :func:`relaxation_sequence`; and before the collision barrier is given up as a whole,
+        its sector rows one by one, the least critical (largest h) first. Two sectors can
+        conflict (a window too low for the speed the vehicle brings into it): then the
+        nearest surface keeps its row rather than all of them going at once."""
+        for relaxed in relaxation_sequence(in_force):
+            if COLLISION in relaxed and relaxed[0] == COLLISION and len(relaxed) == 1:
+                others = tuple(n for n in RELAXATION_ORDER if n in in_force and n != COLLISION)
+                order = self._sector_drop_order
+                for k in range(1, len(order)):
+                    yield others, tuple(order[:k])
+            yield relaxed, ()
+
     def _collision_is_singular(self, u_ref: np.ndarray, lower: Bounds) -> bool:
-        """True on (or numerically at) the singular set of Prop. 1: Lg h1 ~ 0 while u_ref
-        violates (16), so meeting it would take a correction no airframe can fly."""
-        if lower[ROW_COLLISION] == -math.inf:
-            return False
-        a = self._A_rows[ROW_COLLISION]
-        shortfall = lower[ROW_COLLISION] - float(a @ u_ref)
-        if shortfall <= 0.0:
-            return False
-        metric = float(a @ (self._inv_weights * a))
-        return metric <= 0.0 or shortfall / math.sqrt(metric) > MAX_CORRECTION_NORM
+        """True on (or numerically at) the singular set of Prop. 1 in some row: Lg h1 ~ 0
+        while u_ref violates (16), so meeting it would take a correction no airframe can fly."""
+        for row in self._collision_rows:
+            if lower[row] == -math.inf:
+                continue
+            a = self._A_rows[row]
+            shortfall = lower[row] - float(a @ u_ref)
+            if shortfall <= 0.0:
+                continue
+            metric = float(a @ (self._inv_weights * a))
+            if metric <= 0.0 or shortfall / math.sqrt(metric) > MAX_CORRECTION_NORM:
+                return True
+        return False
+
+    def _bounds_for(
+        self, kept: tuple[str, ...], lower: Bounds, upper: Bounds, opened: tuple[int, ...] = ()
+    ) -> tuple[Bounds, Bounds]:
+        """The row bounds with every group not in ``kept``, and the rows ``opened``, opened
+        to (-inf, inf)."""
+        lo = [-math.inf] * self._n_rows
+        hi = [math.inf] * self._n_rows
+        for name in kept:
+            for row in self._groups[name]:
+                if row not in opened:
+                    lo[row] = lower[row]
+                    hi[row] = upper[row]
+        return lo, hi
 
     def _repair(self, u: np.ndarray, A_rows: np.ndarray, lo: Bounds, hi: Bounds) -> np.ndarray:
         """Project ``u`` (P-metric) onto the kept rows it misses by more than a hair.
@@ -358,7 +425,7 @@ class SafetyFilter:
         u = u.copy()
         for _ in range(20):
             worst = 0.0
-            for row in range(N_ROWS):
+            for row in range(self._n_rows):
                 a = A_rows[row]
                 value = float(a @ u)
                 if value < lo[row] - target:
@@ -392,22 +459,11 @@ class SafetyFilter:
             worst = max(worst, low - value, value - high)
             margin = tol * (1.0 + abs(value))
             at_bound.append(abs(value - low) <= margin or abs(value - high) <= margin)
-        active = tuple(name for name in kept if any(at_bound[r] for r in _GROUP_ROWS[name]))
+        active = tuple(name for name in kept if any(at_bound[r] for r in self._groups[name]))
         return worst, active
 
 
 Bounds = list[float]
-
-
-def _bounds_for(kept: tuple[str, ...], lower: Bounds, upper: Bounds) -> tuple[Bounds, Bounds]:
-    """The row bounds with every group not in ``kept`` opened to (-inf, inf)."""
-    lo = [-math.inf] * N_ROWS
-    hi = [math.inf] * N_ROWS
-    for name in kept:
-        for row in _GROUP_ROWS[name]:
-            lo[row] = lower[row]
-            hi[row] = upper[row]
-    return lo, hi
 
 
 def _max_violation(u: np.ndarray, A_rows: np.ndarray, lo: Bounds, hi: Bounds) -> float:

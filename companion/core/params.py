@@ -61,6 +61,8 @@ class CBFParams:
     delta_v >= 0 [m/s], delta_a >= 0 [m/s^2]: how fast every obstacle may appear to approach
     and accelerate towards the vehicle (estimate drift, model error; ``core/cbf.py``); 0 is
     the paper's static obstacles.
+    sectors: 1 (the paper's single h1) or 6 (one composite per face of the NED cube around
+    the vehicle, each a row of the QP: ``core/cbf.py``, ``sector_cbfs``).
     """
 
     mass: float = 2.58
@@ -72,6 +74,7 @@ class CBFParams:
     kappa: float = 20.0
     delta_v: float = 0.0
     delta_a: float = 0.0
+    sectors: int = 1
 
     def __post_init__(self) -> None:
         _positive("mass", self.mass)
@@ -83,6 +86,8 @@ class CBFParams:
         _positive("kappa", self.kappa)
         _non_negative("delta_v", self.delta_v)
         _non_negative("delta_a", self.delta_a)
+        if self.sectors not in (1, 6) or isinstance(self.sectors, bool):
+            raise ParameterError("sectors", self.sectors, "must be 1 (the paper's h1) or 6")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,195 @@
+"""One composite per sector (core/cbf.py, ``sector_cbfs``) and its rows in the QP.
+
+The failure they answer: in a window (sill below, lintel above) the paper's single h1 has
+Lg h1 ~ 0, the singular set of Prop. 1, and the QP's answer there flew the vehicle into the
+lintel (README, "Sectors").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from companion.core.cbf import SECTOR_NAMES, composite_cbf, nu_chain, sector_cbfs
+from companion.core.filter import COLLISION, SafetyFilter
+from companion.core.model import VehicleState
+from companion.core.obstacles import ObstacleSet
+from companion.core.params import CBFParams, FilterParams, ParameterError
+
+from .exact_qp import solve_exact
+from .strategies import near_obstacle_offsets, state_args, states, u_input
+
+CBF6 = CBFParams(p1=-1.5, kappa=50.0, sectors=6)
+FP = FilterParams()
+DT = 0.01
+M_G = CBF6.mass * CBF6.g
+
+
+def plane(z_m: float, half_m: float = 1.5, step_m: float = 0.2) -> np.ndarray:
+    """A horizontal square of points at NED height z, centred over the origin."""
+    g = np.arange(-half_m, half_m + 1e-9, step_m)
+    n, e = np.meshgrid(g, g)
+    return np.column_stack((n.ravel(), e.ravel(), np.full(n.size, z_m)))
+
+
+def hovering(z_m: float, vz_m_s: float = 0.0) -> VehicleState:
+    return VehicleState(np.array([0.0, 0.0, z_m]), np.array([0.0, 0.0, vz_m_s]), np.eye(3), M_G)
+
+
+def window(sill_below_m: float, lintel_above_m: float, z_m: float = -2.6) -> np.ndarray:
+    return np.vstack((plane(z_m + sill_below_m), plane(z_m - lintel_above_m)))
+
+
+def test_sectors_must_be_one_or_six():
+    for bad in (0, 2, 7, True):
+        with pytest.raises(ParameterError):
+            CBFParams(sectors=bad)
+
+
+def test_a_set_in_one_sector_is_the_papers_h1_there():
+    state = hovering(-1.3)
+    east, down = np.meshgrid(np.linspace(-1, 1, 11), np.linspace(-2.3, -0.3, 11))
+    wall = np.column_stack((np.full(121, 2.0), east.ravel(), down.ravel()))
+    obstacles = ObstacleSet.from_points(wall)
+    values = sector_cbfs(*state_args(state), obstacles, CBF6)
+    whole = composite_cbf(*state_args(state), obstacles, CBF6)
+    north = values[SECTOR_NAMES.index("north")]
+    assert north.n_obstacles == 121
+    assert north.h == pytest.approx(whole.h, rel=1e-12)
+    assert north.Lf_h == pytest.approx(whole.Lf_h, rel=1e-12)
+    np.testing.assert_allclose(north.Lg_h, whole.Lg_h, rtol=1e-12, atol=1e-15)
+    assert all(v.h == math.inf for k, v in enumerate(values) if SECTOR_NAMES[k] != "north")
+
+
+@settings(max_examples=100, deadline=None)
+@given(state=states(), offsets=near_obstacle_offsets(max_n=80))
+def test_every_row_nonnegative_means_every_nu2_nonnegative(state, offsets):
+    """h_k <= gamma min tanh(nu2_i / gamma) over sector k: the paper's guarantee per row."""
+    points = state.position_ned + offsets
+    obstacles = ObstacleSet.from_points(points)
+    values = sector_cbfs(*state_args(state), obstacles, CBF6)
+    assert sum(v.n_obstacles for v in values) == len(points)
+    nu2 = nu_chain(*state_args(state), points, CBF6).nu2
+    towards = points - state.position_ned
+    labels = np.argmax(np.concatenate((towards.T, -towards.T)), axis=0)
+    for k, value in enumerate(values):
+        mine = nu2[labels == k]
+        assert value.n_obstacles == mine.size
+        if mine.size:
+            bound = CBF6.gamma * math.tanh(mine.min() / CBF6.gamma)
+            assert value.h <= bound + 1e-9 * (1.0 + abs(bound))
+
+
+def test_a_window_cancels_the_papers_gradient_but_not_the_sectors():
+    """Midway between sill and lintel the paper's h1 has no thrust column at all (the
+    singular set); each sector's row has one, of opposite signs."""
+    state = hovering(-2.6)
+    obstacles = ObstacleSet.from_points(window(0.8, 0.8))
+    whole = composite_cbf(*state_args(state), obstacles, CBF6)
+    values = sector_cbfs(*state_args(state), obstacles, CBF6)
+    up, down = values[SECTOR_NAMES.index("up")], values[SECTOR_NAMES.index("down")]
+    # Thrust moves the vehicle towards the lintel: its row wants less, the sill's more.
+    assert up.Lg_h[3] < 0.0 < down.Lg_h[3]
+    assert abs(whole.Lg_h[3]) < 1e-9 * abs(up.Lg_h[3])
+
+
+def rows_of_sectors(state, obstacles, fp, params=CBF6):
+    """Every collision row the filter with six sectors has in force, and the thrust barrier."""
+    A, lo = [], []
+    for value in sector_cbfs(*state_args(state), obstacles, params):
+        if value.n_obstacles:
+            A.append(value.Lg_h)
+            lo.append(-value.Lf_h - fp.alpha1 * value.h)
+    A.append([0.0, 0.0, 0.0, 1.0])
+    lo.append(-fp.alpha2 * (state.thrust_n - fp.eps_T_n))
+    return np.array(A), np.array(lo), np.full(len(lo), np.inf)
+
+
+@pytest.mark.parametrize("tau_ref", [300.0, -300.0])
+def test_in_a_window_both_surfaces_bound_the_thrust_rate(tau_ref):
+    """The climb the reference asks for into the lintel (and the dive onto the sill) is cut
+    to what both rows allow, with nothing given up; the single h1 lets either through."""
+    state = hovering(-2.6)
+    obstacles = ObstacleSet.from_points(window(1.0, 1.0))
+    u_ref = np.array([0.0, 0.0, 0.0, tau_ref])
+    result = SafetyFilter(CBF6, FP).step(state, u_ref, obstacles, DT)
+    assert result.relaxed == ()
+    A, lo, hi = rows_of_sectors(state, obstacles, FP)
+    assert np.all(A @ result.u_safe >= lo - 1e-6)
+    exact = solve_exact(np.array(FP.weights), u_ref, A, lo, hi)
+    np.testing.assert_allclose(result.u_safe, exact, atol=1e-5 * (1 + np.abs(exact).max()))
+    assert abs(result.u_safe[3]) < 0.5 * abs(tau_ref)
+    if tau_ref > 0.0:  # (below, the thrust barrier T >= eps_T cuts the dive either way)
+        paper = SafetyFilter(replace(CBF6, sectors=1), FP).step(state, u_ref, obstacles, DT)
+        assert paper.u_safe[3] == tau_ref
+
+
+def test_conflicting_sectors_give_up_the_least_critical_first():
+    """A slot too low for the motion brought into it: the rows that are given up are never
+    more critical (smaller h) than one that is kept, and the most critical row holds."""
+    obstacles = ObstacleSet.from_points(window(0.6, 0.6))
+    filt = SafetyFilter(CBF6, FP)
+    conflicts = 0
+    for vz in np.linspace(-1.5, 1.5, 7):
+        for thrust in np.linspace(0.6, 1.4, 5) * M_G:
+            state = replace(hovering(-2.6, vz), thrust_n=float(thrust))
+            values = sector_cbfs(*state_args(state), obstacles, CBF6)
+            result = filt.step(state, np.zeros(4), obstacles, DT)
+            dropped = {r.split(":")[1] for r in result.relaxed if r.startswith(COLLISION + ":")}
+            if not dropped:
+                continue
+            conflicts += 1
+            kept = [
+                v for k, v in enumerate(values) if v.n_obstacles and SECTOR_NAMES[k] not in dropped
+            ]
+            assert kept
+            assert COLLISION not in result.relaxed
+            lost = [values[SECTOR_NAMES.index(name)] for name in dropped]
+            assert min(v.h for v in lost) >= max(v.h for v in kept)
+            worst = min(kept, key=lambda v: v.h)
+            assert float(worst.Lg_h @ result.u_safe) >= -worst.Lf_h - FP.alpha1 * worst.h - 1e-6
+    assert conflicts > 0
+
+
+@settings(max_examples=150, deadline=None)
+@given(state=states(), offsets=near_obstacle_offsets(max_n=60), u_ref=u_input)
+def test_with_nothing_given_up_the_answer_is_the_exact_optimum_over_all_rows(state, offsets, u_ref):
+    obstacles = ObstacleSet.from_points(state.position_ned + offsets)
+    result = SafetyFilter(CBF6, FP).step(state, u_ref, obstacles, DT)
+    assert np.isfinite(result.u_safe).all()
+    if result.relaxed:
+        return
+    A, lo, hi = rows_of_sectors(state, obstacles, FP)
+    assert np.all(A @ result.u_safe >= lo - 1e-6 * (1.0 + np.abs(lo)))
+    exact = solve_exact(np.array(FP.weights), u_ref, A, lo, hi)
+    assert exact is not None
+    scale = 1.0 + np.abs(exact).max()
+    assert np.abs(result.u_safe - exact).max() <= 1e-5 * scale
+
+
+def test_one_sector_filter_is_unchanged():
+    """sectors=1 is the paper's single row (the row layout the other tests pin down)."""
+    state = hovering(-2.6, vz_m_s=-0.3)
+    obstacles = ObstacleSet.from_points(window(0.9, 0.5))
+    one = SafetyFilter(replace(CBF6, sectors=1), FP).step(
+        state, np.array([0.0, 0.0, 0.0, 100.0]), obstacles, DT
+    )
+    whole = composite_cbf(*state_args(state), obstacles, CBF6)
+    assert one.h1 == pytest.approx(whole.h)
+    np.testing.assert_allclose(one.Lg_h1, whole.Lg_h, rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_empty_sectors_never_constrain(seed):
+    rng = np.random.default_rng(seed)
+    state = hovering(-1.3)
+    points = state.position_ned + np.array([3.0, 0.0, 0.0]) + rng.uniform(-0.3, 0.3, (20, 3))
+    result = SafetyFilter(CBF6, FP).step(state, np.zeros(4), ObstacleSet.from_points(points), DT)
+    assert result.n_obstacles == 20
+    assert result.relaxed == ()
