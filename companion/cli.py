@@ -439,7 +439,13 @@ def _sim(args: argparse.Namespace) -> int:
 def _campaign(args: argparse.Namespace) -> int:
     import time
 
-    from .sim.campaign import Randomisation, format_table, format_throughput, run_campaign
+    from .sim.campaign import (
+        Randomisation,
+        format_table,
+        format_throughput,
+        format_worst,
+        run_campaign,
+    )
     from .sim.scenario import LidarSpec, ScenarioError, load_scenario
 
     if bool(args.scenarios) == (args.worlds is not None):
@@ -485,6 +491,7 @@ def _campaign(args: argparse.Namespace) -> int:
         return 2
     print(format_table(result["table"]))
     print(format_throughput(result["throughput"]))
+    print(format_worst(result["worst"], out / "campaign.json"))
     print(f"wrote {out / 'campaign.json'}")
     # Failure: a run with the filter on that collided or came below eps, or any void run
     # (one that did not fly what it was for), or one that failed to fly at all.

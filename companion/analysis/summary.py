@@ -49,6 +49,24 @@ def velocity_errors(ticks: list[dict]) -> np.ndarray:
     return np.linalg.norm(np.array(rows), axis=1) if rows else np.zeros(0)
 
 
+def speed_share(ticks: list[dict]) -> float | None:
+    """How much of the commanded speed was flown: the velocity's component along the
+    operator's command, summed over the ticks with a command of at least 0.1 m/s, over the
+    commanded speed summed the same way (1: as fast as asked; a braking filter lowers it)."""
+    along, asked = 0.0, 0.0
+    for m in ticks:
+        c = m.get("command_velocity_ned_m_s")
+        if c is None:
+            continue
+        speed = math.sqrt(c[0] ** 2 + c[1] ** 2 + c[2] ** 2)
+        if speed < 0.1:
+            continue
+        v = m["velocity_ned_m_s"]
+        along += (v[0] * c[0] + v[1] * c[1] + v[2] * c[2]) / speed
+        asked += speed
+    return along / asked if asked > 0.0 else None
+
+
 def summarize_log(control: list[dict], since_s: float = -math.inf) -> dict:
     ticks = flying_ticks(control, since_s)
     norms = intervention_norms(ticks)
@@ -64,6 +82,7 @@ def summarize_log(control: list[dict], since_s: float = -math.inf) -> dict:
         "intervention_share": float(np.mean(norms > INTERVENTION_THRESHOLD)) if norms.size else 0.0,
         "intervention_norm": _percentiles(norms),
         "velocity_error_m_s": _percentiles(errors),
+        "speed_share": speed_share(ticks),
         "compute_us": _percentiles(np.array([m.get("compute_us", 0.0) for m in ticks])),
         "relaxed_ticks": sum(1 for m in ticks if m.get("relaxed")),
     }

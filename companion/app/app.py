@@ -635,7 +635,9 @@ class CompanionApp:
         margin = self.thrust.acceleration_error_bound_m_s2(
             self.settings.px4.hover_throttle_uncertainty
         )
-        result = self.filter.step(state, u_ref, self.obstacles.latest(), dt, margin)
+        result = self.filter.step(
+            state, u_ref, self.obstacles.latest(), dt, margin, self.disturbance.estimate_ned
+        )
         self.last_result = result
         if result.active:
             self.stats.filter_active_ticks += 1

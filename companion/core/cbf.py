@@ -18,6 +18,13 @@ The printed right-hand side of (16) is not used: it has slips (a factor T on the
 weights that do not sum as written). Lg h1 is written with the virtual obstacle (17),
 ``x_hat = sum w_i x_i / sum w_i``, as ``(2 W/m) (x - x_hat)^T R [T [e3]x, -e3]``, W = sum w_i.
 
+A known disturbance (beyond the paper). Model (9b) has no drag and no wind; a vehicle held
+by a 2.8 m/s side wind against a pillar settled 0.40 m from it (eps 0.5), the barrier
+crediting the tilt that only cancelled the wind as acceleration away from the surface. The
+app's estimate of the unmodelled acceleration (``core/disturbance.py``) is added to ``a``:
+``a = g e3 - (T/m) R e3 + d``, with d taken as constant over a tick (its derivative is not
+in Lf h1; it is low-passed over 0.4 s and bounded).
+
 Obstacles that appear to move (beyond the paper). The map is registered with PX4's estimate,
 and the estimate drifts: in the estimate's frame a static trunk moves at the estimate's
 velocity error (0.1-0.4 m/s rms on SIH, README "Flying PX4"), and the model's acceleration
@@ -139,12 +146,15 @@ def composite_cbf(
     obstacles: ObstacleSet | np.ndarray,
     params: CBFParams,
     workspace: CBFWorkspace | None = None,
+    disturbance_ned_m_s2: np.ndarray | None = None,
 ) -> CompositeCBFValue:
     """Evaluate h1 (15), Lf h1, Lg h1 (16, re-derived) and the virtual obstacle (17).
 
     ``x, v`` NED [m, m/s], ``R`` body-to-NED, ``T`` thrust [N], ``obstacles`` an (N, 3) NED
     array or a prepared :class:`ObstacleSet` (non-finite rows are dropped and counted). The
     state is not validated here; :class:`~companion.core.filter.SafetyFilter` does that.
+    ``disturbance_ned_m_s2``: an acceleration model (9b) does not have (wind, drag), added to
+    ``a`` and taken as constant over the tick (module docstring, "A known disturbance").
     """
     obs = obstacles if isinstance(obstacles, ObstacleSet) else ObstacleSet.from_points(obstacles)
     n = obs.count
@@ -155,7 +165,8 @@ def composite_cbf(
     if n == 0:
         return _empty_value(obs)
     ws = workspace if workspace is not None else CBFWorkspace()
-    return _compose(_prepare(x, v, R, T, obs, params, ws), obs, None, ws)
+    chain = _prepare(x, v, R, T, obs, params, ws, disturbance_ned_m_s2)
+    return _compose(chain, obs, None, ws)
 
 
 # The directions of the sectors, in the order sector_cbfs returns them.
@@ -179,6 +190,7 @@ def sector_cbfs(
     obstacles: ObstacleSet,
     params: CBFParams,
     workspace: CBFWorkspace | None = None,
+    disturbance_ned_m_s2: np.ndarray | None = None,
 ) -> tuple[CompositeCBFValue, ...]:
     """The composite (15)-(17) once per sector of directions around the vehicle (beyond the
     paper), in the order of SECTOR_NAMES; an empty sector's h is +inf.
@@ -200,7 +212,8 @@ def sector_cbfs(
         return tuple(_empty_value(obs) for _ in SECTOR_NAMES)
     x = np.asarray(x, dtype=np.float64)
     ws = workspace if workspace is not None else CBFWorkspace()
-    chain = _prepare(x, np.asarray(v, float), np.asarray(R, float), T, obs, params, ws)
+    v, R = np.asarray(v, dtype=np.float64), np.asarray(R, dtype=np.float64)
+    chain = _prepare(x, v, R, T, obs, params, ws, disturbance_ned_m_s2)
     labels = sector_labels(obs, x)
     values = []
     for k in range(len(SECTOR_NAMES)):
@@ -217,6 +230,7 @@ def _prepare(
     obs: ObstacleSet,
     params: CBFParams,
     ws: CBFWorkspace,
+    disturbance_ned_m_s2: np.ndarray | None,
 ) -> _Chain:
     """The chain (13)-(14) of every obstacle at one state, into ``ws``'s buffers."""
     chains = ws.buffers(obs.count)[0]
@@ -229,6 +243,9 @@ def _prepare(
     t_m = float(T) / m
     r02, r12, r22 = R[:, 2].tolist()
     a0, a1, a2 = -t_m * r02, -t_m * r12, g - t_m * r22
+    if disturbance_ned_m_s2 is not None:
+        d0, d1, d2 = np.asarray(disturbance_ned_m_s2, dtype=np.float64).tolist()
+        a0, a1, a2 = a0 + d0, a1 + d1, a2 + d2
     xx = xr0 * xr0 + xr1 * xr1 + xr2 * xr2
     xv = xr0 * v0 + xr1 * v1 + xr2 * v2
     xa = xr0 * a0 + xr1 * a1 + xr2 * a2
@@ -432,12 +449,15 @@ def nu_chain(
     points_ned: np.ndarray,
     params: CBFParams,
     directions: np.ndarray | None = None,
+    disturbance_ned_m_s2: np.ndarray | None = None,
 ) -> NuChain:
     """Eqs. (13)-(14) obstacle by obstacle from ``d_i = x - x_i`` (the plain, slow reference),
     with each obstacle's relative velocity and acceleration written out as vectors; the
     obstacles approach along ``directions`` (unit rows; default ``d_i / |d_i|``)."""
     m, g, p0, p1 = params.mass, params.g, params.p0, params.p1
     a = np.array([0.0, 0.0, g]) - (T / m) * R[:, 2]
+    if disturbance_ned_m_s2 is not None:
+        a = a + np.asarray(disturbance_ned_m_s2, dtype=np.float64)
     d = x[None, :] - np.asarray(points_ned, dtype=np.float64)
     n = d / np.linalg.norm(d, axis=1, keepdims=True) if directions is None else directions
     v_rel = v[None, :] - params.delta_v * n

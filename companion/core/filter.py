@@ -206,6 +206,7 @@ class SafetyFilter:
         obstacles: ObstacleSet,
         dt_s: float,
         accel_margin_m_s2: float = 0.0,
+        disturbance_ned_m_s2: np.ndarray | None = None,
     ) -> FilterResult:
         """Filter ``u_ref`` for ``state`` among ``obstacles``; ``dt_s`` is the control period.
 
@@ -213,7 +214,8 @@ class SafetyFilter:
         while the hover throttle is learnt, ``ThrustInterface.acceleration_error_bound_m_s2``);
         the barrier then takes every obstacle as accelerating towards the vehicle at the
         larger of it and ``CBFParams.delta_a`` (``core/cbf.py``, "Obstacles that appear to
-        move")."""
+        move"). ``disturbance_ned_m_s2``: the estimated acceleration model (9b) lacks (wind,
+        drag), added to the barrier's model (``core/cbf.py``, "A known disturbance")."""
         t_start = self._timer()
         x, v, R, T = state.position_ned, state.velocity_ned, state.R_body_to_ned, state.thrust_n
         validate_state(x, v, R, T)
@@ -228,9 +230,14 @@ class SafetyFilter:
         if accel_margin_m_s2 > cbf_params.delta_a:
             cbf_params = dataclasses.replace(cbf_params, delta_a=float(accel_margin_m_s2))
         if cbf_params.sectors == 1:
-            values = (composite_cbf(x, v, R, T, obstacles, cbf_params, self._workspace),)
+            value = composite_cbf(
+                x, v, R, T, obstacles, cbf_params, self._workspace, disturbance_ned_m_s2
+            )
+            values = (value,)
         else:
-            values = sector_cbfs(x, v, R, T, obstacles, cbf_params, self._workspace)
+            values = sector_cbfs(
+                x, v, R, T, obstacles, cbf_params, self._workspace, disturbance_ned_m_s2
+            )
         # What is reported as h1: the most critical row's composite.
         cbf = min(values, key=lambda value: value.h)
         h2 = thrust_barrier(T, fp.eps_T_n, fp.alpha2)

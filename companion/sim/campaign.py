@@ -34,6 +34,17 @@ class Randomisation:
     min_start_clearance_m: float = 1.0
 
 
+# Without the filter the map steers nothing: only its freshness counts (stale perception
+# brakes), so a fast twin sees the scene through a coarse LiDAR at the same 10 Hz.
+TWIN_LIDAR = {"beams": 16, "columns": 256}
+
+
+def twin_of(drawn: Scenario) -> Scenario:
+    """The draw as its unfiltered twin flies it in fast mode: the same in every respect but
+    the simulated LiDAR's resolution (TWIN_LIDAR), a third of the run's cost."""
+    return drawn.with_changes(lidar=drawn.lidar.model_copy(update=TWIN_LIDAR))
+
+
 def randomise(scenario: Scenario, rng: np.random.Generator, r: Randomisation) -> Scenario:
     scene = Scene(scenario.scene, threads=1)
     for _ in range(100):
@@ -122,7 +133,8 @@ def run_campaign(
                 name = f"{drawn.name}-{k:03d}-{'filter' if filt else 'nofilter'}"
                 # A generated world's group is its kind (room-17 -> room).
                 group = scenario.name if randomise_draws else scenario.name.rsplit("-", 1)[0]
-                tasks.append((group, filt, drawn, out / name, len(draws) - 1))
+                flown = drawn if filt or not fast else twin_of(drawn)
+                tasks.append((group, filt, flown, out / name, len(draws) - 1))
     results = []
     started = time.monotonic()
     # Fast runs are CPU-bound: processes on a Dask cluster, local or not. A full run is a set
@@ -156,6 +168,7 @@ def run_campaign(
     }
     result = {
         "table": table,
+        "worst": worst_run(results),
         "throughput": throughput,
         "runs": results,
         "draws": [d.model_dump(mode="json") for d in draws],
@@ -244,6 +257,7 @@ def summarise_campaign(results: list[dict]) -> list[dict]:
                 continue
             flown = [r for r in group if "error" not in r]
             d = np.array([r["min_distance_m"] for r in flown]) if flown else np.zeros(0)
+            shares = [r["speed_share"] for r in flown if r.get("speed_share") is not None]
             rows.append(
                 {
                     "scenario": name,
@@ -255,6 +269,7 @@ def summarise_campaign(results: list[dict]) -> list[dict]:
                     "void": sum(1 for r in flown if r.get("verdict") == "void"),
                     "min_distance_m": float(d.min()) if d.size else None,
                     "median_min_distance_m": float(np.median(d)) if d.size else None,
+                    "median_speed_share": float(np.median(shares)) if shares else None,
                     # Without the filter a draw should be dangerous (a collision or below
                     # eps); one that is not tested nothing.
                     "dangerous": sum(
@@ -265,11 +280,35 @@ def summarise_campaign(results: list[dict]) -> list[dict]:
     return rows
 
 
+def worst_run(results: list[dict]) -> dict | None:
+    """The filtered run that came nearest a surface (its figures and how to re-fly it)."""
+    flown = [r for r in results if r["filter"] and "error" not in r]
+    if not flown:
+        return None
+    r = min(flown, key=lambda run: run["min_distance_m"])
+    keys = ("scenario", "draw", "run", "verdict", "min_distance_m", "speed_share",
+            "min_h1", "intervention_share", "relaxed_ticks")  # fmt: skip
+    return {k: r.get(k) for k in keys}
+
+
+def format_worst(worst: dict | None, campaign_json: Path) -> str:
+    if worst is None:
+        return "worst run: none flew"
+    share = worst.get("speed_share")
+    return (
+        f"worst run: draw {worst['draw']} ({worst['scenario']}) {worst['verdict']}, "
+        f"{worst['min_distance_m']:.3f} m from a surface, "
+        f"{'n/a' if share is None else f'{share:.0%}'} of the commanded speed, "
+        f"{worst.get('relaxed_ticks')} ticks with a row given up; re-fly: "
+        f"companion sim --draw {campaign_json}:{worst['draw']} --fast"
+    )
+
+
 def format_table(rows: list[dict]) -> str:
     lines = [
         f"{'scenario':>10} | {'filter':>6} | {'runs':>4} | {'collisions':>10} | "
         f"{'below eps':>9} | {'void':>4} | {'min dist m':>10} | {'median min dist m':>17} | "
-        "failed",
+        f"{'speed flown':>11} | failed",
     ]
     for r in rows:
 
@@ -280,7 +319,8 @@ def format_table(rows: list[dict]) -> str:
             f"{r['scenario']:>10} | {'on' if r['filter'] else 'OFF':>6} | {r['runs']:>4} | "
             f"{r['collisions']:>10} | {r.get('below_eps', 0):>9} | {r.get('void', 0):>4} | "
             f"{f(r['min_distance_m']):>10} | "
-            f"{f(r['median_min_distance_m']):>17} | {r['failed_to_fly']}"
+            f"{f(r['median_min_distance_m']):>17} | {f(r.get('median_speed_share')):>11} | "
+            f"{r['failed_to_fly']}"
         )
     return "\n".join(lines)
 

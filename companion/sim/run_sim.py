@@ -270,6 +270,8 @@ def format_summary(summary: dict) -> str:
         f"  filter intervened    {100 * summary['intervention_share']:.1f}% of ticks; "
         f"||u_safe - u_ref|| p50 {f(iv['p50'])}, p95 {f(iv['p95'])}, max {f(iv['max'])}",
         f"  velocity error       mean {f(ve['mean'])}, p95 {f(ve['p95'])} m/s",
+        f"  speed flown          {f(summary.get('speed_share'), '.0%')} of the commanded "
+        "(along the command)",
     ]
     hover = summary.get("hover_at_end")
     if hover:

@@ -57,3 +57,20 @@ def test_plots_from_a_log(tmp_path) -> None:
 def test_a_log_without_flight_is_refused(tmp_path) -> None:
     with pytest.raises(ValueError, match="nothing to plot"):
         plot_log({"/control": [_tick(0.0, state="connecting")]}, tmp_path)
+
+
+def test_speed_share_is_the_velocity_along_the_command_over_the_commanded_speed() -> None:
+    from companion.analysis.summary import speed_share
+
+    def tick(v, c):
+        return {"state": "flying", "t_s": 0.0, "velocity_ned_m_s": v,
+                "command_velocity_ned_m_s": c}  # fmt: skip
+
+    ticks = [
+        tick([1.0, 0.0, 0.0], [2.0, 0.0, 0.0]),  # half as fast as asked
+        tick([0.0, 3.0, 0.0], [2.0, 0.0, 0.0]),  # sideways: nothing along the command
+        tick([5.0, 0.0, 0.0], [0.0, 0.0, 0.05]),  # a command under 0.1 m/s is not counted
+        tick([5.0, 0.0, 0.0], None),  # nor no command
+    ]
+    assert speed_share(ticks) == 0.25
+    assert speed_share(ticks[2:]) is None

@@ -21,26 +21,17 @@ from companion.safety import composite_cbf as public_composite_cbf
 from .strategies import obstacle_arrays, state_args, states
 
 
-def reference(state, points, params):
+def reference(state, points, params, disturbance=None):
     """h1, Lf h1, Lg h1 from the per-obstacle chain with scipy's log-sum-exp and softmax."""
-    c = nu_chain(
-        *state_args(state),
-        points,
-        params,
-    )
+    c = nu_chain(*state_args(state), points, params, disturbance_ned_m_s2=disturbance)
     s = np.tanh(c.nu2 / params.gamma)
     h = -(params.gamma / params.kappa) * logsumexp(-params.kappa * s)
     w = softmax(-params.kappa * s) / np.cosh(np.minimum(np.abs(c.nu2 / params.gamma), 350)) ** 2
     return h, float(w @ c.Lf_nu2), w @ c.Lg_nu2, c
 
 
-def evaluate(state, points, params, workspace=None):
-    return composite_cbf(
-        *state_args(state),
-        points,
-        params,
-        workspace,
-    )
+def evaluate(state, points, params, workspace=None, disturbance=None):
+    return composite_cbf(*state_args(state), points, params, workspace, disturbance)
 
 
 @settings(max_examples=120, deadline=None)
@@ -205,6 +196,43 @@ def test_matches_the_reference_with_approaching_obstacles(state, points, delta_v
     assert value.nu0_min == pytest.approx(chain.nu0.min(), rel=1e-10, abs=1e-9)
     assert value.nu1_min == pytest.approx(chain.nu1.min(), rel=1e-10, abs=1e-8)
     assert value.nu2_min == pytest.approx(chain.nu2.min(), rel=1e-10, abs=1e-8)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    state=states(),
+    points=obstacle_arrays(max_n=200),
+    disturbance=st.tuples(*[st.floats(-3, 3)] * 2).map(lambda d: np.array([*d, 0.0])),
+    delta_a=st.sampled_from([0.0, 0.5]),
+)
+def test_a_known_disturbance_is_part_of_the_models_acceleration(
+    state, points, disturbance, delta_a
+):
+    """a = g e3 - (T/m) R e3 + d in every term of the chain (core/cbf.py, "A known
+    disturbance"), against the reference written with that a."""
+    params = CBFParams(delta_a=delta_a)
+    value = evaluate(state, points, params, disturbance=disturbance)
+    h, lf, lg, chain = reference(state, points, params, disturbance)
+    assert value.h == pytest.approx(h, rel=1e-12, abs=1e-11)
+    assert abs(value.Lf_h - lf) <= 1e-9 * max(abs(lf), 1e-6 * np.abs(chain.Lf_nu2).max())
+    assert np.abs(value.Lg_h - lg).max() <= 1e-9 * max(
+        np.abs(lg).max(), 1e-6 * np.abs(chain.Lg_nu2).max()
+    )
+
+
+def test_a_wind_towards_a_wall_lowers_h1():
+    """Held level against a wind blowing towards a wall 0.9 m ahead: without the wind the
+    chain reads the tilt that cancels it as acceleration away from the wall."""
+    params = CBFParams()
+    wall = np.column_stack((np.full(25, 0.9), np.repeat(np.linspace(-1, 1, 5), 5),
+                            np.tile(np.linspace(-2.3, -0.3, 5), 5)))  # fmt: skip
+    tilt = 0.25  # rad, pitched back against 2.5 m/s^2 of wind towards +north
+    R = np.array([[math.cos(tilt), 0, math.sin(tilt)], [0, 1, 0],
+                  [-math.sin(tilt), 0, math.cos(tilt)]])  # fmt: skip
+    x, v, T = np.array([0.0, 0.0, -1.3]), np.zeros(3), params.mass * params.g / math.cos(tilt)
+    calm = composite_cbf(x, v, R, T, wall, params)
+    windy = composite_cbf(x, v, R, T, wall, params, None, np.array([2.5 * 0.98, 0, 0]))
+    assert windy.h < calm.h - 1.0
 
 
 @pytest.mark.parametrize("delta_v", [0.1, 0.3, 1.0])

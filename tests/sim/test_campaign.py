@@ -3,7 +3,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from companion.sim.campaign import Randomisation, format_table, randomise, summarise_campaign
+from companion.sim.campaign import (
+    TWIN_LIDAR,
+    Randomisation,
+    format_table,
+    format_worst,
+    randomise,
+    summarise_campaign,
+    twin_of,
+    worst_run,
+)
 from companion.sim.scenario import load_scenario
 from companion.sim.scene import Scene
 
@@ -41,6 +50,58 @@ def test_the_table_counts_collisions_per_scenario_and_filter() -> None:
     text = format_table(rows)
     assert "OFF" in text
     assert "0.70" in text
+
+
+def test_the_unfiltered_twin_differs_from_its_draw_only_in_the_lidar() -> None:
+    drawn = randomise(load_scenario("forest"), np.random.default_rng(5), Randomisation())
+    twin = twin_of(drawn)
+    assert (twin.lidar.beams, twin.lidar.columns) == (TWIN_LIDAR["beams"], TWIN_LIDAR["columns"])
+    assert twin.with_changes(lidar=drawn.lidar) == drawn
+
+
+def test_the_worst_run_is_the_nearest_filtered_one_and_says_how_to_fly_it_again() -> None:
+    results = [
+        {
+            "scenario": "room",
+            "filter": True,
+            "draw": 0,
+            "run": "a",
+            "verdict": "pass",
+            "collision": False,
+            "min_distance_m": 0.71,
+            "speed_share": 0.4,
+            "relaxed_ticks": 0,
+        },
+        {
+            "scenario": "pole",
+            "filter": True,
+            "draw": 1,
+            "run": "b",
+            "verdict": "pass",
+            "collision": False,
+            "min_distance_m": 0.52,
+            "speed_share": 0.25,
+            "relaxed_ticks": 3,
+        },
+        {
+            "scenario": "pole",
+            "filter": False,
+            "draw": 1,
+            "run": "c",
+            "verdict": "collision",
+            "collision": True,
+            "min_distance_m": 0.0,
+        },
+        {"scenario": "room", "filter": True, "draw": 2, "error": "RuntimeError: x"},
+    ]
+    worst = worst_run(results)
+    assert (worst["draw"], worst["min_distance_m"]) == (1, 0.52)
+    line = format_worst(worst, "out/campaign.json")
+    assert "0.520 m" in line
+    assert "25%" in line
+    assert "companion sim --draw out/campaign.json:1" in line
+    rows = summarise_campaign(results)
+    assert rows[0]["median_speed_share"] == pytest.approx(0.25)
 
 
 def test_a_fast_campaign_runs_on_a_dask_cluster_it_is_given(tmp_path) -> None:
