@@ -55,8 +55,9 @@ class CBFSection(_Section):
     p1: Num = -1.5
     alpha1: Num = 1.0
     gamma: Num = 40.0
-    # The paper's 20 with the direction-binned set still creeps down corridors.
-    kappa: Num = 50.0
+    # The paper's 20 crept down corridors; with a row per sector 50 still held the vehicle at
+    # the tunnel's mouth (README, "Sectors").
+    kappa: Num = 100.0
     # Robustness (core/cbf.py): the speed and acceleration at which any obstacle may appear
     # to approach, from estimator drift and model error. 0 and 0: the paper's static chain.
     obstacle_speed_margin_m_s: Num = 0.0
@@ -81,6 +82,10 @@ class FilterSection(_Section):
     # Beyond the paper (core/filter.py): the QP also weighs the change from its last answer
     # (README, "The QP"); 0 is the paper's (23).
     smoothing: Num = 4.0
+    # Roll/pitch rates the filter may ask (beyond the reference's own) before it gives up the
+    # least critical sector's row: in a window and at a hand-over the rows were met only at
+    # 18-390 rad/s (README, "Sectors"). null: unlimited, the paper's QP.
+    max_rate_rad_s: Num | None = 8.0
     # Simulation only: false sends u_ref unfiltered (the filter still runs and is logged), for
     # the "same runs without the filter" of `companion campaign`. The app refuses it unless
     # the link is a simulator's (a udp URL on the loopback).
@@ -327,6 +332,7 @@ def core_params(settings: Settings) -> CoreParams:
             "constraint_tolerance": "filter.constraint_tolerance",
             "max_qp_iterations": "filter.max_qp_iterations",
             "smoothing": "filter.smoothing",
+            "max_rate_rad_s": "filter.max_rate_rad_s",
         },
         {
             "alpha1": s.cbf.alpha1,
@@ -338,6 +344,7 @@ def core_params(settings: Settings) -> CoreParams:
             "constraint_tolerance": s.filter.constraint_tolerance,
             "max_qp_iterations": s.filter.max_qp_iterations,
             "smoothing": s.filter.smoothing,
+            "max_rate_rad_s": s.filter.max_rate_rad_s,
         },
         errors,
     )

@@ -13,8 +13,8 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
                          # "Gains for 3 m/s")
   alpha1: 1.0            # class-K gain of condition (16)
   gamma: 40.0            # tanh saturation of (15)
-  kappa: 50.0            # softmin sharpness of (15); the paper's 20 creeps in corridors
-                         # (README, "One kappa")
+  kappa: 100.0           # softmin sharpness of (15); the paper's 20 creeps in corridors
+                         # (README, "One kappa" and "Sectors")
   # Beyond the paper (README, "Obstacles that appear to move"): every obstacle taken as
   # approaching at this speed and acceleration (estimate drift, model error). 0: static.
   obstacle_speed_margin_m_s: 0.0
@@ -37,6 +37,9 @@ filter:                  # the QP (23)
   # Beyond the paper: when the filter acts, the QP also weighs the change from its last
   # answer, smoothing * (u - u_prev)^T P (u - u_prev) (README, "The QP"). 0: the paper's (23).
   smoothing: 4.0
+  # Roll/pitch rate the filter may ask beyond the reference's own before it gives up the
+  # least critical sector (README, "Sectors"); null: unlimited (the paper's QP).
+  max_rate_rad_s: 8.0
   enabled: true                   # false (simulation on the loopback only): u_ref unfiltered
 
 controller:              # geometric reference controller (10a)-(10c)

@@ -642,7 +642,11 @@ class CompanionApp:
         if result.active:
             self.stats.filter_active_ticks += 1
         u_sent = result.u_safe if self.filter_enabled else result.u_ref
+        thrust_before_n = self.thrust.thrust_estimate_n
         thrust = self.thrust.command(float(u_sent[3]), dt)
+        if thrust.saturated:  # what flies is the thrust rate the throttle could give
+            u_sent = u_sent.copy()
+            u_sent[3] = (self.thrust.thrust_estimate_n - thrust_before_n) / dt
         self.link.send_rates_thrust(u_sent[:3], thrust.throttle)
         self.stats.to_send_s.append(time.monotonic() - now)
         self.odometry.commanded(u_sent)

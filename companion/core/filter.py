@@ -47,8 +47,9 @@ from .params import CBFParams, FilterParams
 from .thrust_barrier import thrust_barrier
 
 # Rows of A: one collision row per sector (CBFParams.sectors; 1 is the paper's h1), then
-# the thrust barrier, the three rate bounds and the thrust bounds.
-N_OTHER_ROWS = 5
+# the thrust barrier, the three rate bounds, the thrust bounds and the roll and pitch rate
+# authority.
+N_OTHER_ROWS = 7
 # A correction of u_ref larger than this (P-norm, ~rad/s) means Lg h1 is numerically zero.
 MAX_CORRECTION_NORM = 1.0e6
 LG_NOISE_RELATIVE = 1.0e-9
@@ -57,6 +58,7 @@ COLLISION = "collision_barrier"
 THRUST_BARRIER = "thrust_barrier"
 RATE_BOUNDS = "rate_bounds"
 THRUST_BOUNDS = "thrust_bounds"
+RATE_AUTHORITY = "rate_authority"
 
 # Constraint groups in the order they are given up when the QP is infeasible.
 RELAXATION_ORDER = (RATE_BOUNDS, THRUST_BOUNDS, THRUST_BARRIER, COLLISION)
@@ -70,6 +72,7 @@ def group_rows(sectors: int) -> dict[str, tuple[int, ...]]:
         THRUST_BARRIER: (k,),
         RATE_BOUNDS: (k + 1, k + 2, k + 3),
         THRUST_BOUNDS: (k + 4,),
+        RATE_AUTHORITY: (k + 5, k + 6),
     }
 
 
@@ -146,6 +149,9 @@ class SafetyFilter:
         for k, row in enumerate(self._rows_rate):
             self._A_rows[row, k] = 1.0
         self._A_rows[self._row_thrust_bounds, 3] = 1.0
+        self._rows_authority = self._groups[RATE_AUTHORITY]
+        for k, row in enumerate(self._rows_authority):
+            self._A_rows[row, k] = 1.0
         # Sparsity of A: a collision row holds Omega_x, Omega_y and tau (yaw's column is 0).
         pattern = self._A_rows != 0.0
         for row in self._collision_rows:
@@ -278,6 +284,12 @@ class SafetyFilter:
             for row, limit in zip(self._rows_rate, fp.rate_limit_rad_s, strict=True):
                 lower[row], upper[row] = -limit, limit
             in_force.append(RATE_BOUNDS)
+        if fp.max_rate_rad_s is not None:
+            # Never beyond what the reference itself asks: the box only limits corrections.
+            for k, row in enumerate(self._rows_authority):
+                limit = max(fp.max_rate_rad_s, abs(float(u_ref[k])))
+                lower[row], upper[row] = -limit, limit
+            in_force.append(RATE_AUTHORITY)
         if fp.thrust_limits_n is not None:
             t_min, t_max = fp.thrust_limits_n
             lower[self._row_thrust_bounds] = (t_min - T) / dt_s
@@ -382,17 +394,23 @@ class SafetyFilter:
 
     def _attempts(self, in_force: tuple[str, ...]):
         """(groups given up, collision rows opened) in the order tried: the groups of
-        :func:`relaxation_sequence`; and before the collision barrier is given up as a whole,
-        its sector rows one by one, the least critical (largest h) first. Two sectors can
-        conflict (a window too low for the speed the vehicle brings into it): then the
-        nearest surface keeps its row rather than all of them going at once."""
-        for relaxed in relaxation_sequence(in_force):
-            if COLLISION in relaxed and relaxed[0] == COLLISION and len(relaxed) == 1:
+        :func:`relaxation_sequence`, the rate authority kept; then, before the collision
+        barrier is given up as a whole, its sector rows one by one, the least critical
+        (largest h) first, still within the rate authority; then the most critical row alone
+        at any rate. Sectors can conflict (a window too low for the speed the vehicle brings
+        into it, a floor and a ceiling while the hover throttle is learnt): the nearest
+        surface then keeps its row, met by rates the vehicle can fly, rather than every row
+        going at once or being met at 390 rad/s."""
+        authority = (RATE_AUTHORITY,) if RATE_AUTHORITY in in_force else ()
+        for relaxed in relaxation_sequence(tuple(n for n in in_force if n != RATE_AUTHORITY)):
+            if relaxed == (COLLISION,):
                 others = tuple(n for n in RELAXATION_ORDER if n in in_force and n != COLLISION)
                 order = self._sector_drop_order
                 for k in range(1, len(order)):
                     yield others, tuple(order[:k])
-            yield relaxed, ()
+                if authority:  # the most critical row alone, at any rate
+                    yield (*others, *authority), tuple(order[:-1])
+            yield (relaxed + authority if COLLISION in relaxed else relaxed), ()
 
     def _collision_is_singular(self, u_ref: np.ndarray, lower: Bounds) -> bool:
         """True on (or numerically at) the singular set of Prop. 1 in some row: Lg h1 ~ 0

@@ -103,6 +103,9 @@ class FilterParams:
     constraint_tolerance: the returned input satisfies every kept constraint to this margin.
     smoothing >= 0: beyond the paper, the QP's cost also weighs the change from the last
         answer, ``smoothing (u - u_prev)^T P (u - u_prev)`` (``core/filter.py``); 0 is (23).
+    max_rate_rad_s: optional roll and pitch rate authority (beyond the paper): no answer
+        beyond it (or beyond the reference's own rates) while the collision rows can be met
+        within it, the least critical sectors given up first (``core/filter.py``).
     """
 
     alpha1: float = 1.0
@@ -114,6 +117,7 @@ class FilterParams:
     constraint_tolerance: float = 1e-6
     max_qp_iterations: int = 4000
     smoothing: float = 0.0
+    max_rate_rad_s: float | None = None
 
     def __post_init__(self) -> None:
         _positive("alpha1", self.alpha1)
@@ -132,6 +136,8 @@ class FilterParams:
                     "thrust_limits_n", self.thrust_limits_n, "must satisfy 0 <= T_min < T_max"
                 )
         _non_negative("smoothing", self.smoothing)
+        if self.max_rate_rad_s is not None:
+            _positive("max_rate_rad_s", self.max_rate_rad_s)
         _positive("constraint_tolerance", self.constraint_tolerance)
         if self.constraint_tolerance > 1e-3:
             raise ParameterError(

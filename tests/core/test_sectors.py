@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 
 from companion.core.cbf import SECTOR_NAMES, composite_cbf, nu_chain, sector_cbfs
 from companion.core.filter import COLLISION, SafetyFilter
+from companion.core.frames import rotation_from_euler_frd
 from companion.core.model import VehicleState
 from companion.core.obstacles import ObstacleSet
 from companion.core.params import CBFParams, FilterParams, ParameterError
@@ -192,4 +193,48 @@ def test_empty_sectors_never_constrain(seed):
     points = state.position_ned + np.array([3.0, 0.0, 0.0]) + rng.uniform(-0.3, 0.3, (20, 3))
     result = SafetyFilter(CBF6, FP).step(state, np.zeros(4), ObstacleSet.from_points(points), DT)
     assert result.n_obstacles == 20
+    assert result.relaxed == ()
+
+
+FP_AUTHORITY = replace(FP, max_rate_rad_s=8.0)
+
+
+def low_room() -> np.ndarray:
+    """Floor, a ceiling 2.1 m up and walls 1.2 m from the centre, 0.2 m apart."""
+    side, height = np.arange(-1.2, 1.21, 0.2), np.arange(-2.1, 0.01, 0.2)
+    s, d = (m.ravel() for m in np.meshgrid(side, height))
+    walls = [np.column_stack((np.full(s.size, w), s, d)) for w in (1.2, -1.2)]
+    walls += [np.column_stack((s, np.full(s.size, w), d)) for w in (1.2, -1.2)]
+    return np.vstack((plane(0.0, 1.2), plane(-2.1, 1.2), *walls))
+
+
+def test_conflicting_rows_are_met_within_the_rate_authority_or_given_up():
+    """Just after a hand-over in a low room (the hover throttle still learnt, 1.96 m/s^2 of
+    margin), floor, ceiling and walls cannot all be met: without the authority the QP met
+    them at up to ~110 rad/s; with it every answer stays within 8 rad/s, the rows given up
+    being the least critical."""
+    obstacles = ObstacleSet.from_points(low_room())
+    rng = np.random.default_rng(0)
+    worst_free, checked = 0.0, 0
+    for _ in range(400):
+        x = np.array([*rng.uniform(-0.3, 0.3, 2), rng.uniform(-0.7, -0.4)])
+        v = np.array([*rng.uniform(-0.3, 0.3, 2), rng.uniform(-1.0, 0.2)])
+        R = rotation_from_euler_frd(*rng.uniform(-0.1, 0.1, 2), 0.0)
+        state = VehicleState(x, v, R, float(rng.uniform(0.7, 1.3) * M_G))
+        free = SafetyFilter(CBF6, FP).step(state, np.zeros(4), obstacles, DT, 1.96)
+        worst_free = max(worst_free, float(np.abs(free.u_safe[:2]).max()))
+        limited = SafetyFilter(CBF6, FP_AUTHORITY).step(state, np.zeros(4), obstacles, DT, 1.96)
+        if "rate_authority" not in limited.relaxed:
+            checked += 1
+            assert np.abs(limited.u_safe[:2]).max() <= 8.0 + 1e-6
+    assert worst_free > 30.0
+    assert checked > 350
+
+
+def test_the_rate_authority_never_limits_what_the_reference_asks():
+    state = hovering(-1.3)
+    far = ObstacleSet.from_points(np.array([[8.0, 0.0, -1.3]]))
+    u_ref = np.array([20.0, -15.0, 3.0, 10.0])
+    result = SafetyFilter(CBF6, FP_AUTHORITY).step(state, u_ref, far, DT)
+    np.testing.assert_array_equal(result.u_safe, u_ref)
     assert result.relaxed == ()

@@ -74,7 +74,9 @@ def test_a_fast_campaign_from_the_command_line(tmp_path) -> None:
     off = next(r for r in table if not r["filter"])
     assert (on["runs"], on["collisions"], on["failed_to_fly"]) == (2, 0, 0)
     assert off["collisions"] == 2
-    assert {r["lidar"] for r in result["runs"]} == {"32x512"}
+    # The filtered runs see what was asked; their twins a coarse LiDAR (campaign.TWIN_LIDAR).
+    assert {r["lidar"] for r in result["runs"] if r["filter"]} == {"32x512"}
+    assert {r["lidar"] for r in result["runs"] if not r["filter"]} == {"16x256"}
     throughput = result["throughput"]
     assert (throughput["runs"], throughput["mode"]) == (4, "fast")
     # the filtered runs fly their 8 s; the unfiltered ones stop a second after the collision
@@ -103,17 +105,21 @@ def test_a_coarser_lidar_changes_the_cloud_the_app_maps(tmp_path) -> None:
 def test_the_forest_dive_keeps_eps_through_px4s_actuation_lag_only_when_predicted(tmp_path):
     """The mock's rate loop lags like PX4 SITL's (a 0.05 s dead time, then 0.04 s, motors
     0.05 s): deciding on the state now (the paper's model, ``actuation_lag_s: 0``) lets the
-    adversary's dive reach the ground; deciding on the state the command will act on keeps
-    eps (core/actuation_delay.py)."""
+    adversary's dive below eps with the paper's single h1; deciding on the state the command
+    will act on keeps eps (core/actuation_delay.py). (With a row per sector the dive keeps
+    eps either way: the counterfactual is shown on the barrier it was found with.)"""
     forest = load_scenario("forest").with_changes(duration_s=18.0)
     app = forest.app
     lagged = run_fast(forest, tmp_path / "lag")
+    paper_filter = {"cbf": {**app.get("cbf", {}), "sectors": 1, "kappa": 50.0},
+                    "filter": {**app.get("filter", {}), "max_rate_rad_s": None}}  # fmt: skip
     unpredicted = run_fast(
         forest.with_changes(
-            app={**app, "px4": {**app.get("px4", {}), "actuation_lag_s": 0.0, "rate_lag_s": 0.0}}
+            app={**app, **paper_filter,
+                 "px4": {**app.get("px4", {}), "actuation_lag_s": 0.0, "rate_lag_s": 0.0}}
         ),
         tmp_path / "none",
-    )
+    )  # fmt: skip
     assert lagged["min_distance_m"] >= EPS_M, lagged["min_distance_m"]
     assert not lagged["collision"]
     assert unpredicted["min_distance_m"] < EPS_M
