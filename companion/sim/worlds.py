@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scenario import Scenario, ScenarioError, check_start_clear
+from .scenario import Scenario, ScenarioError, check_start_clear, start_point_ned
 from .scene import Scene
 
 KINDS = ("room", "corridor", "forest", "poles")
@@ -224,6 +224,41 @@ def _turned(objects: list[dict], yaw_rad: float, offset: np.ndarray) -> list[dic
     return out
 
 
+def _aimed(
+    scenario: Scenario, objects: list[dict], scene: Scene, rng: np.random.Generator
+) -> Scenario:
+    """A constant operator turned, at its own horizontal speed and level, straight at an
+    object it reaches in 60% of the flight (a trunk, pole, pillar or box spanning its height):
+    in a sparse forest or among poles a heading drawn at random flew clear, and a run whose
+    unfiltered twin is not dangerous tests nothing (8 of 100). Unchanged if none is."""
+    velocity = np.asarray(scenario.operator.velocity_ned_m_s, dtype=float)
+    speed = float(np.hypot(velocity[0], velocity[1]))
+    start = start_point_ned(scenario)
+    reach = 0.6 * speed * scenario.duration_s
+    headings = []
+    for obj in objects:
+        if obj["type"] not in ("cylinder", "box"):
+            continue
+        half_height = (obj["height"] if obj["type"] == "cylinder" else obj["size"][2]) / 2
+        centre = np.asarray(obj["center"], dtype=float)
+        if abs(start[2] - centre[2]) > half_height - 0.3:
+            continue  # the flight's level passes over or under it
+        towards = np.array([centre[0] - start[0], centre[1] - start[1], 0.0])
+        distance = float(np.linalg.norm(towards))
+        if distance < 1e-6:
+            continue
+        hit = scene.cast(start[None, :], (towards / distance)[None, :])[0]
+        if hit <= min(reach, distance + 0.5):
+            headings.append(math.atan2(towards[1], towards[0]))
+    if not headings:
+        return scenario
+    heading = headings[int(rng.integers(len(headings)))]
+    aimed = (speed * math.cos(heading), speed * math.sin(heading), 0.0)
+    return scenario.with_changes(
+        operator=scenario.operator.model_copy(update={"velocity_ned_m_s": aimed})
+    )
+
+
 def world_seeds(campaign_seed: int, count: int) -> list[int]:
     """The seeds of a campaign's ``count`` worlds (distinct campaigns, distinct worlds)."""
     return [campaign_seed * 1_000_000 + i for i in range(count)]
@@ -236,72 +271,82 @@ def generate_world(
     p = params or WorldParams()
     rng = np.random.default_rng(seed)
     kind = kind or str(rng.choice(KINDS))
-    objects, info = _BUILDERS[kind](rng)
-    ceiling = info.get("ceiling_m")
-    lo, hi = p.altitude_m
-    if ceiling is not None:
-        hi = min(hi, ceiling - 0.8)
-    altitude = float(rng.uniform(lo, max(lo, hi)))
-    yaw = float(rng.uniform(0, 2 * math.pi))
-    offset = np.array([*rng.uniform(-0.1, 0.1, 2), 0.0])  # off the grid, whatever the yaw
-    scene = [{"type": "plane", "z": 0.0, "size": 80.0}, *_turned(objects, yaw, offset)]
-    c, s = math.cos(yaw), math.sin(yaw)
-    speed = float(rng.uniform(0.5, p.max_speed_m_s))
-    if kind == "corridor":
-        heading = yaw
-        op = {"type": "constant", "velocity_ned_m_s": [speed * c, speed * s, 0.0]}
-    elif rng.uniform() < 0.5:
-        heading = float(rng.uniform(0, 2 * math.pi))
-        climb = float(rng.uniform(-0.3, 0.3)) * speed
-        op = {
-            "type": "constant",
-            "velocity_ned_m_s": [speed * math.cos(heading), speed * math.sin(heading), climb],
-        }
-    else:
-        op = {
-            "type": "adversarial",
-            "speed_m_s": float(rng.uniform(1.0, p.max_speed_m_s)),
-            "switch_s": float(rng.uniform(4.0, 8.0)),
-        }
-    wind_speed, wind_dir = rng.uniform(0.0, p.max_wind_m_s), rng.uniform(0, 2 * math.pi)
-    base = {
-        "name": f"{kind}-{seed}",
-        "description": f"generated {kind} (seed {seed})",
-        "duration_s": float(rng.uniform(*p.duration_s)),
-        "altitude_m": altitude,
-        "operator": op,
-        "wind_ned_m_s": [wind_speed * math.cos(wind_dir), wind_speed * math.sin(wind_dir), 0.0],
-        "gust_std_m_s": float(rng.uniform(0.0, 0.5)),
-        "truth": {
-            "mass_kg": 2.58 * float(rng.uniform(*p.mass_factor)),
-            "hover_throttle": float(rng.uniform(*p.hover_throttle)),
-        },
-        "scene": scene,
-        "app": {
-            "operator": {"max_speed_m_s": p.max_speed_m_s, "max_descent_m_s": p.max_descent_m_s}
-        },
-        "seed": int(seed),
-    }
-    built = Scene(scene, threads=1)
-    half = info.get("half_extent")
-    for _ in range(200):
+    # A layout with no clear start (a room too full) is drawn again from the same stream:
+    # the world is still the seed's alone.
+    for _layout in range(20):
+        objects, info = _BUILDERS[kind](rng)
+        ceiling = info.get("ceiling_m")
+        lo, hi = p.altitude_m
+        if ceiling is not None:
+            hi = min(hi, ceiling - 0.8)
+        altitude = float(rng.uniform(lo, max(lo, hi)))
+        yaw = float(rng.uniform(0, 2 * math.pi))
+        offset = np.array([*rng.uniform(-0.1, 0.1, 2), 0.0])  # off the grid, whatever the yaw
+        scene = [{"type": "plane", "z": 0.0, "size": 80.0}, *_turned(objects, yaw, offset)]
+        c, s = math.cos(yaw), math.sin(yaw)
+        speed = float(rng.uniform(0.5, p.max_speed_m_s))
         if kind == "corridor":
-            ne = offset[:2]
-        else:
-            local = rng.uniform(-1, 1, 2) * np.asarray(half)
-            ne = np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]]) + offset[:2]
-        scenario = Scenario.model_validate(
-            {
-                **base,
-                "start": {
-                    "north_east_m": [float(ne[0]), float(ne[1])],
-                    "yaw_deg": float(rng.uniform(-180, 180)),
-                },
+            heading = yaw
+            op = {"type": "constant", "velocity_ned_m_s": [speed * c, speed * s, 0.0]}
+        elif rng.uniform() < 0.5:
+            heading = float(rng.uniform(0, 2 * math.pi))
+            climb = float(rng.uniform(-0.3, 0.3)) * speed
+            op = {
+                "type": "constant",
+                "velocity_ned_m_s": [speed * math.cos(heading), speed * math.sin(heading), climb],
             }
-        )
-        try:
-            check_start_clear(scenario, built, p.start_clearance_m)
+        else:
+            op = {
+                "type": "adversarial",
+                "speed_m_s": float(rng.uniform(1.0, p.max_speed_m_s)),
+                "switch_s": float(rng.uniform(4.0, 8.0)),
+            }
+        wind_speed, wind_dir = rng.uniform(0.0, p.max_wind_m_s), rng.uniform(0, 2 * math.pi)
+        base = {
+            "name": f"{kind}-{seed}",
+            "description": f"generated {kind} (seed {seed})",
+            "duration_s": float(rng.uniform(*p.duration_s)),
+            "altitude_m": altitude,
+            "operator": op,
+            "wind_ned_m_s": [wind_speed * math.cos(wind_dir), wind_speed * math.sin(wind_dir), 0.0],
+            "gust_std_m_s": float(rng.uniform(0.0, 0.5)),
+            "truth": {
+                "mass_kg": 2.58 * float(rng.uniform(*p.mass_factor)),
+                "hover_throttle": float(rng.uniform(*p.hover_throttle)),
+            },
+            "scene": scene,
+            "app": {
+                "operator": {"max_speed_m_s": p.max_speed_m_s, "max_descent_m_s": p.max_descent_m_s}
+            },
+            "seed": int(seed),
+        }
+        built = Scene(scene, threads=1)
+        half = info.get("half_extent")
+        for _ in range(200):
+            if kind == "corridor":
+                ne = offset[:2]
+            else:
+                local = rng.uniform(-1, 1, 2) * np.asarray(half)
+                ne = (
+                    np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+                    + offset[:2]
+                )
+            scenario = Scenario.model_validate(
+                {
+                    **base,
+                    "start": {
+                        "north_east_m": [float(ne[0]), float(ne[1])],
+                        "yaw_deg": float(rng.uniform(-180, 180)),
+                    },
+                }
+            )
+            try:
+                check_start_clear(scenario, built, p.start_clearance_m)
+            except ScenarioError:
+                continue
+            if op["type"] == "constant" and kind in ("forest", "poles"):  # open ground
+                scenario = _aimed(scenario, scene, built, np.random.default_rng([seed, 1]))
             return scenario
-        except ScenarioError:
-            continue
-    raise ScenarioError(f"world {seed} ({kind}): no start with {p.start_clearance_m} m clearance")
+    raise ScenarioError(
+        f"world {seed} ({kind}): no start with {p.start_clearance_m} m clearance in 20 layouts"
+    )

@@ -47,6 +47,26 @@ def test_the_kinds_all_occur_and_the_seeds_differ_by_campaign() -> None:
     assert not set(world_seeds(0, 10)) & set(world_seeds(1, 10))
 
 
+OPEN = ("forest", "poles")
+
+
+def test_a_constant_operator_in_the_open_flies_at_something_it_reaches() -> None:
+    """In forests and among poles a heading drawn at random flew clear (8 of 100 twins were
+    not dangerous): a constant operator there is aimed at an object within 60% of the flight."""
+    aimed = 0
+    for seed in range(2_000_000, 2_000_200):
+        world = generate_world(seed)
+        if world.operator.type != "constant" or world.name.split("-")[0] not in OPEN:
+            continue
+        v = np.asarray(world.operator.velocity_ned_m_s, dtype=float)
+        speed = float(np.linalg.norm(v))
+        start = start_point_ned(world)
+        hit = Scene(world.scene, threads=1).cast(start[None, :], (v / speed)[None, :])[0]
+        assert hit <= 0.6 * speed * world.duration_s + 0.5, (seed, hit)
+        aimed += 1
+    assert aimed > 10
+
+
 def test_a_world_campaign_writes_every_draw_and_one_re_flies_alone(tmp_path) -> None:
     out = tmp_path / "c"
     cmd = [sys.executable, "-m", "companion.cli", "campaign", "--worlds", "random", "--runs", "2",
