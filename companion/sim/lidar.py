@@ -42,16 +42,22 @@ class SimulatedLidar:
         self.scene = scene
         self.model = model or LidarModel()
         self.rays_sensor = self.model.directions_sensor().reshape(-1, 3)
+        self._rays_sensor32 = self.rays_sensor.astype(np.float32)
+        # One (N, 6) float32 buffer of [origin, direction] rows, refilled per scan and handed
+        # to Open3D without a copy: building it afresh in float64 cost a third of a scan.
+        self._rays = np.empty((len(self.rays_sensor), 6), dtype=np.float32)
         self.rng = np.random.default_rng(seed)
 
     def scan(self, position_ned: np.ndarray, R_world_sensor: np.ndarray) -> np.ndarray:
-        """(beams * columns, 3) points in the sensor frame, zeros for no return."""
-        dirs_world = self.rays_sensor @ R_world_sensor.T
-        origins = np.broadcast_to(np.asarray(position_ned, dtype=float), dirs_world.shape)
-        t = self.scene.cast(origins, dirs_world)
+        """(beams * columns, 3) float32 points in the sensor frame, zeros for no return."""
+        rays = self._rays
+        rays[:, :3] = np.asarray(position_ned, dtype=np.float32)
+        np.matmul(self._rays_sensor32, np.asarray(R_world_sensor, dtype=np.float32).T,
+                  out=rays[:, 3:])  # fmt: skip
+        t = self.scene.cast_prepared(rays)
         m = self.model
-        hit = np.isfinite(t) & (t <= m.max_range_m)
+        hit = t <= m.max_range_m  # inf (no surface) compares False
         if m.range_noise_m > 0:
-            t = t + self.rng.normal(0.0, m.range_noise_m, t.shape)
-        points = self.rays_sensor * np.where(hit, t, 0.0)[:, None]
-        return points
+            t += m.range_noise_m * self.rng.standard_normal(t.shape, dtype=np.float32)
+        t[~hit] = 0.0
+        return self._rays_sensor32 * t[:, None]

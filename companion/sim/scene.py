@@ -238,6 +238,12 @@ class Scene:
         hits = self.raycasting.cast_rays(rays, nthreads=self.threads)
         return hits["t_hit"].numpy().astype(np.float64)
 
+    def cast_prepared(self, rays: np.ndarray) -> np.ndarray:
+        """``cast`` for an (N, 6) float32 C-contiguous array of [origin, unit direction] rows,
+        without copies: float32 distances (inf when none), the caller's to change."""
+        hits = self.raycasting.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=self.threads)
+        return hits["t_hit"].numpy()
+
     def distance(self, points_ned: np.ndarray) -> np.ndarray:
         """Distance from each point to the nearest surface of the scene (metres)."""
         query = o3d.core.Tensor(np.asarray(points_ned, dtype=np.float32).reshape(-1, 3))
