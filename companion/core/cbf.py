@@ -166,7 +166,7 @@ def composite_cbf(
         return _empty_value(obs)
     ws = workspace if workspace is not None else CBFWorkspace()
     chain = _prepare(x, v, R, T, obs, params, ws, disturbance_ned_m_s2)
-    return _compose(chain, obs, None, ws)
+    return _compose(chain, obs, ws)
 
 
 # The directions of the sectors, in the order sector_cbfs returns them.
@@ -214,12 +214,7 @@ def sector_cbfs(
     ws = workspace if workspace is not None else CBFWorkspace()
     v, R = np.asarray(v, dtype=np.float64), np.asarray(R, dtype=np.float64)
     chain = _prepare(x, v, R, T, obs, params, ws, disturbance_ned_m_s2)
-    labels = sector_labels(obs, x)
-    values = []
-    for k in range(len(SECTOR_NAMES)):
-        index = np.flatnonzero(labels == k)
-        values.append(_compose(chain, obs, index, ws) if index.size else _empty_value(obs))
-    return tuple(values)
+    return tuple(_compose_sectors(chain, obs, sector_labels(obs, x)))
 
 
 def _prepare(
@@ -297,21 +292,12 @@ class _Chain(NamedTuple):
     params: CBFParams
 
 
-def _compose(
-    chain: _Chain, obs: ObstacleSet, index: np.ndarray | None, ws: CBFWorkspace | None
-) -> CompositeCBFValue:
-    """(15)-(17) over the obstacles ``index`` (all when None) of a prepared chain."""
+def _compose(chain: _Chain, obs: ObstacleSet, ws: CBFWorkspace) -> CompositeCBFValue:
+    """(15)-(17) over every obstacle of a prepared chain."""
     params = chain.params
-    gamma, kappa, m = params.gamma, params.kappa, params.mass
-    chains, rows, lf_extra = chain.chains, obs.augmented_rows, chain.lf_extra
-    if index is None:
-        n = obs.count
-        _, s, e, c = ws.buffers(n)
-    else:
-        n = int(index.size)
-        chains, rows = chains[:, index], rows[:, index]
-        lf_extra = None if lf_extra is None else lf_extra[index]
-        s, e, c = np.empty(n), np.empty(n), np.empty(n)
+    kappa = params.kappa
+    chains, rows = chain.chains, obs.augmented_rows
+    _, s, e, c = ws.buffers(obs.count)
     nu0_min, nu1_min, y_min = chains.min(axis=1).tolist()
     y = chains[2]  # nu2 / gamma
     np.tanh(y, out=s)
@@ -321,23 +307,80 @@ def _compose(
     e *= kappa
     np.exp(e, out=e)
     total = float(e.sum())
-    np.abs(y, out=c)
-    np.minimum(c, _SECH_ARG_CLIP, out=c)
-    np.cosh(c, out=c)
-    c *= c
+    _sech_squared(y, c)
     np.divide(e, c, out=e)  # e_i sech^2_i, the unnormalised weights
-    # Normalised sums [sum w xi, sum w |xi|^2, sum w]: everything per-obstacle left in h1's
-    # derivatives is affine in [xi; |xi|^2; 1], so these five numbers carry all of it.
-    inv_total = 1.0 / total
-    w_xi0, w_xi1, w_xi2, w_xi_sq, w_total = (value * inv_total for value in (rows @ e).tolist())
+    # Sums [sum w xi, sum w |xi|^2, sum w]: everything per-obstacle left in h1's derivatives
+    # is affine in [xi; |xi|^2; 1], so these five numbers carry all of it.
+    sums = (rows @ e).tolist()
+    extra = None if chain.lf_extra is None else float(chain.lf_extra @ e)
+    return _value(chain, obs, obs.count, (nu0_min, nu1_min, y_min), total, sums, extra)
 
+
+def _compose_sectors(chain: _Chain, obs: ObstacleSet, labels: np.ndarray) -> list:
+    """(15)-(17) once per sector label (0 .. len(SECTOR_NAMES) - 1), all sectors in one
+    pass over the obstacles: each sector's log-sum-exp is shifted by its own minimum."""
+    params = chain.params
+    k = len(SECTOR_NAMES)
+    chains, rows = chain.chains, obs.augmented_rows
+    counts = np.bincount(labels, minlength=k)
+    minima = np.full((3, k), np.inf)
+    for row in range(3):
+        np.minimum.at(minima[row], labels, chains[row])
+    y = chains[2]
+    s = np.tanh(y)
+    s_min = np.tanh(minima[2])
+    e = np.exp(params.kappa * (s_min[labels] - s))
+    totals = np.bincount(labels, weights=e, minlength=k)
+    c = np.empty_like(y)
+    _sech_squared(y, c)
+    e /= c
+    sums = np.stack([np.bincount(labels, weights=rows[r] * e, minlength=k) for r in range(5)])
+    extras = None
+    if chain.lf_extra is not None:
+        extras = np.bincount(labels, weights=chain.lf_extra * e, minlength=k)
+    values = []
+    for j in range(k):
+        if counts[j] == 0:
+            values.append(_empty_value(obs))
+            continue
+        extra = None if extras is None else float(extras[j])
+        minimum = tuple(minima[:, j].tolist())
+        values.append(_value(chain, obs, int(counts[j]), minimum, float(totals[j]),
+                             sums[:, j].tolist(), extra))  # fmt: skip
+    return values
+
+
+def _sech_squared(y: np.ndarray, out: np.ndarray) -> None:
+    np.abs(y, out=out)
+    np.minimum(out, _SECH_ARG_CLIP, out=out)
+    np.cosh(out, out=out)
+    out *= out
+
+
+def _value(
+    chain: _Chain,
+    obs: ObstacleSet,
+    n: int,
+    minima: tuple[float, float, float],
+    total: float,
+    sums: list[float],
+    lf_extra_sum: float | None,
+) -> CompositeCBFValue:
+    """h1, its derivatives and the virtual obstacle from the weighted sums of one set:
+    ``total = sum e_i`` (shifted by the set's minimum s), ``sums`` = sum e_i sech^2_i
+    [xi; |xi|^2; 1], ``lf_extra_sum`` the same of the margins' Lf terms."""
+    params = chain.params
+    gamma, kappa, m = params.gamma, params.kappa, params.mass
+    nu0_min, nu1_min, y_min = minima
+    inv_total = 1.0 / total
+    w_xi0, w_xi1, w_xi2, w_xi_sq, w_total = (value * inv_total for value in sums)
     k_lf = chain.k_lf
-    h = gamma * s_min - (gamma / kappa) * math.log(total)
+    h = gamma * math.tanh(y_min) - (gamma / kappa) * math.log(total)
     lf_h = (
         k_lf[0] * w_xi0 + k_lf[1] * w_xi1 + k_lf[2] * w_xi2 + k_lf[3] * w_xi_sq + k_lf[4] * w_total
     )
-    if lf_extra is not None:
-        lf_h += float(lf_extra @ e) * inv_total
+    if lf_extra_sum is not None:
+        lf_h += lf_extra_sum * inv_total
     # sum_i w_i d_i = W (x - c) - sum_i w_i xi_i, expressed in the body frame.
     xr0, xr1, xr2 = chain.xr
     sd0 = w_total * xr0 - w_xi0

@@ -86,6 +86,31 @@ def test_every_row_nonnegative_means_every_nu2_nonnegative(state, offsets):
             assert value.h <= bound + 1e-9 * (1.0 + abs(bound))
 
 
+@settings(max_examples=100, deadline=None)
+@given(
+    state=states(),
+    offsets=near_obstacle_offsets(max_n=80),
+    delta=st.sampled_from([(0.0, 0.0), (0.3, 0.5)]),
+)
+def test_each_sector_is_the_papers_composite_of_its_own_points(state, offsets, delta):
+    """The one-pass per-sector sums agree with h1 (15)-(17) evaluated on each sector's
+    points alone, margins included."""
+    params = replace(CBF6, delta_v=delta[0], delta_a=delta[1])
+    points = state.position_ned + offsets
+    values = sector_cbfs(*state_args(state), ObstacleSet.from_points(points), params)
+    towards = points - state.position_ned
+    labels = np.argmax(np.concatenate((towards.T, -towards.T)), axis=0)
+    for k, value in enumerate(values):
+        mine = points[labels == k]
+        if not mine.size:
+            continue
+        alone = composite_cbf(*state_args(state), mine, params)
+        assert value.h == pytest.approx(alone.h, rel=1e-9, abs=1e-9)
+        assert value.Lf_h == pytest.approx(alone.Lf_h, rel=1e-7, abs=1e-7)
+        np.testing.assert_allclose(value.Lg_h, alone.Lg_h, rtol=1e-7, atol=1e-9)
+        assert value.nu2_min == pytest.approx(alone.nu2_min, rel=1e-12, abs=1e-12)
+
+
 def test_a_window_cancels_the_papers_gradient_but_not_the_sectors():
     """Midway between sill and lintel the paper's h1 has no thrust column at all (the
     singular set); each sector's row has one, of opposite signs."""
