@@ -91,7 +91,7 @@ def run_scenario(
     figures: bool = True,
     autopilot: str = "mock",
 ) -> dict:
-    out = Path(out_dir)
+    out = Path(out_dir).resolve()  # the processes run in the repository, not here
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda _msg: None)
     scene = Scene(scenario.scene, threads=1)
