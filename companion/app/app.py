@@ -580,6 +580,12 @@ class CompanionApp:
             self.watchdog_tripped.clear()
         if new != sm.State.ENGAGING:
             self.engage.cancel()
+        if new == sm.State.FLYING:
+            log.info(
+                "event=hover_throttle source=handover value=%.3f learnt_from_px4_s=%.1f",
+                self.thrust.hover_throttle,
+                self.thrust.px4_observed_s,
+            )
         if self.flight_log is not None:
             self.flight_log.event(now, "state", old=old.value, new=new.value, reason=result.reason)
         self.state = new
@@ -613,6 +619,8 @@ class CompanionApp:
             if self.reference.anchor_ned is None or self.state != sm.State.YIELDED:
                 self.reference.reset(tracked.position_ned, yaw_of(R), None)
             self.in_flight.clear()
+            if tracked.new_sample:
+                self._learn_px4_hover(tracked)
         now_state = VehicleState(
             tracked.position_ned, tracked.velocity_ned, R, self.thrust.thrust_estimate_n
         )
@@ -735,18 +743,34 @@ class CompanionApp:
             points = self.obstacles.latest().points_ned
             self.flight_log.put("/obstacles", now, {"t_s": now, "points_ned_m": points.tolist()})
 
+    def _vertical_acceleration(self, tracked: TrackedState) -> tuple[float, float] | None:
+        """(a_z low-passed, dt) from consecutive odometry samples; None after a gap."""
+        t = self.link.odometry.received_s
+        last_v, last_t = self.last_velocity, self.last_velocity_time
+        self.last_velocity, self.last_velocity_time = tracked.velocity_ned, t
+        if last_v is None or last_t is None or not 1e-4 < t - last_t < 0.2:
+            return None
+        a_z = (tracked.velocity_ned[2] - last_v[2]) / (t - last_t)
+        self._az_filtered = self._az_filtered * 0.9 + 0.1 * a_z
+        return self._az_filtered, t - last_t
+
     def _adapt_hover(self, tracked: TrackedState, throttle: float) -> None:
+        sample = self._vertical_acceleration(tracked)
+        if sample is not None:
+            self.thrust.adapt(throttle, sample[0], float(tracked.R_body_to_ned[2, 2]), sample[1])
+
+    def _learn_px4_hover(self, tracked: TrackedState) -> None:
+        """While PX4 flies the vehicle in the air (its takeoff, Hold), the thrust it commands
+        (ATTITUDE_TARGET) against the acceleration measured says what hovering takes."""
+        sample = self._vertical_acceleration(tracked)
+        px4 = getattr(self.link, "px4_thrust", None)
         odo = self.link.odometry
-        t = odo.received_s
-        if self.last_velocity is not None and self.last_velocity_time is not None:
-            dt = t - self.last_velocity_time
-            if 1e-4 < dt < 0.2:
-                a_z = (tracked.velocity_ned[2] - self.last_velocity[2]) / dt
-                self._az_filtered = self._az_filtered * 0.9 + 0.1 * a_z
-                r33 = float(tracked.R_body_to_ned[2, 2])
-                self.thrust.adapt(throttle, self._az_filtered, r33, dt)
-        self.last_velocity = tracked.velocity_ned
-        self.last_velocity_time = t
+        if sample is None or px4 is None or abs(odo.received_s - px4[0]) > 0.3:
+            return
+        status = self.link.status()
+        if status.armed and status.landed_state == "IN_AIR":
+            r33 = float(tracked.R_body_to_ned[2, 2])
+            self.thrust.observe_px4(px4[1], sample[0], r33, sample[1])
 
 
 async def run_app(params: CoreParams) -> int:

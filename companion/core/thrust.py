@@ -46,6 +46,7 @@ class ThrustInterface:
         self.learn_duration_s = learn_duration_s
         self.thrust_estimate_n = mass_kg * g
         self.adapted_s = 0.0  # steady-flight time adapted since the app last took over
+        self.px4_observed_s = 0.0  # time learnt from PX4's own thrust (observe_px4)
 
     def reset(self, thrust_n: float | None = None) -> None:
         """Start T_est from ``thrust_n`` (default: hover) when the app takes over."""
@@ -96,6 +97,32 @@ class ThrustInterface:
         self.thrust_estimate_n += a * (delivered - self.thrust_estimate_n)
         return ThrustCommand(thrust, throttle, saturated)
 
+    def _measured_hover(self, throttle: float, accel_down_m_s2: float, r33: float) -> float | None:
+        """The hover throttle one sample says: the thrust that flew is ``m (g - a_z) / r33``,
+        and the throttle that produced it scales to hover (None when the sample says
+        nothing: tilted, idle, or falling)."""
+        if r33 < 0.7 or throttle <= 0.02:
+            return None
+        thrust_true = self.mass_kg * (self.g - accel_down_m_s2) / r33
+        if thrust_true <= 0.2 * self.mass_kg * self.g or not math.isfinite(thrust_true):
+            return None
+        return throttle * self.mass_kg * self.g / thrust_true
+
+    def observe_px4(self, throttle: float, accel_down_m_s2: float, r33: float, dt_s: float):
+        """Learn the hover throttle from what PX4 itself commands while it flies the vehicle
+        (ATTITUDE_TARGET's thrust in its takeoff and Hold): the hand-over then starts from
+        the hover PX4 held rather than from MPC_THR_HOVER. Fast (``learn_time_constant_s``);
+        the learning after the hand-over still runs."""
+        measured = self._measured_hover(throttle, accel_down_m_s2, r33)
+        if self.tau_adapt_s is None or measured is None:
+            return
+        a = min(dt_s / self.learn_tau_s, 1.0)
+        lo, hi = self.bounds
+        self.hover_throttle = min(
+            max(self.hover_throttle + a * (measured - self.hover_throttle), lo), hi
+        )
+        self.px4_observed_s += dt_s
+
     def adapt(self, throttle: float, accel_down_m_s2: float, r33: float, dt_s: float) -> None:
         """Refine hover_throttle from one steady-flight sample.
 
@@ -103,12 +130,11 @@ class ThrustInterface:
         The thrust that flew is ``m (g - a_z) / r33``; the throttle that produced it says what
         the hover throttle really is.
         """
-        if self.tau_adapt_s is None or r33 < 0.7 or throttle <= 0.02:
+        if self.tau_adapt_s is None:
             return
-        thrust_true = self.mass_kg * (self.g - accel_down_m_s2) / r33
-        if thrust_true <= 0.2 * self.mass_kg * self.g or not math.isfinite(thrust_true):
+        measured = self._measured_hover(throttle, accel_down_m_s2, r33)
+        if measured is None:
             return
-        measured = throttle * self.mass_kg * self.g / thrust_true
         # The first seconds after the hand-over learn fast: PX4's MPC_THR_HOVER (or the
         # config's guess) may be 20% off the vehicle flown, and 20% of the hover thrust is
         # 2 m/s^2 that the barrier's model does not know (a 0.65 m climb right after the

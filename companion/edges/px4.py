@@ -12,6 +12,7 @@ hops through a thread-pool executor for every call (see ``companion bench loop``
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import threading
@@ -42,6 +43,15 @@ class Odometry:
         # One sum: NaN or inf anywhere makes it non-finite (checked every tick).
         total = float(self.position_ned.sum() + self.velocity_ned.sum() + self.R_body_to_ned.sum())
         return math.isfinite(total)
+
+
+def px4_thrust_from_json(fields_json: str, received_s: float) -> tuple[float, float] | None:
+    """(received_s, thrust) of an ATTITUDE_TARGET's fields, None unless a finite 0..1."""
+    try:
+        thrust = float(json.loads(fields_json)["thrust"])
+    except (ValueError, KeyError, TypeError):
+        return None
+    return (received_s, thrust) if 0.0 <= thrust <= 1.0 else None
 
 
 def odometry_from_mavsdk(sample: object, received_s: float) -> Odometry:
@@ -87,6 +97,9 @@ class Px4Link:
         self._wake: Callable[[], None] | None = None
         self._mavsdk = None
         self._system = None
+        # PX4's own collective thrust setpoint (ATTITUDE_TARGET, ~10 Hz on the API link):
+        # (received_s, thrust 0..1), what PX4 commands while it flies the vehicle itself.
+        self.px4_thrust: tuple[float, float] | None = None
 
     # -- connection -------------------------------------------------------------------------
     def connect(self, timeout_s: float) -> bool:
@@ -112,6 +125,7 @@ class Px4Link:
         self.offboard = Offboard(system)
         self.param = Param(system)
         self._subscribe()
+        self._subscribe_px4_thrust(system)
         self._connected = True
         return True
 
@@ -160,6 +174,22 @@ class Px4Link:
         tel.subscribe_health(on_health_detail)
         tel.subscribe_status_text(on_status_text)
         self._system.subscribe_is_connected(on_connected)
+
+    def _subscribe_px4_thrust(self, system: object) -> None:
+        """ATTITUDE_TARGET's thrust through MAVSDK's mavlink_direct plugin; without the plugin
+        the app learns the hover throttle after the hand-over only (logged once)."""
+        try:
+            from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkDirect
+
+            self._direct = MavlinkDirect(system)
+        except Exception as exc:  # an older MAVSDK: the feature is optional
+            log.warning("event=px4_thrust unavailable reason=%r", str(exc))
+            return
+
+        def on_target(message: object, _ud: object) -> None:
+            self.px4_thrust = px4_thrust_from_json(message.fields_json, time.monotonic())
+
+        self._direct.subscribe_message("ATTITUDE_TARGET", on_target)
 
     def set_wake(self, wake: Callable[[], None]) -> None:
         """``wake()`` is called on MAVSDK's thread right after each odometry sample."""

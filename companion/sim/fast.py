@@ -74,6 +74,7 @@ class SimLink:
         )
         self.noise_m = noise_m
         self.odometry: Odometry | None = None
+        self.px4_thrust: tuple[float, float] | None = None  # ATTITUDE_TARGET's, as PX4's
         self.status_texts: list[tuple[float, str, str]] = []  # PX4's STATUSTEXT: none here
         self.status_text_count = 0
 
@@ -132,6 +133,7 @@ class SimLink:
                 if self.mode == "TAKEOFF" and abs(p.position_ned[2] - self.hold_target[2]) < 0.8:
                     self.mode = "HOLD"
                     self.hold_target = p.position_ned.copy()
+            self.px4_thrust = (now, float(throttle))
         p.step(dt_s, rates, throttle, self.armed)
         if self.drift is not None:
             self.drift.step(dt_s)

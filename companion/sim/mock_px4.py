@@ -83,6 +83,8 @@ DEFAULT_INTERVALS_S = {
     mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
     mav.MAVLINK_MSG_ID_ODOMETRY: 1.0 / 30.0,
     mav.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
+    # PX4 SITL's API link streams ATTITUDE_TARGET at about 10 Hz (79 in 8 s, measured).
+    mav.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.1,
 }
 SO_TIMESTAMPNS = 35  # Linux; not exported by Python's socket module
 ALL_SENSORS = 0x3FFFFFFF  # every MAV_SYS_STATUS_SENSOR bit, MAV_SYS_STATUS_PREARM_CHECK included
@@ -164,6 +166,7 @@ class MockPX4:
         self.hold_yaw = config.start_yaw_rad
         self.setpoint_time: float | None = None
         self.setpoint_rates = np.zeros(3)
+        self._last_control: tuple[np.ndarray, float] = (np.zeros(3), 0.0)
         self.setpoint_throttle = 0.0
         self.setpoint_count = 0
         self.setpoint_resends = 0
@@ -300,6 +303,14 @@ class MockPX4:
             self._queue_odometry()
         elif msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:
             self._send_home()
+        elif msg_id == mav.MAVLINK_MSG_ID_ATTITUDE_TARGET:
+            # What the controller in charge commands (PX4's own, or the offboard setpoint).
+            rates, throttle = self._last_control
+            self.send(
+                self.mav.attitude_target_encode(
+                    t_ms, 0, [float(x) for x in p.q], *map(float, rates), float(throttle)
+                )
+            )
 
     def _queue_odometry(self) -> None:
         if self.faults["freeze_odometry"]:
@@ -704,6 +715,7 @@ class MockPX4:
                     self.handle(msg, arrival)
             self._poll_control()
             rates, throttle = self._flight_control(now)
+            self._last_control = (rates, throttle)
             self.physics.step(dt, np.asarray(rates, float), throttle, self.armed)
             if self.drift is not None and self.armed:
                 self.drift.step(dt)

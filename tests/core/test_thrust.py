@@ -88,3 +88,25 @@ def test_right_after_the_hand_over_the_hover_throttle_is_learnt_fast_then_slowly
     t.reset()  # the next hand-over learns again
     assert t.learning
     assert t.acceleration_error_bound_m_s2(0.2) == pytest.approx(0.2 * G)
+
+
+def test_the_hover_px4_held_is_learnt_before_the_hand_over() -> None:
+    """PX4 hovers a vehicle 40% heavier than believed on 0.7 of throttle (its ATTITUDE_TARGET
+    thrust), MPC_THR_HOVER says 0.5: a second of PX4's hold teaches 0.7, and the learning
+    after the hand-over still runs."""
+    t = ThrustInterface(2.58, 9.81, hover_throttle=0.5)
+    for _ in range(100):  # 1 s of PX4's Hold at 100 Hz: no vertical acceleration, level
+        t.observe_px4(0.7, 0.0, 1.0, 0.01)
+    assert t.hover_throttle == pytest.approx(0.7, abs=0.01)
+    assert t.px4_observed_s == pytest.approx(1.0)
+    t.reset()
+    assert t.learning
+
+
+def test_px4_samples_that_say_nothing_are_not_learnt() -> None:
+    t = ThrustInterface(2.58, 9.81, hover_throttle=0.5)
+    t.observe_px4(0.0, 0.0, 1.0, 0.01)  # idle (on the ground)
+    t.observe_px4(0.6, 0.0, 0.5, 0.01)  # tilted 60 deg
+    t.observe_px4(0.6, 9.0, 1.0, 0.01)  # falling
+    assert t.hover_throttle == 0.5
+    assert t.px4_observed_s == 0.0

@@ -199,3 +199,8 @@ def test_an_unknown_vehicle_keeps_eps_from_the_hand_over_on(tmp_path, mass_facto
     assert s["verdict"] == "pass", (s["verdict"], s["void_reasons"])
     assert s["min_distance_m"] >= EPS_M
     assert s["final_position_ned_m"][2] == pytest.approx(-1.3, abs=0.08)
+    # The hand-over starts from the hover PX4 held (its ATTITUDE_TARGET thrust in its takeoff
+    # and Hold), not from MPC_THR_HOVER's 0.5.
+    control = read_log(s["flight_log"])["/control"]
+    first = next(m for m in control if m["state"] == "flying")
+    assert first["hover_throttle"] == pytest.approx(true_hover, abs=0.03)
