@@ -94,7 +94,11 @@ def test_stops_in_front_of_a_static_wall(autopilot, start_app):
     assert positions[:, 0].max() > start[0] + 1.0  # it did fly towards the wall
     speed = np.linalg.norm(samples[-1]["velocity_ned"][:2])
     assert speed < 0.3 + autopilot.estimator_velocity_error_m_s  # and stopped there
-    assert app.status()["nu0_min"] > 0.0  # in its own view, never inside eps
+    # In its own view, never more than 1 cm inside eps: with a row per sector the vehicle
+    # brakes to eps itself (the single h1's offset kept it ~0.3 m out), and PX4's estimate
+    # moves by millimetres between samples (one PX4 run: 0.2 mm inside).
+    own_m = np.sqrt(app.status()["nu0_min"] + 0.5**2)
+    assert own_m >= 0.5 - 0.01, own_m
 
 
 def test_yields_on_kick_out_and_never_re_engages(flying):
