@@ -116,12 +116,16 @@ class ThrustInterface:
         measured = self._measured_hover(throttle, accel_down_m_s2, r33)
         if self.tau_adapt_s is None or measured is None:
             return
-        a = min(dt_s / self.learn_tau_s, 1.0)
+        self._learn_towards(measured, self.learn_tau_s, dt_s)
+        self.px4_observed_s += dt_s
+
+    def _learn_towards(self, measured: float, tau_s: float, dt_s: float) -> None:
+        """One first-order step of hover_throttle towards ``measured``, within the bounds."""
+        a = min(dt_s / tau_s, 1.0)
         lo, hi = self.bounds
         self.hover_throttle = min(
             max(self.hover_throttle + a * (measured - self.hover_throttle), lo), hi
         )
-        self.px4_observed_s += dt_s
 
     def adapt(self, throttle: float, accel_down_m_s2: float, r33: float, dt_s: float) -> None:
         """Refine hover_throttle from one steady-flight sample.
@@ -141,8 +145,4 @@ class ThrustInterface:
         # hand-over at 4 s). Then slowly, so that noise and manoeuvres do not move it.
         tau = self.learn_tau_s if self.learning else self.tau_adapt_s
         self.adapted_s += dt_s
-        a = min(dt_s / tau, 1.0)
-        lo, hi = self.bounds
-        self.hover_throttle = min(
-            max(self.hover_throttle + a * (measured - self.hover_throttle), lo), hi
-        )
+        self._learn_towards(measured, tau, dt_s)

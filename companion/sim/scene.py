@@ -234,9 +234,7 @@ class Scene:
         rays32 = np.empty((len(directions), 6), dtype=np.float32)
         rays32[:, :3] = origins
         rays32[:, 3:] = directions
-        rays = o3d.core.Tensor(rays32, dtype=o3d.core.Dtype.Float32)
-        hits = self.raycasting.cast_rays(rays, nthreads=self.threads)
-        return hits["t_hit"].numpy().astype(np.float64)
+        return self.cast_prepared(rays32).astype(np.float64)
 
     def cast_prepared(self, rays: np.ndarray) -> np.ndarray:
         """``cast`` for an (N, 6) float32 C-contiguous array of [origin, unit direction] rows,
