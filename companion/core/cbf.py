@@ -59,7 +59,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .obstacles import ObstacleSet
-from .params import CBFParams
+from .params import SECTOR_FULL_WEIGHT_COMPONENT, CBFParams
 
 Vec3f = tuple[float, float, float]
 
@@ -173,13 +173,44 @@ def composite_cbf(
 SECTOR_NAMES = ("north", "east", "down", "south", "west", "up")
 
 
-def sector_labels(obstacles: ObstacleSet, x: np.ndarray) -> np.ndarray:
-    """Each obstacle's sector (an index into SECTOR_NAMES): the face of the NED cube around
-    the vehicle at ``x`` that the direction towards it leaves through (its largest component
-    and that component's sign)."""
+class SectorWeights(NamedTuple):
+    """Each obstacle's weight in each sector's composite and its time derivative along (9),
+    both (len(SECTOR_NAMES), N)."""
+
+    w: np.ndarray
+    w_dot: np.ndarray
+
+
+def sector_weights(
+    obstacles: ObstacleSet, x: np.ndarray, v: np.ndarray, blend_from: float
+) -> SectorWeights:
+    """How much each obstacle belongs to each face of the NED cube around the vehicle.
+
+    With ``u_i = (x_i - x) / |x_i - x|`` and ``c_ik = +-u_i`` along face k's axis,
+
+        t_ik = clip((c_ik - b) / (c_full - b), 0, 1),   w_ik = t^2 (3 - 2 t)   (smoothstep)
+        w_dot_ik = 6 t (1 - t) / (c_full - b) * c_dot_ik,
+        u_dot_i = -(v - (u_i . v) u_i) / |x_i - x|     (x_i static),
+
+    b = ``blend_from``, c_full = SECTOR_FULL_WEIGHT_COMPONENT. w is C1 in the position, so
+    every row is a differentiable function of the state; only Lf changes (w depends on x
+    alone, its rate on x and v, never on the input).
+    """
     x_rel = np.asarray(x, dtype=np.float64) - obstacles.center_ned
     towards = obstacles.augmented_rows[0:3] - x_rel[:, None]  # x_i - x
-    return np.argmax(np.concatenate((towards, -towards)), axis=0)
+    r = np.sqrt(np.einsum("ij,ij->j", towards, towards))
+    np.maximum(r, 1e-9, out=r)
+    u = towards / r
+    v = np.asarray(v, dtype=np.float64)
+    u_dot = (u * (v @ u) - v[:, None]) / r
+    span = SECTOR_FULL_WEIGHT_COMPONENT - blend_from
+    t = np.concatenate((u, -u))
+    t -= blend_from
+    t *= 1.0 / span
+    np.clip(t, 0.0, 1.0, out=t)
+    w = t * t * (3.0 - 2.0 * t)
+    w_dot = (6.0 / span) * t * (1.0 - t) * np.concatenate((u_dot, -u_dot))
+    return SectorWeights(w, w_dot)
 
 
 def sector_cbfs(
@@ -193,19 +224,33 @@ def sector_cbfs(
     disturbance_ned_m_s2: np.ndarray | None = None,
 ) -> tuple[CompositeCBFValue, ...]:
     """The composite (15)-(17) once per sector of directions around the vehicle (beyond the
-    paper), in the order of SECTOR_NAMES; an empty sector's h is +inf.
+    paper), each obstacle weighted by how much it lies in the sector; in the order of
+    SECTOR_NAMES; an empty sector's h is +inf.
 
-    Why: h1's gradient is the weighted sum of the obstacles' ``d_i``, and between surfaces on
-    opposite sides at similar nu2 those cancel. In a window (sill 0.9 m below, lintel 0.5 m
-    above) the generated-world campaign found Lg h1 = [0.08, -0.03, 0, -0.001]: the singular
-    set of Prop. 1, reached in an ordinary opening. Meeting (16) there took an 18 rad/s roll
-    command; one tick later the tilt had made the sill the heavier side, the reference's
-    +300 N/s thrust rate met (16) as written, and the vehicle climbed into the lintel. One row
-    per sector keeps surfaces on opposite sides in different rows (within a sector the
-    directions are at most 109 deg apart, so their terms cannot cancel), and every row is a
-    CBF of its own: ``h_k <= gamma min tanh(nu2_i / gamma)`` over its obstacles, so all rows
-    >= 0 still means every nu2_i >= 0, the paper's guarantee point by point. With one sector
-    this is the paper's h1.
+    Why sectors: h1's gradient is the weighted sum of the obstacles' ``d_i``, and between
+    surfaces on opposite sides at similar nu2 those cancel. In a window (sill 0.9 m below,
+    lintel 0.5 m above) the generated-world campaign found Lg h1 = [0.08, -0.03, 0, -0.001]:
+    the singular set of Prop. 1, reached in an ordinary opening. Meeting (16) there took an
+    18 rad/s roll command; one tick later the tilt had made the sill the heavier side, the
+    reference's +300 N/s thrust rate met (16) as written, and the vehicle climbed into the
+    lintel. One row per sector keeps surfaces on opposite sides in different rows (a face's
+    weight is 0 wherever its component is below ``sector_blend_from``: at 0.3 its directions
+    are at most 145 deg apart, and their terms cannot cancel).
+
+    Why weights (:func:`sector_weights`), not a partition: with each obstacle in exactly one
+    sector, a point on a face's edge (a wire passed at 45 deg between "north" and "down")
+    changes rows as the vehicle moves, and the row it joins jumps down: ``h_k`` of a union
+    is below the ``h_k`` of either part, so a row that held can be negative a tick later,
+    and (16) guarantees nothing across a jump. With weights each row is continuous:
+
+        h_k = -(gamma/kappa) log sum_i w_ik exp(-kappa s_i)
+        Lf h_k = sum_i w_ik e_i sech^2_i Lf nu2_i / sum_i w_ik e_i
+                 - (gamma/kappa) sum_i e_i w_dot_ik / sum_i w_ik e_i,   e_i = exp(-kappa s_i)
+        Lg h_k = sum_i w_ik e_i sech^2_i Lg nu2_i / sum_i w_ik e_i.
+
+    Every obstacle has a face of weight 1, and a row with w_ik = 1 has
+    ``h_k <= gamma tanh(nu2_i / gamma)``: all rows >= 0 still means every nu2_i >= 0, the
+    paper's guarantee point by point. With one sector this is the paper's h1.
     """
     obs = obstacles
     if obs.count == 0:
@@ -214,7 +259,8 @@ def sector_cbfs(
     ws = workspace if workspace is not None else CBFWorkspace()
     v, R = np.asarray(v, dtype=np.float64), np.asarray(R, dtype=np.float64)
     chain = _prepare(x, v, R, T, obs, params, ws, disturbance_ned_m_s2)
-    return tuple(_compose_sectors(chain, obs, sector_labels(obs, x)))
+    weights = sector_weights(obs, x, v, params.sector_blend_from)
+    return tuple(_compose_sectors(chain, obs, weights))
 
 
 def _prepare(
@@ -316,37 +362,45 @@ def _compose(chain: _Chain, obs: ObstacleSet, ws: CBFWorkspace) -> CompositeCBFV
     return _value(chain, obs, obs.count, (nu0_min, nu1_min, y_min), total, sums, extra)
 
 
-def _compose_sectors(chain: _Chain, obs: ObstacleSet, labels: np.ndarray) -> list:
-    """(15)-(17) once per sector label (0 .. len(SECTOR_NAMES) - 1), all sectors in one
-    pass over the obstacles: each sector's log-sum-exp is shifted by its own minimum."""
+def _compose_sectors(chain: _Chain, obs: ObstacleSet, weights: SectorWeights) -> list:
+    """(15)-(17) once per sector with each obstacle weighted (:func:`sector_cbfs`), all
+    sectors in one pass: each sector's log-sum-exp is shifted by the smallest s among the
+    obstacles it holds (w > 0)."""
     params = chain.params
-    k = len(SECTOR_NAMES)
+    gamma, kappa = params.gamma, params.kappa
     chains, rows = chain.chains, obs.augmented_rows
-    counts = np.bincount(labels, minlength=k)
-    minima = np.full((3, k), np.inf)
-    for row in range(3):
-        np.minimum.at(minima[row], labels, chains[row])
+    w, w_dot = weights
+    held = w > 0.0
+    counts = held.sum(axis=1)
     y = chains[2]
     s = np.tanh(y)
+    minima = [np.where(held, row, np.inf).min(axis=1) for row in chains]
     s_min = np.tanh(minima[2])
-    e = np.exp(params.kappa * (s_min[labels] - s))
-    totals = np.bincount(labels, weights=e, minlength=k)
+    # exp(kappa (s_min_k - s_i)): <= 1 for every obstacle a sector holds; the others (w = 0)
+    # are clipped to exponent 0 so that no overflow can reach 0 * inf.
+    shifted = s_min[:, None] - s[None, :]
+    np.minimum(shifted, 0.0, out=shifted)
+    shifted *= kappa
+    np.exp(shifted, out=shifted)
+    e = shifted * w
+    totals = e.sum(axis=1)
+    blend = (-(gamma / kappa)) * np.einsum("ij,ij->i", shifted, w_dot)
     c = np.empty_like(y)
     _sech_squared(y, c)
     e /= c
-    sums = np.stack([np.bincount(labels, weights=rows[r] * e, minlength=k) for r in range(5)])
-    extras = None
-    if chain.lf_extra is not None:
-        extras = np.bincount(labels, weights=chain.lf_extra * e, minlength=k)
+    sums = e @ rows.T  # (sectors, 5)
+    extras = None if chain.lf_extra is None else e @ chain.lf_extra
     values = []
-    for j in range(k):
+    for j in range(len(SECTOR_NAMES)):
         if counts[j] == 0:
             values.append(_empty_value(obs))
             continue
-        extra = None if extras is None else float(extras[j])
-        minimum = tuple(minima[:, j].tolist())
+        lf_extra_sum = float(blend[j])
+        if extras is not None:
+            lf_extra_sum += float(extras[j])
+        minimum = (float(minima[0][j]), float(minima[1][j]), float(minima[2][j]))
         values.append(_value(chain, obs, int(counts[j]), minimum, float(totals[j]),
-                             sums[:, j].tolist(), extra))  # fmt: skip
+                             sums[j].tolist(), lf_extra_sum))  # fmt: skip
     return values
 
 

@@ -17,6 +17,16 @@ grid's alignment; at an edge or corner it lies inside the surface's convex hull 
 object than its outermost points by at most the surface's curvature over one voxel).
 Each scan is downsampled with Open3D first (one mean per Open3D voxel); those means are then
 averaged per map voxel, since Open3D's grid starts at the cloud's own corner, not ours.
+
+Thin things. A 1 cm wire is hit only by the beams that happen to cross it, and the beams
+beside it reach the ground or the wall behind: every scan "sees through" the wire's voxel
+too. With one miss taken off per scan the campaign's world 3000171 lost the wire ahead every
+other scan (mapped at 1.81 m when it was 1.16 m away), and the filter's nearest obstacle came
+and went with it; the vehicle flew to 0.45 m of it (eps 0.5). So: what a scan hits it has not
+seen through (hits win within a scan); the free-space test projects the voxel's measured
+surface point, not its centre (an edge voxel's centre lies in the free space beside the
+edge); and a voxel hit within ``hold_scans`` scans stays occupied whatever the misses say.
+A moving person is then cleared ``hold_scans`` scans after the last return (0.5 s at 10 Hz).
 """
 
 from __future__ import annotations
@@ -41,6 +51,10 @@ class MapConfig:
     max_evidence: float = 3.0
     occupied_threshold: float = 0.9
     surface_memory: int = 8  # scans over which a voxel's surface point is averaged
+    # A voxel hit within this many scans is occupied whatever the scans that saw through it
+    # say: a thin thing (a 1 cm wire, a twig) is hit by a beam only now and then, and the
+    # beams beside it pass on to the far wall (module docstring, "Thin things").
+    hold_scans: int = 5
 
 
 def voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
@@ -91,6 +105,8 @@ class VoxelMap:
         self.centers = np.empty((0, 3))
         self.surface = np.empty((0, 3))
         self.samples = np.empty(0)
+        self.last_hit = np.empty(0, dtype=np.int64)  # the scan count at the last hit
+        self.scans = 0
         self._angles: tuple[tuple[int, ...], np.ndarray, np.ndarray] | None = None
         self._angle_age = 0
 
@@ -111,14 +127,19 @@ class VoxelMap:
             seen_free = self._seen_free(
                 sensor_origin_ned, R_world_sensor, ranges_m, points_sensor_image
             )
+            # What this scan hit it did not see through: at a box's edge one beam grazes past
+            # towards the far wall while its neighbour lands in the voxel (the campaign's
+            # world 3000171 lost the edge ahead every other scan, and the filter with it).
+            seen_free &= ~np.isin(self.keys, hits, assume_unique=True)
             self.evidence[seen_free] -= c.miss
+        self.scans += 1
         self._add_hits(hits, means)
         np.clip(self.evidence, 0.0, c.max_evidence, out=self.evidence)
         near = np.abs(self.centers - sensor_origin_ned).max(axis=1) <= c.window_m
-        alive = (self.evidence > 0.0) & near
+        alive = ((self.evidence > 0.0) | self._held()) & near
         self.keys, self.evidence = self.keys[alive], self.evidence[alive]
         self.centers, self.surface = self.centers[alive], self.surface[alive]
-        self.samples = self.samples[alive]
+        self.samples, self.last_hit = self.samples[alive], self.last_hit[alive]
 
     def _add_hits(self, hits: np.ndarray, means: np.ndarray) -> None:
         """Merge the sorted unique ``hits`` (with this scan's surface point in each) into the
@@ -134,7 +155,9 @@ class VoxelMap:
             self.centers = np.insert(self.centers, at, voxel_centers(new, self.config.voxel_m), 0)
             self.surface = np.insert(self.surface, at, means[~known], 0)
             self.samples = np.insert(self.samples, at, 0.0)
+            self.last_hit = np.insert(self.last_hit, at, 0)
         idx = np.searchsorted(self.keys, hits)
+        self.last_hit[idx] = self.scans
         self.evidence[idx] += self.config.hit
         n = np.minimum(self.samples[idx] + 1.0, self.config.surface_memory)
         self.surface[idx] += (means - self.surface[idx]) / n[:, None]
@@ -148,7 +171,9 @@ class VoxelMap:
         points_sensor_image: np.ndarray,
     ) -> np.ndarray:
         row_elev, col_azim = self._beam_angles(points_sensor_image)
-        rel = (self.centers - origin) @ R_world_sensor
+        # Where the surface was measured, not the centre: an edge voxel's centre can lie in
+        # the free space beside the edge, where the beams do pass.
+        rel = (self.surface - origin) @ R_world_sensor
         dist = np.linalg.norm(rel, axis=1)
         v_elev = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
         v_azim = np.arctan2(rel[:, 1], rel[:, 0])
@@ -192,12 +217,19 @@ class VoxelMap:
         self._angle_age = 0
         return row_elev, col_azim
 
+    def _held(self) -> np.ndarray:
+        return self.scans - self.last_hit < self.config.hold_scans
+
+    def occupied(self) -> np.ndarray:
+        """Which voxels are occupied: enough evidence, or hit within ``hold_scans``."""
+        return (self.evidence >= self.config.occupied_threshold) | self._held()
+
     def occupied_centers(self) -> np.ndarray:
-        return self.centers[self.evidence >= self.config.occupied_threshold]
+        return self.centers[self.occupied()]
 
     def occupied_surface(self) -> np.ndarray:
         """The measured surface point of each occupied voxel (see the module's docstring)."""
-        return self.surface[self.evidence >= self.config.occupied_threshold]
+        return self.surface[self.occupied()]
 
     def nearest(self, position_ned: np.ndarray, count: int) -> np.ndarray:
         """The ``count`` occupied voxels' surface points closest to ``position_ned``."""

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from companion.core.frames import rotation_from_euler_frd
 from companion.mapping.pointcloud import CloudFilter, decode_pointcloud2, encode_pointcloud2
 from companion.mapping.transform import Extrinsics, PoseHistory, sensor_to_world
 from companion.mapping.voxel_map import MapConfig, VoxelMap, voxel_centers, voxel_keys
@@ -17,10 +18,12 @@ POSE = (np.array([0.0, 0.0, -1.3]), np.eye(3))
 MODEL = LidarModel(columns=512, range_noise_m=0.005)
 
 
-def scan_into(vmap: VoxelMap, scene: Scene, position=POSE[0], R=POSE[1]) -> None:
-    lidar = SimulatedLidar(scene, MODEL)
+def scan_into(
+    vmap: VoxelMap, scene: Scene, position=POSE[0], R=POSE[1], model: LidarModel = MODEL
+) -> None:
+    lidar = SimulatedLidar(scene, model)
     raw = lidar.scan(position, R)
-    cloud = decode_pointcloud2(encode_pointcloud2(raw, 0.0, "s", MODEL.beams), CloudFilter())
+    cloud = decode_pointcloud2(encode_pointcloud2(raw, 0.0, "s", model.beams), CloudFilter())
     world = sensor_to_world(cloud.points_sensor, Extrinsics.identity(), position, R)
     vmap.integrate(world, position, R, cloud.ranges_m, cloud.points_image)
 
@@ -132,3 +135,36 @@ def test_the_surface_kept_is_the_measured_one_whatever_the_grid_alignment(offset
     assert nearest == pytest.approx(face_m, abs=0.02)
     on_face = surface[np.abs(surface[:, 1]) < 2.0]
     assert np.abs(on_face[:, 0] - face_m).max() <= 0.02  # every point on the face, not behind
+
+
+WIRE_3000171 = {  # the campaign's world 3000171: a 1 cm wire 1.02 m above the ground
+    "type": "capsule",
+    "center": [2.935, 2.248, -1.025],
+    "radius": 0.005,
+    "length": 15.14,
+    "axis": [-0.3825, 0.924, 0.0],
+}
+
+
+@pytest.mark.parametrize("height_above_m", [0.1, 0.2, 0.3])
+def test_a_wire_flown_at_stays_mapped_scan_after_scan(height_above_m):
+    """World 3000171's wire, flown at as the campaign flew it (yaw 31.6 deg, 0.1 m per scan).
+    The beams beside a 1 cm wire reach the ground, so every scan also "sees through" the
+    voxel the wire is in; the wire came and went from the map every other scan (1.26 m away
+    mapped at 1.42, 1.16 at 1.81) and the filter's nearest obstacle with it. Within 1.5 m
+    the mapped wire must be where it is, every scan."""
+    model = LidarModel(columns=1024, range_noise_m=0.01)
+    scene, wire = Scene([WIRE_3000171, {"type": "plane", "z": 0.0}]), Scene([WIRE_3000171])
+    R = rotation_from_euler_frd(0.0, np.radians(-2.0), np.radians(31.6))
+    start = np.array([3.8, -5.26, -1.025 - height_above_m])
+    vmap, late = VoxelMap(), []
+    for i in range(16):
+        position = start + i * np.array([0.105, 0.016, 0.0])
+        scan_into(vmap, scene, position, R, model)
+        true = float(wire.distance(position)[0])
+        occupied = vmap.occupied_surface()
+        on_wire = occupied[wire.distance(occupied) < 0.1]
+        mapped = np.linalg.norm(on_wire - position, axis=1).min() if on_wire.size else np.inf
+        if true < 1.5 and mapped > true + 0.05:
+            late.append((round(true, 2), round(float(mapped), 2)))
+    assert not late, late
