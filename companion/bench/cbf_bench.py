@@ -7,6 +7,8 @@ machine's noise:
   - composition from a raw (N, 3) array (validation + preparation included),
   - the full step: reference controller + composite CBF + QP (23), with the QP active (the
     vehicle flies at the obstacles) and inactive (u_ref already safe),
+  - the same composition and full step with six sector rows (``cbf.sectors: 6``, the app's
+    default: ``core/cbf.py``, ``sector_cbfs``),
   - PyTorch analytic and autograd compositions (when torch is installed), as in the paper.
 Reports median and p99 per call and the ratios; writes everything to JSON.
 """
@@ -16,12 +18,12 @@ from __future__ import annotations
 import gc
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..core.cbf import CBFWorkspace, composite_cbf
+from ..core.cbf import CBFWorkspace, composite_cbf, sector_cbfs
 from ..core.controller import Reference, reference_control
 from ..core.filter import SafetyFilter
 from ..core.model import VehicleState
@@ -86,7 +88,9 @@ def _variants(n: int, use_torch: bool) -> tuple[dict[str, Callable[[], object]],
     obstacles = ObstacleSet.from_points(points)
     far = ObstacleSet.from_points(points + np.array([40.0, 0.0, 0.0]))
     ws = CBFWorkspace()
+    params6 = replace(params, sectors=6)  # the app's default: a weighted row per sector
     safety = SafetyFilter(params, fparams)
+    safety6 = SafetyFilter(params6, fparams)
     safety_far = SafetyFilter(params, fparams)
     reference = Reference(velocity_ned=np.array([2.5, 0.2, 0.1]))
     x, v, R, T = state.position_ned, state.velocity_ned, state.R_body_to_ned, state.thrust_n
@@ -101,6 +105,8 @@ def _variants(n: int, use_torch: bool) -> tuple[dict[str, Callable[[], object]],
         "composition_raw_array": lambda: composite_cbf(x, v, R, T, points, params),
         "full_step_active": lambda: full_step(safety, obstacles),
         "full_step_inactive": lambda: full_step(safety_far, far),
+        "sectors_composition": lambda: sector_cbfs(x, v, R, T, obstacles, params6, ws),
+        "sectors_full_step_active": lambda: full_step(safety6, obstacles),
     }
     if use_torch:
         tcbf = torch_cbf.TorchCompositeCBF(points, params)
@@ -164,6 +170,8 @@ def format_table(result: dict) -> str:
         ("composition_raw_array", "compose(raw)"),
         ("full_step_active", "step(QP on)"),
         ("full_step_inactive", "step(QP off)"),
+        ("sectors_composition", "6 rows compose"),
+        ("sectors_full_step_active", "6 rows step(on)"),
     ]
     if result["torch"]:
         cols += [("torch_analytic", "torch analyt"), ("torch_autograd", "torch autogr")]
