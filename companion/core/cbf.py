@@ -210,6 +210,12 @@ def sector_weights(
     np.clip(t, 0.0, 1.0, out=t)
     w = t * t * (3.0 - 2.0 * t)
     w_dot = (6.0 / span) * t * (1.0 - t) * np.concatenate((u_dot, -u_dot))
+    # A point at the vehicle's centre has no direction: it weighs fully in every row, so
+    # that it can never drop out of all of them.
+    centred = r < 1e-6
+    if centred.any():
+        w[:, centred] = 1.0
+        w_dot[:, centred] = 0.0
     return SectorWeights(w, w_dot)
 
 

@@ -154,6 +154,15 @@ def test_each_rows_derivative_matches_its_lie_derivatives(state, u, offsets):
         assert_derivative(numeric, analytic, scale, roundoff_floor(value.h))
 
 
+def test_a_point_at_the_vehicles_centre_is_in_every_row():
+    state = hovering(-1.3)
+    points = np.vstack((state.position_ned, state.position_ned + np.array([2.0, 0.0, 0.0])))
+    values = sector_cbfs(*state_args(state), ObstacleSet.from_points(points), CBF6)
+    nu2 = nu_chain(*state_args(state), points[:1], CBF6, directions=np.array([[1.0, 0, 0]])).nu2[0]
+    for value in values:
+        assert value.h <= CBF6.gamma * math.tanh(nu2 / CBF6.gamma) + 1e-9
+
+
 def test_a_point_crossing_a_face_edge_moves_every_row_continuously():
     """The failure the weights answer: a wire passed at 45 deg between "north" and "down"
     changed rows, and the row it joined jumped down. Now a row the point enters comes down
