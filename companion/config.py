@@ -68,7 +68,7 @@ class CBFSection(_Section):
     sectors: int = 6
     # With 6 sectors: the component along a face below which a direction has no weight in
     # that face's row, rising smoothly to full weight at 0.577 (core/cbf.py, sector_weights).
-    sector_blend_from: Num = 0.3
+    sector_blend_from: Num = 0.5
 
 
 class ThrustBarrierSection(_Section):

@@ -240,8 +240,8 @@ def sector_cbfs(
     18 rad/s roll command; one tick later the tilt had made the sill the heavier side, the
     reference's +300 N/s thrust rate met (16) as written, and the vehicle climbed into the
     lintel. One row per sector keeps surfaces on opposite sides in different rows (a face's
-    weight is 0 wherever its component is below ``sector_blend_from``: at 0.3 its directions
-    are at most 145 deg apart, and their terms cannot cancel).
+    weight is 0 wherever its component is below ``sector_blend_from``: at 0.5 its directions
+    are at most 120 deg apart, and their terms cannot cancel).
 
     Why weights (:func:`sector_weights`), not a partition: with each obstacle in exactly one
     sector, a point on a face's edge (a wire passed at 45 deg between "north" and "down")

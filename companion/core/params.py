@@ -83,7 +83,7 @@ class CBFParams:
     delta_v: float = 0.0
     delta_a: float = 0.0
     sectors: int = 1
-    sector_blend_from: float = 0.3
+    sector_blend_from: float = 0.5
 
     def __post_init__(self) -> None:
         _positive("mass", self.mass)

@@ -164,24 +164,31 @@ def test_a_point_at_the_vehicles_centre_is_in_every_row():
 
 
 def test_a_point_crossing_a_face_edge_moves_every_row_continuously():
-    """The failure the weights answer: a wire passed at 45 deg between "north" and "down"
-    changed rows, and the row it joined jumped down. Now a row the point enters comes down
-    from +inf (its weight rising from 0) and no step of the sweep moves it by much."""
+    """The failure the weights answer: a point on a face's edge changed rows, and the row it
+    joined jumped down. Now a row the point enters comes down from +inf (its weight rising
+    from 0), and the largest step of a sweep through the edge halves when the sweep's step
+    does: no jump anywhere."""
     state = hovering(-1.3, 0.0)
-    rows = []
-    for a in np.linspace(-0.4, 0.4, 801):  # the point swept through the 45 deg line
-        point = state.position_ned + np.array([[0.6 + a, 0.0, 0.6 - a]])
-        rows.append(
-            [v.h for v in sector_cbfs(*state_args(state), ObstacleSet.from_points(point), CBF6)]
-        )
-    rows = np.array(rows)
-    assert np.isfinite(rows[:, [0, 2]]).any(axis=1).all()
+
+    def sweep(n: int) -> np.ndarray:
+        rows = []
+        for a in np.linspace(-0.4, 0.4, n):  # the point swept through the 45 deg line
+            point = state.position_ned + np.array([[0.6 + a, 0.0, 0.6 - a]])
+            obstacles = ObstacleSet.from_points(point)
+            rows.append([v.h for v in sector_cbfs(*state_args(state), obstacles, CBF6)])
+        return np.array(rows)
+
+    coarse, fine = sweep(401), sweep(801)
+    assert np.isfinite(fine[:, [0, 2]]).any(axis=1).all()
     for k in (SECTOR_NAMES.index("north"), SECTOR_NAMES.index("down")):
-        h = rows[:, k]
-        near = np.isfinite(h) & (h < np.nanmin(h[np.isfinite(h)]) + 2.0)
-        assert near.sum() > 200
-        jumps = np.abs(np.diff(h[np.flatnonzero(near)]))
-        assert jumps.max() < 0.05, (SECTOR_NAMES[k], jumps.max())
+
+        def largest_step(rows: np.ndarray, k: int = k) -> float:
+            h = rows[:, k]
+            near = np.isfinite(h) & (h < np.nanmin(h[np.isfinite(h)]) + 2.0)
+            assert near.sum() > 100
+            return float(np.abs(np.diff(h[np.flatnonzero(near)])).max())
+
+        assert largest_step(fine) <= 0.6 * largest_step(coarse), SECTOR_NAMES[k]
 
 
 def test_a_window_cancels_the_papers_gradient_but_not_the_sectors():
@@ -265,10 +272,15 @@ def test_with_nothing_given_up_the_answer_is_the_exact_optimum_over_all_rows(sta
         return
     A, lo, hi = rows_of_sectors(state, obstacles, FP)
     assert np.all(A @ result.u_safe >= lo - 1e-6 * (1.0 + np.abs(lo)))
-    exact = solve_exact(np.array(FP.weights), u_ref, A, lo, hi)
+    weights = np.array(FP.weights)
+    exact = solve_exact(weights, u_ref, A, lo, hi)
     assert exact is not None
-    scale = 1.0 + np.abs(exact).max()
-    assert np.abs(result.u_safe - exact).max() <= 1e-5 * scale
+    # Optimal in the QP's own metric: the thrust rate weighs 0.0025, so a 1e-3 N/s difference
+    # in it (what OSQP's tolerances leave) is worth 2.5e-9 of cost.
+    cost = float(weights @ (result.u_safe - u_ref) ** 2)
+    best = float(weights @ (exact - u_ref) ** 2)
+    assert cost <= best + 1e-6 * (1.0 + best)
+    assert np.abs(np.sqrt(weights) * (result.u_safe - exact)).max() <= 1e-4 * (1.0 + best**0.5)
 
 
 def test_one_sector_filter_is_unchanged():
