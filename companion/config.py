@@ -67,8 +67,8 @@ class CBFSection(_Section):
     # 1 is the paper's single h1.
     sectors: int = 6
     # With 6 sectors: the component along a face below which a direction has no weight in
-    # that face's row, rising smoothly to full weight at 0.577 (core/cbf.py, sector_weights).
-    sector_blend_from: Num = 0.5
+    # that face's row, rising smoothly to full weight at 0.577 (core/cbf.py, sector_membership).
+    sector_blend_from: Num = 0.3
 
 
 class ThrustBarrierSection(_Section):

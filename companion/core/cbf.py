@@ -173,28 +173,28 @@ def composite_cbf(
 SECTOR_NAMES = ("north", "east", "down", "south", "west", "up")
 
 
-class SectorWeights(NamedTuple):
-    """Each obstacle's weight in each sector's composite and its time derivative along (9),
-    both (len(SECTOR_NAMES), N)."""
+class SectorMembership(NamedTuple):
+    """How much each obstacle belongs to each sector's row, and its time derivative along
+    (9), both (len(SECTOR_NAMES), N)."""
 
-    w: np.ndarray
-    w_dot: np.ndarray
+    sigma: np.ndarray
+    sigma_dot: np.ndarray
 
 
-def sector_weights(
+def sector_membership(
     obstacles: ObstacleSet, x: np.ndarray, v: np.ndarray, blend_from: float
-) -> SectorWeights:
+) -> SectorMembership:
     """How much each obstacle belongs to each face of the NED cube around the vehicle.
 
     With ``u_i = (x_i - x) / |x_i - x|`` and ``c_ik = +-u_i`` along face k's axis,
 
-        t_ik = clip((c_ik - b) / (c_full - b), 0, 1),   w_ik = t^2 (3 - 2 t)   (smoothstep)
-        w_dot_ik = 6 t (1 - t) / (c_full - b) * c_dot_ik,
+        t_ik = clip((c_ik - b) / (c_full - b), 0, 1),   sigma_ik = t^2 (3 - 2 t)  (smoothstep)
+        sigma_dot_ik = 6 t (1 - t) / (c_full - b) * c_dot_ik,
         u_dot_i = -(v - (u_i . v) u_i) / |x_i - x|     (x_i static),
 
-    b = ``blend_from``, c_full = SECTOR_FULL_WEIGHT_COMPONENT. w is C1 in the position, so
-    every row is a differentiable function of the state; only Lf changes (w depends on x
-    alone, its rate on x and v, never on the input).
+    b = ``blend_from``, c_full = SECTOR_FULL_WEIGHT_COMPONENT. sigma is C1 in the position,
+    so every row is a differentiable function of the state; only Lf changes (sigma depends
+    on x alone, its rate on x and v, never on the input).
     """
     x_rel = np.asarray(x, dtype=np.float64) - obstacles.center_ned
     towards = obstacles.augmented_rows[0:3] - x_rel[:, None]  # x_i - x
@@ -208,15 +208,15 @@ def sector_weights(
     t -= blend_from
     t *= 1.0 / span
     np.clip(t, 0.0, 1.0, out=t)
-    w = t * t * (3.0 - 2.0 * t)
-    w_dot = (6.0 / span) * t * (1.0 - t) * np.concatenate((u_dot, -u_dot))
-    # A point at the vehicle's centre has no direction: it weighs fully in every row, so
+    sigma = t * t * (3.0 - 2.0 * t)
+    sigma_dot = (6.0 / span) * t * (1.0 - t) * np.concatenate((u_dot, -u_dot))
+    # A point at the vehicle's centre has no direction: it belongs fully to every row, so
     # that it can never drop out of all of them.
     centred = r < 1e-6
     if centred.any():
-        w[:, centred] = 1.0
-        w_dot[:, centred] = 0.0
-    return SectorWeights(w, w_dot)
+        sigma[:, centred] = 1.0
+        sigma_dot[:, centred] = 0.0
+    return SectorMembership(sigma, sigma_dot)
 
 
 def sector_cbfs(
@@ -230,7 +230,7 @@ def sector_cbfs(
     disturbance_ned_m_s2: np.ndarray | None = None,
 ) -> tuple[CompositeCBFValue, ...]:
     """The composite (15)-(17) once per sector of directions around the vehicle (beyond the
-    paper), each obstacle weighted by how much it lies in the sector; in the order of
+    paper), each obstacle counted by how much it lies in the sector; in the order of
     SECTOR_NAMES; an empty sector's h is +inf.
 
     Why sectors: h1's gradient is the weighted sum of the obstacles' ``d_i``, and between
@@ -239,22 +239,26 @@ def sector_cbfs(
     the singular set of Prop. 1, reached in an ordinary opening. Meeting (16) there took an
     18 rad/s roll command; one tick later the tilt had made the sill the heavier side, the
     reference's +300 N/s thrust rate met (16) as written, and the vehicle climbed into the
-    lintel. One row per sector keeps surfaces on opposite sides in different rows (a face's
-    weight is 0 wherever its component is below ``sector_blend_from``: at 0.5 its directions
-    are at most 120 deg apart, and their terms cannot cancel).
+    lintel. One row per sector keeps surfaces on opposite sides in different rows (a face
+    holds no obstacle wherever its component is below ``sector_blend_from``: at 0.3 its directions
+    are at most 145 deg apart, and their terms cannot cancel).
 
-    Why weights (:func:`sector_weights`), not a partition: with each obstacle in exactly one
+    Why a membership (:func:`sector_membership`), not a partition: with each obstacle in exactly one
     sector, a point on a face's edge (a wire passed at 45 deg between "north" and "down")
     changes rows as the vehicle moves, and the row it joins jumps down: ``h_k`` of a union
     is below the ``h_k`` of either part, so a row that held can be negative a tick later,
-    and (16) guarantees nothing across a jump. With weights each row is continuous:
+    and (16) guarantees nothing across a jump. Each obstacle's membership ``sigma_ik`` of a
+    row (0 outside the face's band, a smoothstep to 1 inside it) raises its s in that row:
 
-        h_k = -(gamma/kappa) log sum_i w_ik exp(-kappa s_i)
-        Lf h_k = sum_i w_ik e_i sech^2_i Lf nu2_i / sum_i w_ik e_i
-                 - (gamma/kappa) sum_i e_i w_dot_ik / sum_i w_ik e_i,   e_i = exp(-kappa s_i)
-        Lg h_k = sum_i w_ik e_i sech^2_i Lg nu2_i / sum_i w_ik e_i.
+        q_ik = s_i + Phi (1 - sigma_ik),     Phi = 2 + 40 / kappa  (sector_penalty)
+        h_k = -(gamma/kappa) log sum_i exp(-kappa q_ik),     p_ik = softmax(-kappa q_k)_i
+        Lf h_k = sum_i p_ik sech^2_i Lf nu2_i - gamma Phi sum_i p_ik sigma_dot_ik
+        Lg h_k = sum_i p_ik sech^2_i Lg nu2_i.
 
-    Every obstacle has a face of weight 1, and a row with w_ik = 1 has
+    The penalty, not a weight on exp(-kappa s): a multiplicative weight enters h as
+    (gamma/kappa) log w, so a critical obstacle took over its new row within the first
+    1e-6 of its weight, a jump in all but name; the penalty moves it in over the whole band.
+    Every obstacle has a face where sigma = 1, and a row with sigma_ik = 1 has
     ``h_k <= gamma tanh(nu2_i / gamma)``: all rows >= 0 still means every nu2_i >= 0, the
     paper's guarantee point by point. With one sector this is the paper's h1.
     """
@@ -265,7 +269,7 @@ def sector_cbfs(
     ws = workspace if workspace is not None else CBFWorkspace()
     v, R = np.asarray(v, dtype=np.float64), np.asarray(R, dtype=np.float64)
     chain = _prepare(x, v, R, T, obs, params, ws, disturbance_ned_m_s2)
-    weights = sector_weights(obs, x, v, params.sector_blend_from)
+    weights = sector_membership(obs, x, v, params.sector_blend_from)
     return tuple(_compose_sectors(chain, obs, weights))
 
 
@@ -368,29 +372,38 @@ def _compose(chain: _Chain, obs: ObstacleSet, ws: CBFWorkspace) -> CompositeCBFV
     return _value(chain, obs, obs.count, (nu0_min, nu1_min, y_min), total, sums, extra)
 
 
-def _compose_sectors(chain: _Chain, obs: ObstacleSet, weights: SectorWeights) -> list:
-    """(15)-(17) once per sector with each obstacle weighted (:func:`sector_cbfs`), all
-    sectors in one pass: each sector's log-sum-exp is shifted by the smallest s among the
-    obstacles it holds (w > 0)."""
+def sector_penalty(kappa: float) -> float:
+    """Phi of :func:`sector_cbfs`: added to s = tanh(nu2 / gamma) of an obstacle at the very
+    edge of a face's band. s lies in [-1, 1], so at Phi = 2 + 40 / kappa such an obstacle
+    weighs at most exp(-40) of any obstacle of full weight in the soft-min: leaving the band
+    (where it is dropped) moves the row by less than float64 resolves."""
+    return 2.0 + 40.0 / kappa
+
+
+def _compose_sectors(chain: _Chain, obs: ObstacleSet, weights: SectorMembership) -> list:
+    """(15)-(17) once per sector with each obstacle's s raised by the sector's penalty
+    (:func:`sector_cbfs`), all sectors in one pass: each sector's log-sum-exp is shifted by
+    its smallest penalised s among the obstacles it holds (membership > 0)."""
     params = chain.params
     gamma, kappa = params.gamma, params.kappa
+    phi = sector_penalty(kappa)
     chains, rows = chain.chains, obs.augmented_rows
-    w, w_dot = weights
-    held = w > 0.0
+    sigma, sigma_dot = weights
+    held = sigma > 0.0
     counts = held.sum(axis=1)
     y = chains[2]
-    s = np.tanh(y)
+    q = phi * (1.0 - sigma)  # (sectors, N): the penalty, then q = s + penalty
+    q += np.tanh(y)
+    q[~held] = np.inf
+    q_min = q.min(axis=1)
     minima = [np.where(held, row, np.inf).min(axis=1) for row in chains]
-    s_min = np.tanh(minima[2])
-    # exp(kappa (s_min_k - s_i)): <= 1 for every obstacle a sector holds; the others (w = 0)
-    # are clipped to exponent 0 so that no overflow can reach 0 * inf.
-    shifted = s_min[:, None] - s[None, :]
-    np.minimum(shifted, 0.0, out=shifted)
-    shifted *= kappa
-    np.exp(shifted, out=shifted)
-    e = shifted * w
+    # exp(kappa (q_min_k - q_ik)) <= 1; exactly 0 for the obstacles a sector does not hold.
+    finite_min = np.where(np.isfinite(q_min), q_min, 0.0)
+    e = finite_min[:, None] - q
+    e *= kappa
+    np.exp(e, out=e)
     totals = e.sum(axis=1)
-    blend = (-(gamma / kappa)) * np.einsum("ij,ij->i", shifted, w_dot)
+    blend = (-gamma * phi) * np.einsum("ij,ij->i", e, sigma_dot)
     c = np.empty_like(y)
     _sech_squared(y, c)
     e /= c
@@ -406,7 +419,7 @@ def _compose_sectors(chain: _Chain, obs: ObstacleSet, weights: SectorWeights) ->
             lf_extra_sum += float(extras[j])
         minimum = (float(minima[0][j]), float(minima[1][j]), float(minima[2][j]))
         values.append(_value(chain, obs, int(counts[j]), minimum, float(totals[j]),
-                             sums[j].tolist(), lf_extra_sum))  # fmt: skip
+                             sums[j].tolist(), lf_extra_sum, float(q_min[j])))  # fmt: skip
     return values
 
 
@@ -425,17 +438,20 @@ def _value(
     total: float,
     sums: list[float],
     lf_extra_sum: float | None,
+    s_shift: float | None = None,
 ) -> CompositeCBFValue:
     """h1, its derivatives and the virtual obstacle from the weighted sums of one set:
-    ``total = sum e_i`` (shifted by the set's minimum s), ``sums`` = sum e_i sech^2_i
-    [xi; |xi|^2; 1], ``lf_extra_sum`` the same of the margins' Lf terms."""
+    ``total = sum e_i`` (shifted by ``s_shift``, by default the set's minimum s), ``sums`` =
+    sum e_i sech^2_i [xi; |xi|^2; 1], ``lf_extra_sum`` the same of the margins' Lf terms
+    (plus anything else already divided into Lf's numerator)."""
     params = chain.params
     gamma, kappa, m = params.gamma, params.kappa, params.mass
     nu0_min, nu1_min, y_min = minima
     inv_total = 1.0 / total
     w_xi0, w_xi1, w_xi2, w_xi_sq, w_total = (value * inv_total for value in sums)
     k_lf = chain.k_lf
-    h = gamma * math.tanh(y_min) - (gamma / kappa) * math.log(total)
+    shift = math.tanh(y_min) if s_shift is None else s_shift
+    h = gamma * shift - (gamma / kappa) * math.log(total)
     lf_h = (
         k_lf[0] * w_xi0 + k_lf[1] * w_xi1 + k_lf[2] * w_xi2 + k_lf[3] * w_xi_sq + k_lf[4] * w_total
     )

@@ -70,7 +70,7 @@ class CBFParams:
     the vehicle, each a row of the QP: ``core/cbf.py``, ``sector_cbfs``).
     sector_blend_from: with 6 sectors, the direction's component along a face below which an
     obstacle has no weight in that face's row; the weight rises smoothly to 1 at
-    SECTOR_FULL_WEIGHT_COMPONENT (``core/cbf.py``, ``sector_weights``).
+    SECTOR_FULL_WEIGHT_COMPONENT (``core/cbf.py``, ``sector_membership``).
     """
 
     mass: float = 2.58
@@ -83,7 +83,7 @@ class CBFParams:
     delta_v: float = 0.0
     delta_a: float = 0.0
     sectors: int = 1
-    sector_blend_from: float = 0.5
+    sector_blend_from: float = 0.3
 
     def __post_init__(self) -> None:
         _positive("mass", self.mass)

@@ -80,17 +80,18 @@ def reference_rows(state, points, params):
     u = towards / np.linalg.norm(towards, axis=1, keepdims=True)
     c = np.concatenate((u.T, -u.T))  # (6, N)
     t = np.clip((c - params.sector_blend_from) / (0.577 - params.sector_blend_from), 0, 1)
-    w = t * t * (3 - 2 * t)
+    sigma = t * t * (3 - 2 * t)
     s = np.tanh(nu2 / params.gamma)
+    phi = 2.0 + 40.0 / params.kappa
     rows = []
     for k in range(6):
-        if not (w[k] > 0).any():
+        held = sigma[k] > 0
+        if not held.any():
             rows.append(math.inf)
             continue
-        held = w[k] > 0
-        total = logsumexp(-params.kappa * s[held], b=w[k][held])
-        rows.append(-(params.gamma / params.kappa) * total)
-    return np.array(rows), w, nu2
+        q = s[held] + phi * (1.0 - sigma[k][held])
+        rows.append(-(params.gamma / params.kappa) * logsumexp(-params.kappa * q))
+    return np.array(rows), sigma, nu2
 
 
 @settings(max_examples=100, deadline=None)
@@ -137,7 +138,7 @@ def test_each_row_is_its_weighted_composite(state, offsets, delta, blend):
 @given(state=states(), u=u_input, offsets=near_obstacle_offsets(max_n=40))
 def test_each_rows_derivative_matches_its_lie_derivatives(state, u, offsets):
     """d h_k / dt along (9) by finite differences against Lf h_k + Lg h_k u: the weights'
-    own change is in Lf (sector_weights)."""
+    own change is in Lf (sector_membership)."""
     points = state.position_ned + offsets
     obstacles = ObstacleSet.from_points(points)
     values = sector_cbfs(*state_args(state), obstacles, CBF6)
@@ -165,30 +166,26 @@ def test_a_point_at_the_vehicles_centre_is_in_every_row():
 
 def test_a_point_crossing_a_face_edge_moves_every_row_continuously():
     """The failure the weights answer: a point on a face's edge changed rows, and the row it
-    joined jumped down. Now a row the point enters comes down from +inf (its weight rising
-    from 0), and the largest step of a sweep through the edge halves when the sweep's step
-    does: no jump anywhere."""
+    joined jumped down. Here each row also holds a farther point of its own, so it is finite
+    throughout; as a nearer point sweeps from "down" to "north" through the 45 deg line, the
+    largest step of each row halves when the sweep's step does: no jump anywhere (with a
+    partition the row joined jumps by the same amount at any step)."""
     state = hovering(-1.3, 0.0)
+    own = np.array([[1.5, 0.0, 0.0], [0.0, 0.0, 1.5]])  # one straight north, one straight down
 
     def sweep(n: int) -> np.ndarray:
         rows = []
-        for a in np.linspace(-0.4, 0.4, n):  # the point swept through the 45 deg line
-            point = state.position_ned + np.array([[0.6 + a, 0.0, 0.6 - a]])
-            obstacles = ObstacleSet.from_points(point)
+        for a in np.linspace(-0.4, 0.4, n):
+            points = state.position_ned + np.vstack((own, [[0.6 + a, 0.0, 0.6 - a]]))
+            obstacles = ObstacleSet.from_points(points)
             rows.append([v.h for v in sector_cbfs(*state_args(state), obstacles, CBF6)])
         return np.array(rows)
 
     coarse, fine = sweep(401), sweep(801)
-    assert np.isfinite(fine[:, [0, 2]]).any(axis=1).all()
     for k in (SECTOR_NAMES.index("north"), SECTOR_NAMES.index("down")):
-
-        def largest_step(rows: np.ndarray, k: int = k) -> float:
-            h = rows[:, k]
-            near = np.isfinite(h) & (h < np.nanmin(h[np.isfinite(h)]) + 2.0)
-            assert near.sum() > 100
-            return float(np.abs(np.diff(h[np.flatnonzero(near)])).max())
-
-        assert largest_step(fine) <= 0.6 * largest_step(coarse), SECTOR_NAMES[k]
+        assert np.isfinite(fine[:, k]).all()
+        steps = [float(np.abs(np.diff(rows[:, k])).max()) for rows in (coarse, fine)]
+        assert steps[1] <= 0.6 * steps[0], (SECTOR_NAMES[k], steps)
 
 
 def test_a_window_cancels_the_papers_gradient_but_not_the_sectors():
