@@ -66,9 +66,6 @@ class CBFSection(_Section):
     # (core/cbf.py, sector_cbfs): h1's gradient cancelled in a window (README, "Sectors").
     # 1 is the paper's single h1.
     sectors: int = 6
-    # With 6 sectors: the component along a face below which a direction has no weight in
-    # that face's row, rising smoothly to full weight at 0.577 (core/cbf.py, sector_membership).
-    sector_blend_from: Num = 0.3
 
 
 class ThrustBarrierSection(_Section):
@@ -308,7 +305,6 @@ def core_params(settings: Settings) -> CoreParams:
             "delta_v": "cbf.obstacle_speed_margin_m_s",
             "delta_a": "cbf.obstacle_accel_margin_m_s2",
             "sectors": "cbf.sectors",
-            "sector_blend_from": "cbf.sector_blend_from",
         },
         {
             "mass": s.vehicle.mass_kg,
@@ -321,7 +317,6 @@ def core_params(settings: Settings) -> CoreParams:
             "delta_v": s.cbf.obstacle_speed_margin_m_s,
             "delta_a": s.cbf.obstacle_accel_margin_m_s2,
             "sectors": s.cbf.sectors,
-            "sector_blend_from": s.cbf.sector_blend_from,
         },
         errors,
     )

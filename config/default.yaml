@@ -21,8 +21,6 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   obstacle_accel_margin_m_s2: 0.0
   sectors: 6             # one composite per face of the cube around the vehicle, each a row
                          # of the QP (README, "Sectors"); 1: the paper's single h1
-  sector_blend_from: 0.3 # a direction's weight in a face's row: 0 below this component along
-                         # the face, rising smoothly to 1 at 0.577 (README, "Sectors")
 
 thrust_barrier:          # h2 = T - eps_T, eqs. (18)-(19)
   alpha2: 5.0

@@ -88,7 +88,7 @@ def _variants(n: int, use_torch: bool) -> tuple[dict[str, Callable[[], object]],
     obstacles = ObstacleSet.from_points(points)
     far = ObstacleSet.from_points(points + np.array([40.0, 0.0, 0.0]))
     ws = CBFWorkspace()
-    params6 = replace(params, sectors=6)  # the app's default: a weighted row per sector
+    params6 = replace(params, sectors=6)  # the app's default: a row per sector
     safety = SafetyFilter(params, fparams)
     safety6 = SafetyFilter(params6, fparams)
     safety_far = SafetyFilter(params, fparams)

@@ -59,7 +59,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .obstacles import ObstacleSet
-from .params import SECTOR_FULL_WEIGHT_COMPONENT, CBFParams
+from .params import CBFParams
 
 Vec3f = tuple[float, float, float]
 
@@ -173,50 +173,13 @@ def composite_cbf(
 SECTOR_NAMES = ("north", "east", "down", "south", "west", "up")
 
 
-class SectorMembership(NamedTuple):
-    """How much each obstacle belongs to each sector's row, and its time derivative along
-    (9), both (len(SECTOR_NAMES), N)."""
-
-    sigma: np.ndarray
-    sigma_dot: np.ndarray
-
-
-def sector_membership(
-    obstacles: ObstacleSet, x: np.ndarray, v: np.ndarray, blend_from: float
-) -> SectorMembership:
-    """How much each obstacle belongs to each face of the NED cube around the vehicle.
-
-    With ``u_i = (x_i - x) / |x_i - x|`` and ``c_ik = +-u_i`` along face k's axis,
-
-        t_ik = clip((c_ik - b) / (c_full - b), 0, 1),   sigma_ik = t^2 (3 - 2 t)  (smoothstep)
-        sigma_dot_ik = 6 t (1 - t) / (c_full - b) * c_dot_ik,
-        u_dot_i = -(v - (u_i . v) u_i) / |x_i - x|     (x_i static),
-
-    b = ``blend_from``, c_full = SECTOR_FULL_WEIGHT_COMPONENT. sigma is C1 in the position,
-    so every row is a differentiable function of the state; only Lf changes (sigma depends
-    on x alone, its rate on x and v, never on the input).
-    """
+def sector_labels(obstacles: ObstacleSet, x: np.ndarray) -> np.ndarray:
+    """Each obstacle's sector (an index into SECTOR_NAMES): the face of the NED cube around
+    the vehicle at ``x`` that the direction towards it leaves through (its largest component
+    and that component's sign)."""
     x_rel = np.asarray(x, dtype=np.float64) - obstacles.center_ned
     towards = obstacles.augmented_rows[0:3] - x_rel[:, None]  # x_i - x
-    r = np.sqrt(np.einsum("ij,ij->j", towards, towards))
-    np.maximum(r, 1e-9, out=r)
-    u = towards / r
-    v = np.asarray(v, dtype=np.float64)
-    u_dot = (u * (v @ u) - v[:, None]) / r
-    span = SECTOR_FULL_WEIGHT_COMPONENT - blend_from
-    t = np.concatenate((u, -u))
-    t -= blend_from
-    t *= 1.0 / span
-    np.clip(t, 0.0, 1.0, out=t)
-    sigma = t * t * (3.0 - 2.0 * t)
-    sigma_dot = (6.0 / span) * t * (1.0 - t) * np.concatenate((u_dot, -u_dot))
-    # A point at the vehicle's centre has no direction: it belongs fully to every row, so
-    # that it can never drop out of all of them.
-    centred = r < 1e-6
-    if centred.any():
-        sigma[:, centred] = 1.0
-        sigma_dot[:, centred] = 0.0
-    return SectorMembership(sigma, sigma_dot)
+    return np.argmax(np.concatenate((towards, -towards)), axis=0)
 
 
 def sector_cbfs(
@@ -230,37 +193,19 @@ def sector_cbfs(
     disturbance_ned_m_s2: np.ndarray | None = None,
 ) -> tuple[CompositeCBFValue, ...]:
     """The composite (15)-(17) once per sector of directions around the vehicle (beyond the
-    paper), each obstacle counted by how much it lies in the sector; in the order of
-    SECTOR_NAMES; an empty sector's h is +inf.
+    paper), in the order of SECTOR_NAMES; an empty sector's h is +inf.
 
-    Why sectors: h1's gradient is the weighted sum of the obstacles' ``d_i``, and between
-    surfaces on opposite sides at similar nu2 those cancel. In a window (sill 0.9 m below,
-    lintel 0.5 m above) the generated-world campaign found Lg h1 = [0.08, -0.03, 0, -0.001]:
-    the singular set of Prop. 1, reached in an ordinary opening. Meeting (16) there took an
-    18 rad/s roll command; one tick later the tilt had made the sill the heavier side, the
-    reference's +300 N/s thrust rate met (16) as written, and the vehicle climbed into the
-    lintel. One row per sector keeps surfaces on opposite sides in different rows (a face
-    holds no obstacle wherever its component is below ``sector_blend_from``: at 0.3 its directions
-    are at most 145 deg apart, and their terms cannot cancel).
-
-    Why a membership (:func:`sector_membership`), not a partition: with each obstacle in exactly one
-    sector, a point on a face's edge (a wire passed at 45 deg between "north" and "down")
-    changes rows as the vehicle moves, and the row it joins jumps down: ``h_k`` of a union
-    is below the ``h_k`` of either part, so a row that held can be negative a tick later,
-    and (16) guarantees nothing across a jump. Each obstacle's membership ``sigma_ik`` of a
-    row (0 outside the face's band, a smoothstep to 1 inside it) raises its s in that row:
-
-        q_ik = s_i + Phi (1 - sigma_ik),     Phi = 2 + 40 / kappa  (sector_penalty)
-        h_k = -(gamma/kappa) log sum_i exp(-kappa q_ik),     p_ik = softmax(-kappa q_k)_i
-        Lf h_k = sum_i p_ik sech^2_i Lf nu2_i - gamma Phi sum_i p_ik sigma_dot_ik
-        Lg h_k = sum_i p_ik sech^2_i Lg nu2_i.
-
-    The penalty, not a weight on exp(-kappa s): a multiplicative weight enters h as
-    (gamma/kappa) log w, so a critical obstacle took over its new row within the first
-    1e-6 of its weight, a jump in all but name; the penalty moves it in over the whole band.
-    Every obstacle has a face where sigma = 1, and a row with sigma_ik = 1 has
-    ``h_k <= gamma tanh(nu2_i / gamma)``: all rows >= 0 still means every nu2_i >= 0, the
-    paper's guarantee point by point. With one sector this is the paper's h1.
+    Why: h1's gradient is the weighted sum of the obstacles' ``d_i``, and between surfaces on
+    opposite sides at similar nu2 those cancel. In a window (sill 0.9 m below, lintel 0.5 m
+    above) the generated-world campaign found Lg h1 = [0.08, -0.03, 0, -0.001]: the singular
+    set of Prop. 1, reached in an ordinary opening. Meeting (16) there took an 18 rad/s roll
+    command; one tick later the tilt had made the sill the heavier side, the reference's
+    +300 N/s thrust rate met (16) as written, and the vehicle climbed into the lintel. One row
+    per sector keeps surfaces on opposite sides in different rows (within a sector the
+    directions are at most 109 deg apart, so their terms cannot cancel), and every row is a
+    CBF of its own: ``h_k <= gamma min tanh(nu2_i / gamma)`` over its obstacles, so all rows
+    >= 0 still means every nu2_i >= 0, the paper's guarantee point by point. With one sector
+    this is the paper's h1.
     """
     obs = obstacles
     if obs.count == 0:
@@ -269,8 +214,7 @@ def sector_cbfs(
     ws = workspace if workspace is not None else CBFWorkspace()
     v, R = np.asarray(v, dtype=np.float64), np.asarray(R, dtype=np.float64)
     chain = _prepare(x, v, R, T, obs, params, ws, disturbance_ned_m_s2)
-    weights = sector_membership(obs, x, v, params.sector_blend_from)
-    return tuple(_compose_sectors(chain, obs, weights))
+    return tuple(_compose_sectors(chain, obs, sector_labels(obs, x)))
 
 
 def _prepare(
@@ -372,54 +316,37 @@ def _compose(chain: _Chain, obs: ObstacleSet, ws: CBFWorkspace) -> CompositeCBFV
     return _value(chain, obs, obs.count, (nu0_min, nu1_min, y_min), total, sums, extra)
 
 
-def sector_penalty(kappa: float) -> float:
-    """Phi of :func:`sector_cbfs`: added to s = tanh(nu2 / gamma) of an obstacle at the very
-    edge of a face's band. s lies in [-1, 1], so at Phi = 2 + 40 / kappa such an obstacle
-    weighs at most exp(-40) of any obstacle of full weight in the soft-min: leaving the band
-    (where it is dropped) moves the row by less than float64 resolves."""
-    return 2.0 + 40.0 / kappa
-
-
-def _compose_sectors(chain: _Chain, obs: ObstacleSet, weights: SectorMembership) -> list:
-    """(15)-(17) once per sector with each obstacle's s raised by the sector's penalty
-    (:func:`sector_cbfs`), all sectors in one pass: each sector's log-sum-exp is shifted by
-    its smallest penalised s among the obstacles it holds (membership > 0)."""
+def _compose_sectors(chain: _Chain, obs: ObstacleSet, labels: np.ndarray) -> list:
+    """(15)-(17) once per sector label (0 .. len(SECTOR_NAMES) - 1), all sectors in one
+    pass over the obstacles: each sector's log-sum-exp is shifted by its own minimum."""
     params = chain.params
-    gamma, kappa = params.gamma, params.kappa
-    phi = sector_penalty(kappa)
+    k = len(SECTOR_NAMES)
     chains, rows = chain.chains, obs.augmented_rows
-    sigma, sigma_dot = weights
-    held = sigma > 0.0
-    counts = held.sum(axis=1)
+    counts = np.bincount(labels, minlength=k)
+    minima = np.full((3, k), np.inf)
+    for row in range(3):
+        np.minimum.at(minima[row], labels, chains[row])
     y = chains[2]
-    q = phi * (1.0 - sigma)  # (sectors, N): the penalty, then q = s + penalty
-    q += np.tanh(y)
-    q[~held] = np.inf
-    q_min = q.min(axis=1)
-    minima = [np.where(held, row, np.inf).min(axis=1) for row in chains]
-    # exp(kappa (q_min_k - q_ik)) <= 1; exactly 0 for the obstacles a sector does not hold.
-    finite_min = np.where(np.isfinite(q_min), q_min, 0.0)
-    e = finite_min[:, None] - q
-    e *= kappa
-    np.exp(e, out=e)
-    totals = e.sum(axis=1)
-    blend = (-gamma * phi) * np.einsum("ij,ij->i", e, sigma_dot)
+    s = np.tanh(y)
+    s_min = np.tanh(minima[2])
+    e = np.exp(params.kappa * (s_min[labels] - s))
+    totals = np.bincount(labels, weights=e, minlength=k)
     c = np.empty_like(y)
     _sech_squared(y, c)
     e /= c
-    sums = e @ rows.T  # (sectors, 5)
-    extras = None if chain.lf_extra is None else e @ chain.lf_extra
+    sums = np.stack([np.bincount(labels, weights=rows[r] * e, minlength=k) for r in range(5)])
+    extras = None
+    if chain.lf_extra is not None:
+        extras = np.bincount(labels, weights=chain.lf_extra * e, minlength=k)
     values = []
-    for j in range(len(SECTOR_NAMES)):
+    for j in range(k):
         if counts[j] == 0:
             values.append(_empty_value(obs))
             continue
-        lf_extra_sum = float(blend[j])
-        if extras is not None:
-            lf_extra_sum += float(extras[j])
-        minimum = (float(minima[0][j]), float(minima[1][j]), float(minima[2][j]))
+        extra = None if extras is None else float(extras[j])
+        minimum = tuple(minima[:, j].tolist())
         values.append(_value(chain, obs, int(counts[j]), minimum, float(totals[j]),
-                             sums[j].tolist(), lf_extra_sum, float(q_min[j])))  # fmt: skip
+                             sums[:, j].tolist(), extra))  # fmt: skip
     return values
 
 
@@ -438,20 +365,17 @@ def _value(
     total: float,
     sums: list[float],
     lf_extra_sum: float | None,
-    s_shift: float | None = None,
 ) -> CompositeCBFValue:
     """h1, its derivatives and the virtual obstacle from the weighted sums of one set:
-    ``total = sum e_i`` (shifted by ``s_shift``, by default the set's minimum s), ``sums`` =
-    sum e_i sech^2_i [xi; |xi|^2; 1], ``lf_extra_sum`` the same of the margins' Lf terms
-    (plus anything else already divided into Lf's numerator)."""
+    ``total = sum e_i`` (shifted by the set's minimum s), ``sums`` = sum e_i sech^2_i
+    [xi; |xi|^2; 1], ``lf_extra_sum`` the same of the margins' Lf terms."""
     params = chain.params
     gamma, kappa, m = params.gamma, params.kappa, params.mass
     nu0_min, nu1_min, y_min = minima
     inv_total = 1.0 / total
     w_xi0, w_xi1, w_xi2, w_xi_sq, w_total = (value * inv_total for value in sums)
     k_lf = chain.k_lf
-    shift = math.tanh(y_min) if s_shift is None else s_shift
-    h = gamma * shift - (gamma / kappa) * math.log(total)
+    h = gamma * math.tanh(y_min) - (gamma / kappa) * math.log(total)
     lf_h = (
         k_lf[0] * w_xi0 + k_lf[1] * w_xi1 + k_lf[2] * w_xi2 + k_lf[3] * w_xi_sq + k_lf[4] * w_total
     )

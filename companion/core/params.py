@@ -11,11 +11,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-# With 6 sectors a face's weight is 1 wherever the direction's component along it is at least
-# this: every unit vector has a component >= 1/sqrt(3) = 0.5774 along some face (kept a hair
-# below, so that rounding at a cube's corner cannot leave a point without a face of weight 1).
-SECTOR_FULL_WEIGHT_COMPONENT = 0.577
-
 
 class ParameterError(ValueError):
     """A parameter has an impossible value. ``field`` is the dataclass field name."""
@@ -68,9 +63,6 @@ class CBFParams:
     the paper's static obstacles.
     sectors: 1 (the paper's single h1) or 6 (one composite per face of the NED cube around
     the vehicle, each a row of the QP: ``core/cbf.py``, ``sector_cbfs``).
-    sector_blend_from: with 6 sectors, the direction's component along a face below which an
-    obstacle has no weight in that face's row; the weight rises smoothly to 1 at
-    SECTOR_FULL_WEIGHT_COMPONENT (``core/cbf.py``, ``sector_membership``).
     """
 
     mass: float = 2.58
@@ -83,7 +75,6 @@ class CBFParams:
     delta_v: float = 0.0
     delta_a: float = 0.0
     sectors: int = 1
-    sector_blend_from: float = 0.3
 
     def __post_init__(self) -> None:
         _positive("mass", self.mass)
@@ -97,12 +88,6 @@ class CBFParams:
         _non_negative("delta_a", self.delta_a)
         if self.sectors not in (1, 6) or isinstance(self.sectors, bool):
             raise ParameterError("sectors", self.sectors, "must be 1 (the paper's h1) or 6")
-        if not 0.0 <= self.sector_blend_from < SECTOR_FULL_WEIGHT_COMPONENT:
-            raise ParameterError(
-                "sector_blend_from",
-                self.sector_blend_from,
-                f"must be in [0, {SECTOR_FULL_WEIGHT_COMPONENT})",
-            )
 
 
 @dataclass(frozen=True)

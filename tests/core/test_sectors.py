@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.special import logsumexp
 
 from companion.core.cbf import SECTOR_NAMES, composite_cbf, nu_chain, sector_cbfs
 from companion.core.filter import COLLISION, SafetyFilter
@@ -25,7 +24,6 @@ from companion.core.params import CBFParams, FilterParams, ParameterError
 
 from .exact_qp import solve_exact
 from .strategies import near_obstacle_offsets, state_args, states, u_input
-from .test_cbf_derivatives import assert_derivative, roundoff_floor, time_derivative
 
 CBF6 = CBFParams(p1=-1.5, kappa=50.0, sectors=6)
 FP = FilterParams()
@@ -55,8 +53,6 @@ def test_sectors_must_be_one_or_six():
 
 
 def test_a_set_in_one_sector_is_the_papers_h1_there():
-    """A wall ahead: every direction to it is more than 0.577 north, so the north row is the
-    paper's h1 of the whole wall; no point of it reaches the opposite rows."""
     state = hovering(-1.3)
     east, down = np.meshgrid(np.linspace(-1, 1, 11), np.linspace(-2.3, -0.3, 11))
     wall = np.column_stack((np.full(121, 2.0), east.ravel(), down.ravel()))
@@ -68,45 +64,25 @@ def test_a_set_in_one_sector_is_the_papers_h1_there():
     assert north.h == pytest.approx(whole.h, rel=1e-12)
     assert north.Lf_h == pytest.approx(whole.Lf_h, rel=1e-12)
     np.testing.assert_allclose(north.Lg_h, whole.Lg_h, rtol=1e-12, atol=1e-15)
-    assert values[SECTOR_NAMES.index("south")].h == math.inf
-    for side in ("east", "west", "up", "down"):  # only the wall's edges, at part weight
-        assert values[SECTOR_NAMES.index(side)].h > north.h
-
-
-def reference_rows(state, points, params):
-    """Each row's h from its definition, obstacle by obstacle (sector_cbfs' docstring)."""
-    nu2 = nu_chain(*state_args(state), points, params).nu2
-    towards = points - state.position_ned
-    u = towards / np.linalg.norm(towards, axis=1, keepdims=True)
-    c = np.concatenate((u.T, -u.T))  # (6, N)
-    t = np.clip((c - params.sector_blend_from) / (0.577 - params.sector_blend_from), 0, 1)
-    sigma = t * t * (3 - 2 * t)
-    s = np.tanh(nu2 / params.gamma)
-    phi = 2.0 + 40.0 / params.kappa
-    rows = []
-    for k in range(6):
-        held = sigma[k] > 0
-        if not held.any():
-            rows.append(math.inf)
-            continue
-        q = s[held] + phi * (1.0 - sigma[k][held])
-        rows.append(-(params.gamma / params.kappa) * logsumexp(-params.kappa * q))
-    return np.array(rows), sigma, nu2
+    assert all(v.h == math.inf for k, v in enumerate(values) if SECTOR_NAMES[k] != "north")
 
 
 @settings(max_examples=100, deadline=None)
 @given(state=states(), offsets=near_obstacle_offsets(max_n=80))
 def test_every_row_nonnegative_means_every_nu2_nonnegative(state, offsets):
-    """Every obstacle has a row where its weight is 1, and there h_k <= gamma tanh(nu2_i /
-    gamma): all rows >= 0 means every nu2_i >= 0, the paper's guarantee per point."""
+    """h_k <= gamma min tanh(nu2_i / gamma) over sector k: the paper's guarantee per row."""
     points = state.position_ned + offsets
-    values = sector_cbfs(*state_args(state), ObstacleSet.from_points(points), CBF6)
-    _, w, nu2 = reference_rows(state, points, CBF6)
-    full = w >= 1.0
-    assert full.any(axis=0).all()
+    obstacles = ObstacleSet.from_points(points)
+    values = sector_cbfs(*state_args(state), obstacles, CBF6)
+    assert sum(v.n_obstacles for v in values) == len(points)
+    nu2 = nu_chain(*state_args(state), points, CBF6).nu2
+    towards = points - state.position_ned
+    labels = np.argmax(np.concatenate((towards.T, -towards.T)), axis=0)
     for k, value in enumerate(values):
-        if full[k].any():
-            bound = CBF6.gamma * math.tanh(nu2[full[k]].min() / CBF6.gamma)
+        mine = nu2[labels == k]
+        assert value.n_obstacles == mine.size
+        if mine.size:
+            bound = CBF6.gamma * math.tanh(mine.min() / CBF6.gamma)
             assert value.h <= bound + 1e-9 * (1.0 + abs(bound))
 
 
@@ -115,77 +91,24 @@ def test_every_row_nonnegative_means_every_nu2_nonnegative(state, offsets):
     state=states(),
     offsets=near_obstacle_offsets(max_n=80),
     delta=st.sampled_from([(0.0, 0.0), (0.3, 0.5)]),
-    blend=st.sampled_from([0.0, 0.3, 0.5]),
 )
-def test_each_row_is_its_weighted_composite(state, offsets, delta, blend):
-    """The one-pass sums agree with each row's weighted composite written out point by
-    point, margins included."""
-    params = replace(CBF6, delta_v=delta[0], delta_a=delta[1], sector_blend_from=blend)
+def test_each_sector_is_the_papers_composite_of_its_own_points(state, offsets, delta):
+    """The one-pass per-sector sums agree with h1 (15)-(17) evaluated on each sector's
+    points alone, margins included."""
+    params = replace(CBF6, delta_v=delta[0], delta_a=delta[1])
     points = state.position_ned + offsets
     values = sector_cbfs(*state_args(state), ObstacleSet.from_points(points), params)
-    expected, w, nu2 = reference_rows(state, points, params)
+    towards = points - state.position_ned
+    labels = np.argmax(np.concatenate((towards.T, -towards.T)), axis=0)
     for k, value in enumerate(values):
-        if expected[k] == math.inf:
-            assert value.h == math.inf
-            assert value.n_obstacles == 0
+        mine = points[labels == k]
+        if not mine.size:
             continue
-        assert value.h == pytest.approx(expected[k], rel=1e-9, abs=1e-9)
-        assert value.n_obstacles == int((w[k] > 0).sum())
-        assert value.nu2_min == pytest.approx(nu2[w[k] > 0].min(), rel=1e-9, abs=1e-9)
-
-
-@settings(max_examples=100, deadline=None)
-@given(state=states(), u=u_input, offsets=near_obstacle_offsets(max_n=40))
-def test_each_rows_derivative_matches_its_lie_derivatives(state, u, offsets):
-    """d h_k / dt along (9) by finite differences against Lf h_k + Lg h_k u: the weights'
-    own change is in Lf (sector_membership)."""
-    points = state.position_ned + offsets
-    obstacles = ObstacleSet.from_points(points)
-    values = sector_cbfs(*state_args(state), obstacles, CBF6)
-    for k, value in enumerate(values):
-        if value.h == math.inf:
-            continue
-
-        def row(s: VehicleState, k: int = k) -> float:
-            return sector_cbfs(*state_args(s), obstacles, CBF6)[k].h
-
-        numeric = time_derivative(row, state, u, CBF6)
-        analytic = value.Lf_h + float(value.Lg_h @ u)
-        scale = abs(value.Lf_h) + float(np.abs(value.Lg_h * u).sum())
-        assert_derivative(numeric, analytic, scale, roundoff_floor(value.h))
-
-
-def test_a_point_at_the_vehicles_centre_is_in_every_row():
-    state = hovering(-1.3)
-    points = np.vstack((state.position_ned, state.position_ned + np.array([2.0, 0.0, 0.0])))
-    values = sector_cbfs(*state_args(state), ObstacleSet.from_points(points), CBF6)
-    nu2 = nu_chain(*state_args(state), points[:1], CBF6, directions=np.array([[1.0, 0, 0]])).nu2[0]
-    for value in values:
-        assert value.h <= CBF6.gamma * math.tanh(nu2 / CBF6.gamma) + 1e-9
-
-
-def test_a_point_crossing_a_face_edge_moves_every_row_continuously():
-    """The failure the weights answer: a point on a face's edge changed rows, and the row it
-    joined jumped down. Here each row also holds a farther point of its own, so it is finite
-    throughout; as a nearer point sweeps from "down" to "north" through the 45 deg line, the
-    largest step of each row halves when the sweep's step does: no jump anywhere (with a
-    partition the row joined jumps by the same amount at any step)."""
-    state = hovering(-1.3, 0.0)
-    own = np.array([[1.5, 0.0, 0.0], [0.0, 0.0, 1.5]])  # one straight north, one straight down
-
-    def sweep(n: int) -> np.ndarray:
-        rows = []
-        for a in np.linspace(-0.4, 0.4, n):
-            points = state.position_ned + np.vstack((own, [[0.6 + a, 0.0, 0.6 - a]]))
-            obstacles = ObstacleSet.from_points(points)
-            rows.append([v.h for v in sector_cbfs(*state_args(state), obstacles, CBF6)])
-        return np.array(rows)
-
-    coarse, fine = sweep(401), sweep(801)
-    for k in (SECTOR_NAMES.index("north"), SECTOR_NAMES.index("down")):
-        assert np.isfinite(fine[:, k]).all()
-        steps = [float(np.abs(np.diff(rows[:, k])).max()) for rows in (coarse, fine)]
-        assert steps[1] <= 0.6 * steps[0], (SECTOR_NAMES[k], steps)
+        alone = composite_cbf(*state_args(state), mine, params)
+        assert value.h == pytest.approx(alone.h, rel=1e-9, abs=1e-9)
+        assert value.Lf_h == pytest.approx(alone.Lf_h, rel=1e-7, abs=1e-7)
+        np.testing.assert_allclose(value.Lg_h, alone.Lg_h, rtol=1e-7, atol=1e-9)
+        assert value.nu2_min == pytest.approx(alone.nu2_min, rel=1e-12, abs=1e-12)
 
 
 def test_a_window_cancels_the_papers_gradient_but_not_the_sectors():
@@ -269,15 +192,10 @@ def test_with_nothing_given_up_the_answer_is_the_exact_optimum_over_all_rows(sta
         return
     A, lo, hi = rows_of_sectors(state, obstacles, FP)
     assert np.all(A @ result.u_safe >= lo - 1e-6 * (1.0 + np.abs(lo)))
-    weights = np.array(FP.weights)
-    exact = solve_exact(weights, u_ref, A, lo, hi)
+    exact = solve_exact(np.array(FP.weights), u_ref, A, lo, hi)
     assert exact is not None
-    # Optimal in the QP's own metric: the thrust rate weighs 0.0025, so a 1e-3 N/s difference
-    # in it (what OSQP's tolerances leave) is worth 2.5e-9 of cost.
-    cost = float(weights @ (result.u_safe - u_ref) ** 2)
-    best = float(weights @ (exact - u_ref) ** 2)
-    assert cost <= best + 1e-6 * (1.0 + best)
-    assert np.abs(np.sqrt(weights) * (result.u_safe - exact)).max() <= 1e-4 * (1.0 + best**0.5)
+    scale = 1.0 + np.abs(exact).max()
+    assert np.abs(result.u_safe - exact).max() <= 1e-5 * scale
 
 
 def test_one_sector_filter_is_unchanged():

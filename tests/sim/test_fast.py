@@ -28,9 +28,7 @@ def _wall(duration_s: float = 10.0):
 
 
 def test_the_hallway_on_a_simulated_clock(tmp_path) -> None:
-    # 25 s: the box's edge, at 45 deg, counts in the rows ahead and below (sector_membership),
-    # and the climb over it is slower than with one h1 (14.9 m in 22 s).
-    s = run_fast(load_scenario("hallway").with_changes(duration_s=25.0), tmp_path)
+    s = run_fast(load_scenario("hallway").with_changes(duration_s=22.0), tmp_path)
     assert s["mode"] == "fast"
     assert not s["collision"]
     assert s["min_distance_m"] >= EPS_M
@@ -52,9 +50,7 @@ def test_the_hallway_on_a_simulated_clock(tmp_path) -> None:
 
 
 def test_the_wall_stops_it_with_the_filter_and_not_without(tmp_path) -> None:
-    # 14 s: the last 0.5 m before the stop are crept at 0.2-0.02 m/s (obstacles entering
-    # the row ahead from its band, core/cbf.py sector_membership); 10 s ended at 0.17 m/s.
-    on = run_fast(_wall(14.0), tmp_path / "on")
+    on = run_fast(_wall(), tmp_path / "on")
     off = run_fast(_wall(), tmp_path / "off", filter_enabled=False)
     assert not on["collision"]
     assert on["min_distance_m"] >= EPS_M
