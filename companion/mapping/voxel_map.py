@@ -127,9 +127,9 @@ class VoxelMap:
             seen_free = self._seen_free(
                 sensor_origin_ned, R_world_sensor, ranges_m, points_sensor_image
             )
-            # What this scan hit it did not see through: at a box's edge one beam grazes past
-            # towards the far wall while its neighbour lands in the voxel (the campaign's
-            # world 3000171 lost the edge ahead every other scan, and the filter with it).
+            # What this scan hit it did not see through: beside a thin wire one beam lands in
+            # the voxel while its neighbours pass on to the ground (the campaign's world
+            # 3000171 lost the wire ahead every other scan, and the filter with it).
             seen_free &= ~np.isin(self.keys, hits, assume_unique=True)
             self.evidence[seen_free] -= c.miss
         self.scans += 1
