@@ -130,7 +130,7 @@ class VoxelMap:
             # What this scan hit it did not see through: beside a thin wire one beam lands in
             # the voxel while its neighbours pass on to the ground (the campaign's world
             # 3000171 lost the wire ahead every other scan, and the filter with it).
-            seen_free &= ~np.isin(self.keys, hits, assume_unique=True)
+            seen_free[self._positions_of(hits)] = False
             self.evidence[seen_free] -= c.miss
         self.scans += 1
         self._add_hits(hits, means)
@@ -140,6 +140,13 @@ class VoxelMap:
         self.keys, self.evidence = self.keys[alive], self.evidence[alive]
         self.centers, self.surface = self.centers[alive], self.surface[alive]
         self.samples, self.last_hit = self.samples[alive], self.last_hit[alive]
+
+    def _positions_of(self, keys: np.ndarray) -> np.ndarray:
+        """Indices into the map of those of the sorted ``keys`` it already holds."""
+        pos = np.searchsorted(self.keys, keys)
+        inside = pos < self.keys.size
+        pos = pos[inside]
+        return pos[self.keys[pos] == keys[inside]]
 
     def _add_hits(self, hits: np.ndarray, means: np.ndarray) -> None:
         """Merge the sorted unique ``hits`` (with this scan's surface point in each) into the
