@@ -210,6 +210,11 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument("--no-unfiltered", action="store_true", help="skip the runs without")
     campaign.add_argument("--out", type=Path, default=None)
     campaign.add_argument(
+        "--resume",
+        action="store_true",
+        help="go on with the campaign in --out: its finished runs (runs.jsonl) are not flown again",
+    )
+    campaign.add_argument(
         "--fast", action="store_true", help="one process per run on a simulated clock"
     )
     campaign.add_argument(
@@ -472,6 +477,9 @@ def _campaign(args: argparse.Namespace) -> int:
         return 2
     if args.duration_s is not None:
         scenarios = [s.with_changes(duration_s=args.duration_s) for s in scenarios]
+    if args.resume and args.out is None:
+        print("error: --resume needs the campaign's --out", file=sys.stderr)
+        return 2
     out = args.out or Path("sim-results") / f"campaign-{time.strftime('%Y%m%d-%H%M%S')}"
     try:
         result = run_campaign(
@@ -485,6 +493,7 @@ def _campaign(args: argparse.Namespace) -> int:
             fast=args.fast,
             randomise_draws=args.worlds is None,
             scheduler=args.scheduler,
+            resume=args.resume,
         )
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -9,6 +9,7 @@ like.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
@@ -106,6 +107,7 @@ def run_campaign(
     fast: bool = False,
     randomise_draws: bool = True,
     scheduler: str | None = None,
+    resume: bool = False,
 ) -> dict:
     """``fast``: each run on the simulated clock in a process of its own (``jobs`` at once),
     instead of the full MAVLink/Zenoh setup. ``randomise_draws`` False: each scenario is one
@@ -118,10 +120,15 @@ def run_campaign(
     Fast runs are distributed with Dask: a ``LocalCluster`` of ``jobs`` single-threaded
     worker processes by default, or the cluster whose scheduler is at ``scheduler``
     (``tcp://HOST:8786``; its workers need this package installed, and write each run's
-    folder on their own machine under ``out_dir``)."""
+    folder on their own machine under ``out_dir``).
+
+    Each finished run is appended to ``runs.jsonl`` at once (CampaignJournal), so a campaign
+    stopped part-way loses only the runs in flight; ``resume`` takes the runs it holds for
+    the very same flown scenario instead of flying them again."""
     from tqdm import tqdm
 
     out = Path(out_dir)
+    journal = CampaignJournal(out / "runs.jsonl", resume)
     rng = np.random.default_rng(seed)
     r = randomisation or Randomisation()
     tasks, draws = [], []
@@ -136,6 +143,12 @@ def run_campaign(
                 flown = drawn if filt or not fast else twin_of(drawn)
                 tasks.append((group, filt, flown, out / name, len(draws) - 1))
     results = []
+    for task in list(tasks):
+        done = journal.result_for(task[3].name, task[2])
+        if done is not None:
+            results.append({**done, "scenario": task[0], "filter": task[1], "draw": task[4]})
+            tasks.remove(task)
+    resumed = len(results)
     started = time.monotonic()
     # Fast runs are CPU-bound: processes on a Dask cluster, local or not. A full run is a set
     # of processes of its own; a thread only supervises it.
@@ -147,24 +160,27 @@ def run_campaign(
                 future = pool.submit(_fast_run, drawn, path, filt)
             else:
                 future = pool.submit(run_scenario, drawn, path, filt, None, False)
-            futures[future] = (name, filt, path, draw)
+            futures[future] = (name, filt, path, draw, drawn)
         for future in as_completed(futures):
-            name, filt, path, draw = futures[future]
+            name, filt, path, draw, drawn = futures[future]
             head = {"scenario": name, "filter": filt, "run": str(path), "draw": draw}
             try:
                 results.append({**future.result(), **head})
+                journal.record(path.name, drawn, results[-1])
             except Exception as exc:  # a run that could not fly is reported, not hidden
                 results.append({**head, "error": f"{type(exc).__name__}: {exc}"})
             bar.update(1)
     results.sort(key=lambda run: (run["draw"], not run["filter"]))
     table = summarise_campaign(results)
-    throughput = {
-        "runs": len(results),
+    flown_now = [r for r in results if not r.get("resumed")]
+    throughput = {  # of the runs flown by this call, not those it resumed
+        "runs": len(flown_now),
+        "resumed_runs": resumed,
         "jobs": jobs,
         "mode": "fast" if fast else "full",
         "wall_s": time.monotonic() - started,
-        "flown_s": sum(r.get("flown_s", 0.0) for r in results),
-        "simulated_s": sum(r.get("simulated_s", 0.0) for r in results),  # fast mode only
+        "flown_s": sum(r.get("flown_s", 0.0) for r in flown_now),
+        "simulated_s": sum(r.get("simulated_s", 0.0) for r in flown_now),  # fast mode only
     }
     result = {
         "table": table,
@@ -175,6 +191,45 @@ def run_campaign(
     }
     (out / "campaign.json").write_text(json.dumps(result, indent=2))
     return result
+
+
+class CampaignJournal:
+    """``runs.jsonl``: one line a finished run (its folder's name, a digest of the scenario
+    it flew, its result), appended and flushed as each run ends.
+
+    A run is taken back only for the same folder name and the same digest: a campaign
+    resumed with another seed, LiDAR or duration flies its runs again. A line cut short by a
+    kill is skipped. Runs that failed to fly are not recorded, so a resume retries them."""
+
+    def __init__(self, path: Path, resume: bool) -> None:
+        self.path = path
+        self.done: dict[tuple[str, str], dict] = {}
+        if path.exists() and not resume:
+            raise ScenarioError(
+                f"{path} holds a campaign's runs: --resume to go on with it, or another --out"
+            )
+        if resume and path.exists():
+            for line in path.read_text().splitlines():
+                try:
+                    entry = json.loads(line)
+                    self.done[(entry["run_name"], entry["digest"])] = entry["result"]
+                except (ValueError, KeyError, TypeError):
+                    continue
+        path.parent.mkdir(parents=True, exist_ok=True)
+
+    @staticmethod
+    def digest(flown: Scenario) -> str:
+        text = json.dumps(flown.model_dump(mode="json"), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def result_for(self, run_name: str, flown: Scenario) -> dict | None:
+        result = self.done.get((run_name, self.digest(flown)))
+        return None if result is None else {**result, "resumed": True}
+
+    def record(self, run_name: str, flown: Scenario, result: dict) -> None:
+        entry = {"run_name": run_name, "digest": self.digest(flown), "result": result}
+        with self.path.open("a") as f:
+            f.write(json.dumps(entry) + "\n")
 
 
 class _DaskExecutor:
@@ -225,6 +280,7 @@ def format_throughput(t: dict) -> str:
     return (
         f"{t['runs']} runs ({t['mode']} mode, {t['jobs']} at once): {t['flown_s']:.0f} s flown "
         f"in {t['wall_s']:.0f} s, {flown_per_wall:.1f} flight-seconds per second"
+        + (f" ({t['resumed_runs']} more runs resumed)" if t.get("resumed_runs") else "")
     )
 
 

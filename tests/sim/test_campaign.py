@@ -131,3 +131,42 @@ def test_a_fast_campaign_runs_on_a_dask_cluster_it_is_given(tmp_path) -> None:
             lambda dask_scheduler: sorted(dask_scheduler.task_prefixes)
         )
         assert "fast_run" in prefixes  # the key of a _fast_run task
+
+
+def test_a_stopped_campaign_resumes_without_flying_its_finished_runs_again(
+    tmp_path, monkeypatch
+) -> None:
+    """``runs.jsonl`` holds each finished run at once; ``resume`` takes back those flown with
+    the very same scenario, flies the rest, and refuses to overwrite without being asked."""
+    from companion.sim import campaign
+    from companion.sim.scenario import ScenarioError
+
+    flown: list[str] = []
+
+    def fake_run(scenario, path, filter_enabled, *args):
+        flown.append(path.name)
+        return {"collision": False, "min_distance_m": 1.0, "verdict": "pass", "flown_s": 2.0}
+
+    monkeypatch.setattr(campaign, "run_scenario", fake_run)
+    base = load_scenario("hallway")
+    out = tmp_path / "c"
+    first = campaign.run_campaign([base], 3, out, seed=7, unfiltered=False)
+    assert len(flown) == 3
+    assert first["throughput"]["runs"] == 3
+    lines = (out / "runs.jsonl").read_text().splitlines()
+    assert len(lines) == 3
+    # Killed while the last run's line was written: that run is flown again, no other.
+    (out / "runs.jsonl").write_text("\n".join(lines[:2]) + "\n" + lines[2][:25])
+    with pytest.raises(ScenarioError, match="--resume"):
+        campaign.run_campaign([base], 3, out, seed=7, unfiltered=False)
+    flown.clear()
+    again = campaign.run_campaign([base], 3, out, seed=7, unfiltered=False, resume=True)
+    assert flown == ["hallway-002-filter"]
+    assert again["throughput"]["resumed_runs"] == 2
+    assert again["throughput"]["runs"] == 1
+    assert [r["draw"] for r in again["runs"]] == [0, 1, 2]
+    assert again["draws"] == first["draws"]
+    # Another seed draws other scenarios: nothing is taken back for them.
+    flown.clear()
+    campaign.run_campaign([base], 3, out, seed=8, unfiltered=False, resume=True)
+    assert len(flown) == 3

@@ -79,6 +79,16 @@ def test_a_world_campaign_writes_every_draw_and_one_re_flies_alone(tmp_path) -> 
     assert {r["scenario"] for r in data["runs"]} <= set(KINDS)  # grouped by kind
     assert all(r["draw"] in (0, 1) for r in data["runs"])
     assert "dangerous" in data["table"][0]
+    # Run again: refused without --resume; with it, nothing flies again and the table stands.
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 2, proc.stderr
+    assert "--resume" in proc.stderr
+    proc = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode in (0, 1), proc.stderr
+    resumed = json.loads((out / "campaign.json").read_text())
+    assert resumed["throughput"]["resumed_runs"] == 4
+    assert resumed["throughput"]["runs"] == 0
+    assert resumed["table"] == data["table"]
     again = load_draw(f"{out / 'campaign.json'}:1")
     assert again.model_dump(mode="json") == data["draws"][1]
     with pytest.raises(ScenarioError, match="draws 0-1"):
