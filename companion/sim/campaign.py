@@ -9,6 +9,7 @@ like.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -193,13 +194,26 @@ def run_campaign(
     return result
 
 
+@functools.cache
+def code_digest() -> str:
+    """SHA-256 over this package's Python sources, by path: what a run's result depends on."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
 class CampaignJournal:
     """``runs.jsonl``: one line a finished run (its folder's name, a digest of the scenario
     it flew, its result), appended and flushed as each run ends.
 
-    A run is taken back only for the same folder name and the same digest: a campaign
-    resumed with another seed, LiDAR or duration flies its runs again. A line cut short by a
-    kill is skipped. Runs that failed to fly are not recorded, so a resume retries them."""
+    A run is taken back only for the same folder name, the same scenario and the same code
+    (a digest of the package's sources, ``code_digest``): a campaign resumed with another
+    seed, LiDAR or duration, or after a change to the product, flies its runs again. A line
+    cut short by a kill is skipped. Runs that failed to fly are not recorded, so a resume
+    retries them."""
 
     def __init__(self, path: Path, resume: bool) -> None:
         self.path = path
@@ -219,7 +233,7 @@ class CampaignJournal:
 
     @staticmethod
     def digest(flown: Scenario) -> str:
-        text = json.dumps(flown.model_dump(mode="json"), sort_keys=True)
+        text = json.dumps(flown.model_dump(mode="json"), sort_keys=True) + code_digest()
         return hashlib.sha256(text.encode()).hexdigest()
 
     def result_for(self, run_name: str, flown: Scenario) -> dict | None:

@@ -170,3 +170,15 @@ def test_a_stopped_campaign_resumes_without_flying_its_finished_runs_again(
     flown.clear()
     campaign.run_campaign([base], 3, out, seed=8, unfiltered=False, resume=True)
     assert len(flown) == 3
+
+
+def test_a_run_is_taken_back_only_for_the_code_that_flew_it(tmp_path, monkeypatch) -> None:
+    from companion.sim import campaign
+
+    journal = campaign.CampaignJournal(tmp_path / "runs.jsonl", resume=True)
+    base = load_scenario("hallway")
+    journal.record("hallway-000-filter", base, {"min_distance_m": 1.0})
+    again = campaign.CampaignJournal(tmp_path / "runs.jsonl", resume=True)
+    assert again.result_for("hallway-000-filter", base) is not None
+    monkeypatch.setattr(campaign, "code_digest", lambda: "another version")
+    assert again.result_for("hallway-000-filter", base) is None
