@@ -81,12 +81,13 @@ def test_tracks_1_m_s_velocity_steps(autopilot, start_app, tmp_path):
         assert 0.05 <= recommend(fits) <= 0.09, fits
 
 
-def test_stops_in_front_of_a_static_wall(autopilot, start_app):
+def test_stops_in_front_of_a_static_wall(autopilot, start_app, tmp_path):
     start = np.array(autopilot.status()["position_ned"])
     ys, zs = np.meshgrid(np.arange(-2.0, 2.01, 0.2), np.arange(-3.0, 0.01, 0.2))
     offset = np.array([start[0], start[1], 0.0])
     wall = np.column_stack((np.full(ys.size, 3.0), ys.ravel(), zs.ravel())) + offset
-    app = fly(autopilot, start_app, {"obstacles": {"static_points_ned": wall.tolist()}})
+    overrides = {"obstacles": {"static_points_ned": wall.tolist()}}
+    app = fly(autopilot, start_app, overrides, log_dir=tmp_path / "log")
     samples = sample(autopilot, 10.0, app=app, ned=[1.0, 0.0, 0.0])
     positions = np.array([s["position_ned"] for s in samples])
     distances = np.min(np.linalg.norm(positions[:, None, :] - wall[None, :, :], axis=2), axis=1)
@@ -94,11 +95,27 @@ def test_stops_in_front_of_a_static_wall(autopilot, start_app):
     assert positions[:, 0].max() > start[0] + 1.0  # it did fly towards the wall
     speed = np.linalg.norm(samples[-1]["velocity_ned"][:2])
     assert speed < 0.3 + autopilot.estimator_velocity_error_m_s  # and stopped there
-    # In its own view, never more than 1 cm inside eps: with a row per sector the vehicle
-    # brakes to eps itself (the single h1's offset kept it ~0.3 m out), and PX4's estimate
-    # moves by millimetres between samples (one PX4 run: 0.2 mm inside).
-    own_m = np.sqrt(app.status()["nu0_min"] + 0.5**2)
-    assert own_m >= 0.5 - 0.01, own_m
+    app.stop()
+    # In its own view, over the whole approach (the flight log, not the status's last tick):
+    # on the mock, never more than 1 cm inside eps (a row per sector brakes the vehicle to
+    # eps itself). PX4's EKF on SIH is another matter: over 25 such approaches its heading was
+    # 1-24 deg off the truth's (median 15; the app flies that heading, and a windless SIH then
+    # showed up to 0.7 m/s^2 of disturbance towards the wall) and the own view's nearest was
+    # 0.33-0.64 m (README, "Flying PX4"), so a wall given in NED is held to the estimator's
+    # allowance in the app's own view as on the truth.
+    control = read_log(next((tmp_path / "log").glob("*.mcap")))["/control"]
+    own_m = nearest_in_own_view(control, wall, [1.0, 0.0, 0.0])
+    allowance = 0.01 if isinstance(autopilot, MockPx4Process) else autopilot.estimator_error_m
+    assert own_m >= 0.5 - allowance, own_m
+
+
+def nearest_in_own_view(control: list[dict], points_ned, command_ned) -> float:
+    """The app's nearest approach to ``points_ned`` by its own estimate while it flew
+    ``command_ned``."""
+    ticks = [m["position_ned_m"] for m in control if m["command_velocity_ned_m_s"] == command_ned]
+    assert ticks, f"no tick flew {command_ned}"
+    offsets = np.array(ticks)[:, None, :] - np.asarray(points_ned)[None, :, :]
+    return float(np.linalg.norm(offsets, axis=2).min())
 
 
 def test_yields_on_kick_out_and_never_re_engages(flying):
