@@ -2,8 +2,9 @@
 
 Same assertions on both, judged on the simulator's truth (the mock's physics; SIH's
 HIL_STATE_QUATERNION). Where a judgement compares the truth with what the app was told
-(odometry), the target's ``estimator_error_m`` is the allowance: PX4's EKF on SIH, in PX4's
-own Hold, was 0.1-0.5 m from the truth (README, "Flying PX4").
+(odometry), the target's ``estimator_error_m`` (``estimator_height_error_m`` for heights) is
+the allowance: PX4's EKF on SIH, in PX4's own Hold, was 0.1-0.5 m from the truth, its height
+in flight on a busy machine up to about 0.7 m (README, "Flying PX4", "Known limits").
 """
 
 from __future__ import annotations
@@ -52,12 +53,11 @@ def test_auto_engage_waits_for_px4_then_hovers_at_the_altitude_asked(flying):
     # up to 0.15 m/s vertically, and the hold flies both): on a loaded machine the app's own
     # altitude swung +-0.1-0.15 m about 4 s means of 1.23-1.48 m in 14 runs (README, "Known
     # limits"), so the mean is held to 0.2 m there.
-    allowance = 0.15 + target.estimator_error_m
     mean_tolerance_m = 0.1 if isinstance(target, MockPx4Process) else 0.2
     assert abs(np.mean(estimates) - 1.3) < mean_tolerance_m, estimates
-    assert np.all(np.abs(np.array(estimates) - 1.3) < allowance), estimates
+    assert np.all(np.abs(np.array(estimates) - 1.3) < 0.15 + target.estimator_error_m), estimates
     altitudes = np.array([-s["position_ned"][2] for s in samples])
-    assert np.all(np.abs(altitudes - 1.3) < allowance), altitudes
+    assert np.all(np.abs(altitudes - 1.3) < 0.15 + target.estimator_height_error_m), altitudes
     assert all(s["mode"] == "OFFBOARD" for s in samples)
     assert app.status()["fault"] is None
 
@@ -71,7 +71,7 @@ def test_tracks_1_m_s_velocity_steps(autopilot, start_app, tmp_path):
         tolerance = 0.12 + autopilot.estimator_velocity_error_m_s
         np.testing.assert_allclose(settled.mean(axis=0), ned, atol=tolerance)
         altitudes = np.array([-s["position_ned"][2] for s in samples])
-        assert np.all(np.abs(altitudes - 1.3) < 0.3 + autopilot.estimator_error_m)
+        assert np.all(np.abs(altitudes - 1.3) < 0.3 + autopilot.estimator_height_error_m)
     assert app.status()["state"] == "flying"
     app.stop()
     # What the app controls, its estimate: within 0.15 m/s rms of the command, 2 s after it
@@ -206,7 +206,7 @@ def test_flies_through_odometry_gaps_on_a_busy_machine(autopilot, start_app, bus
         assert status["state"] == "flying", status
         assert status["fault"] is None
         altitudes = np.array([-s["position_ned"][2] for s in samples])
-        assert np.all(np.abs(altitudes - 1.3) < 0.3 + autopilot.estimator_error_m)
+        assert np.all(np.abs(altitudes - 1.3) < 0.3 + autopilot.estimator_height_error_m)
         if isinstance(autopilot, MockPx4Process):
             assert autopilot.status()["stalls"] >= 2
             assert status["odometry_gaps"] >= 2  # seen, counted, flown through

@@ -106,6 +106,7 @@ class MockPx4Process(Process):
     # How far its odometry may be from its truth (the tests' allowance on truth judgements):
     # the mock's estimator is exact but for the noise it is asked to add.
     estimator_error_m = 0.05
+    estimator_height_error_m = 0.05
     estimator_velocity_error_m_s = 0.05
 
     def __init__(self, tmp: Path, mavlink_port: int, *extra: str) -> None:

@@ -155,6 +155,10 @@ class Px4Sitl:
     # How far PX4's EKF may be from SIH's truth: measured in PX4's own Hold on this SIH
     # (README, "Flying PX4"): horizontal std 0.2-0.3 m, height 0.1-0.2 m off, peaks ~0.5 m.
     estimator_error_m = 0.5
+    # Its height in the app's flights, on a machine busy with a campaign: 0.19-0.54 m below
+    # the truth's in six runs of 1 m/s steps (the app's own altitude within 1.12-1.43 m all
+    # the while), about 0.7 m in a CI run of them (true altitude 0.47 m, 1.3 m asked).
+    estimator_height_error_m = 0.8
     # Its velocity: 0.25 m/s rms from the truth in PX4's own Hold, 0.48 while flying steps.
     estimator_velocity_error_m_s = 0.7
 
