@@ -268,7 +268,9 @@ class _DaskExecutor:
 def dask_executor(jobs: int, scheduler: str | None = None) -> _DaskExecutor:
     """Dask's client on ``scheduler``, or on a local cluster of ``jobs`` worker processes
     (one thread each: a run is CPU-bound and Open3D's threads are limited to one per run)
-    with no dashboard and every port picked free."""
+    with every port picked free: the scheduler's HTTP server (health, metrics, and the
+    dashboard where Bokeh is installed) too, which without a port of its own takes Dask's
+    default 8787."""
     try:
         from distributed import Client, LocalCluster
     except ImportError:
@@ -282,7 +284,7 @@ def dask_executor(jobs: int, scheduler: str | None = None) -> _DaskExecutor:
         threads_per_worker=1,
         processes=True,
         scheduler_port=0,
-        dashboard_address=None,
+        dashboard_address=":0",
         silence_logs=50,
     )
     return _DaskExecutor(Client(cluster), cluster)

@@ -114,7 +114,7 @@ def test_a_fast_campaign_runs_on_a_dask_cluster_it_is_given(tmp_path) -> None:
     from distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, scheduler_port=0,
-                      dashboard_address=None) as cluster, Client(cluster) as client:  # fmt: skip
+                      dashboard_address=":0") as cluster, Client(cluster) as client:  # fmt: skip
         out = tmp_path / "c"
         proc = subprocess.run(
             [sys.executable, "-m", "companion.cli", "campaign", "hallway", "--runs", "1",
@@ -182,3 +182,14 @@ def test_a_run_is_taken_back_only_for_the_code_that_flew_it(tmp_path, monkeypatc
     assert again.result_for("hallway-000-filter", base) is not None
     monkeypatch.setattr(campaign, "code_digest", lambda: "another version")
     assert again.result_for("hallway-000-filter", base) is None
+
+
+def test_the_local_cluster_takes_none_of_dasks_default_ports() -> None:
+    """Dask's scheduler listens on 8786 and serves HTTP (health, metrics, dashboard) on 8787
+    unless told otherwise; the campaign's local cluster picks both free."""
+    from companion.sim.campaign import dask_executor
+
+    with dask_executor(1) as executor:
+        scheduler = executor.cluster.scheduler
+        assert scheduler.http_server.port not in (8786, 8787)
+        assert not scheduler.address.endswith((":8786", ":8787"))
