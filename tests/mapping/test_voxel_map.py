@@ -78,7 +78,7 @@ def test_what_is_outside_the_field_of_view_is_kept():
 def test_nearest_returns_the_closest_occupied_voxels():
     vmap = VoxelMap()
     scan_into(vmap, Scene([WALL, PILLAR]))
-    occ = vmap.occupied_surface(POSE[0])
+    occ = vmap.occupied_surface()
     near = vmap.nearest(POSE[0], 50)
     assert near.shape == (50, 3)
     d_near = np.linalg.norm(near - POSE[0], axis=1).max()
@@ -130,37 +130,11 @@ def test_the_surface_kept_is_the_measured_one_whatever_the_grid_alignment(offset
     vmap = VoxelMap()
     for _ in range(3):
         scan_into(vmap, Scene([wall]))
-    for surface in (vmap.occupied_surface(), vmap.occupied_surface(POSE[0])):  # mean, support
-        nearest = np.linalg.norm(surface - POSE[0], axis=1).min()
-        assert nearest == pytest.approx(face_m, abs=0.02)
-        on_face = surface[np.abs(surface[:, 1]) < 2.0]
-        assert np.abs(on_face[:, 0] - face_m).max() <= 0.02  # on the face, not behind it
-
-
-# World 6000160's slab (a canopy 4.6-5.0 m up), and the vehicle's last 0.4 s beside its
-# lower edge as the campaign flew it (climbing at 0.45-0.64 m/s): there it came to 0.43 m.
-SLAB_6000160 = {"type": "box", "center": [0.310, 10.277, -4.793], "size": [2.192, 2.192, 0.4],
-                "yaw_deg": 98.72}  # fmt: skip
-
-
-@pytest.mark.parametrize("offset_cm", range(0, 20, 4))
-def test_beside_an_edge_the_point_handed_on_is_the_edge_not_the_faces_mean(offset_cm) -> None:
-    """Level with a slab's lower edge the nearest surface is the edge, while the mean of the
-    side face's points in its voxel lies up to half a voxel above it: the map's nearest mean
-    is 3.5-8.4 cm farther than the truth over these grid offsets, the support point towards
-    the vehicle (module docstring, "Edges") 1.5-2.7 cm. Held to 3.5 cm: the beams' own nearest
-    return was 2.3 cm out in scans like these, and no map of them can do better."""
-    shift = offset_cm / 100.0 * np.array([1.0, 0.7, 0.3])
-    slab = dict(SLAB_6000160, center=list(np.add(SLAB_6000160["center"], shift)))
-    scene, end = Scene([slab]), np.array([-1.219, 11.515, -4.519]) + shift
-    vmap = VoxelMap()
-    for back in range(5, -1, -1):
-        scan_into(vmap, scene, end - back * np.array([0.0, 0.013, -0.045]), np.eye(3))
-    true = float(scene.distance(end[None])[0])
-    support = np.linalg.norm(vmap.occupied_surface(end) - end, axis=1).min()
-    assert -0.05 <= support - true <= 0.035, (support, true)
-    mean = np.linalg.norm(vmap.occupied_surface() - end, axis=1).min()
-    assert mean >= support  # the mean is never the nearer of the two here
+    surface = vmap.occupied_surface()
+    nearest = np.linalg.norm(surface - POSE[0], axis=1).min()
+    assert nearest == pytest.approx(face_m, abs=0.02)
+    on_face = surface[np.abs(surface[:, 1]) < 2.0]
+    assert np.abs(on_face[:, 0] - face_m).max() <= 0.02  # every point on the face, not behind
 
 
 WIRE_3000171 = {  # the campaign's world 3000171: a 1 cm wire 1.02 m above the ground
@@ -188,7 +162,7 @@ def test_a_wire_flown_at_stays_mapped_scan_after_scan(height_above_m):
         position = start + i * np.array([0.105, 0.016, 0.0])
         scan_into(vmap, scene, position, R, model)
         true = float(wire.distance(position)[0])
-        occupied = vmap.occupied_surface(position)  # as the filter is handed it
+        occupied = vmap.occupied_surface()
         on_wire = occupied[wire.distance(occupied) < 0.1]
         mapped = np.linalg.norm(on_wire - position, axis=1).min() if on_wire.size else np.inf
         if true < 1.5 and mapped > true + 0.05:
