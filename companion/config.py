@@ -54,6 +54,9 @@ class CBFSection(_Section):
     # blind cone's edge (the forest), and only there; -1.5 brakes 0.9 m earlier at 3 m/s.
     p1: Num = -1.5
     alpha1: Num = 1.0
+    # Beyond the paper (core/filter.py, "Recovery"): the class-K slope of (16) while h1 < 0,
+    # after the map has changed under the vehicle (a wire seen late). null: alpha1, the paper.
+    alpha1_recovery: Num | None = 5.0
     gamma: Num = 40.0
     # The paper's 20 crept down corridors; with a row per sector 50 still held the vehicle at
     # the tunnel's mouth (README, "Sectors").
@@ -324,6 +327,7 @@ def core_params(settings: Settings) -> CoreParams:
         FilterParams,
         {
             "alpha1": "cbf.alpha1",
+            "alpha1_recovery": "cbf.alpha1_recovery",
             "alpha2": "thrust_barrier.alpha2",
             "eps_T_n": "thrust_barrier.eps_T_n",
             "weights": "filter.weights",
@@ -336,6 +340,7 @@ def core_params(settings: Settings) -> CoreParams:
         },
         {
             "alpha1": s.cbf.alpha1,
+            "alpha1_recovery": s.cbf.alpha1_recovery,
             "alpha2": s.thrust_barrier.alpha2,
             "eps_T_n": s.thrust_barrier.eps_T_n,
             "weights": tuple(s.filter.weights),

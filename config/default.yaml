@@ -12,6 +12,8 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   p1: -1.5               # the paper's -2 flew a 3 m/s climb into a canopy (README,
                          # "Gains for 3 m/s")
   alpha1: 1.0            # class-K gain of condition (16)
+  alpha1_recovery: 5.0   # its slope while h1 < 0, after the map changed under the vehicle
+                         # (README, "Recovery"); null: alpha1, the paper's
   gamma: 40.0            # tanh saturation of (15)
   kappa: 100.0           # softmin sharpness of (15); the paper's 20 creeps in corridors
                          # (README, "One kappa" and "Sectors")

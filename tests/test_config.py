@@ -27,7 +27,9 @@ def test_default_file_agrees_with_code_defaults():
     params = load_settings(DEFAULT_CONFIG_PATH)
     assert params.cbf == replace(CBFParams(), p1=-1.5, kappa=100.0, sectors=6)
     # The app smooths the QP's answer by default; the library's default is the paper's (23).
-    assert params.filter == replace(FilterParams(), smoothing=4.0, max_rate_rad_s=8.0)
+    assert params.filter == replace(
+        FilterParams(), smoothing=4.0, max_rate_rad_s=8.0, alpha1_recovery=5.0
+    )
     assert params.controller == ControllerGains()
     assert parse_settings({}).settings == params.settings
 

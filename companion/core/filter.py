@@ -24,6 +24,17 @@ opposite sign that the vehicle then flew only in part; replayed in the forest, t
 the vehicle reached cost h1 two thirds of the gain the QP had counted on. The rows are kept
 exactly as before (a feasible ``u_ref`` is still returned unchanged); only the choice among
 the inputs that meet them changes.
+
+Recovery (beyond the paper, ``FilterParams.alpha1_recovery``). (16) holds with any extended
+class-K function of h1; the paper's is ``alpha1 h1``. The filter uses ``alpha1 h1`` for
+``h1 >= 0`` and ``alpha1_recovery h1`` below: still strictly increasing through 0, so the set
+``h1 >= 0`` keeps its forward invariance, and the same constraint inside it. Why: h1 jumps
+whenever the map does (a 1 cm wire is hit by a beam only once the vehicle is near it; the
+campaign's world 6000194 saw its nearest part appear at 1.27 m with h1 going 3.6 -> -1.2 in
+one publication), and from h1 < 0 the paper's function asks only that h1 climb back at
+``alpha1 |h1|`` per second: 1 s time constant, in which the vehicle kept flying at the wire
+at about 1 m/s and came to 0.35 m of it (eps 0.5). A larger slope below zero asks the
+recovery at once, within the same rate authority as any other correction.
 """
 
 from __future__ import annotations
@@ -262,7 +273,7 @@ class SafetyFilter:
             A_rows[row] = [entry if abs(entry) >= noise else 0.0 for entry in lg]
             if value.n_obstacles == 0:
                 continue
-            b1 = -value.Lf_h - fp.alpha1 * value.h
+            b1 = -value.Lf_h - self._alpha1_of(value.h) * value.h
             if not (math.isfinite(b1) and math.isfinite(float(value.Lg_h @ value.Lg_h))):
                 raise InvalidStateError(
                     f"collision barrier is not finite at this state (h1={value.h}, "
@@ -411,6 +422,13 @@ class SafetyFilter:
                 if authority:  # the most critical row alone, at any rate
                     yield (*others, *authority), tuple(order[:-1])
             yield (relaxed + authority if COLLISION in relaxed else relaxed), ()
+
+    def _alpha1_of(self, h1: float) -> float:
+        """The slope of (16)'s class-K function at ``h1`` (module docstring, "Recovery")."""
+        fp = self.params
+        if h1 < 0.0 and fp.alpha1_recovery is not None:
+            return fp.alpha1_recovery
+        return fp.alpha1
 
     def _collision_is_singular(self, u_ref: np.ndarray, lower: Bounds) -> bool:
         """True on (or numerically at) the singular set of Prop. 1 in some row: Lg h1 ~ 0

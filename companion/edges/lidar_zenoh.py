@@ -174,7 +174,7 @@ class PerceptionWorker:
             self.cloud_sink(decimate(world, LOG_CLOUD_VOXEL_M), cloud.stamp_s)
         latest = self.vehicle_position()  # newer than the scan's pose, when there is one
         here = position if latest is None else latest
-        occupied = self.map.occupied_surface()
+        occupied = self.map.occupied_surface(toward_ned=here)
         if self.blind_cone_half_fov_rad is not None:
             virtual = blind_cone_points(occupied, here, self.blind_cone_half_fov_rad)
             occupied = np.vstack((occupied, virtual))

@@ -27,6 +27,38 @@ seen through (hits win within a scan); the free-space test projects the voxel's 
 surface point, not its centre (an edge voxel's centre lies in the free space beside the
 edge); and a voxel hit within ``hold_scans`` scans stays occupied whatever the misses say.
 A moving person is then cleared ``hold_scans`` scans after the last return (0.5 s at 10 Hz).
+
+Edges. A voxel's mean is the right point in front of a surface, not beside where it ends: a
+vehicle level with a slab's lower edge (world 6000160 of the campaign) has the edge as its
+nearest point, while the mean of the side face's points in that voxel lies up to half a voxel
+above it. There the map's nearest point was 3.9-10.7 cm farther than the truth (five grid
+offsets), and the vehicle came to 0.43 m (eps 0.5). So each voxel also keeps the running first
+and second moments of its raw points (about its centre, over the same scans as the mean;
+measured within ``SPREAD_RANGE_M`` of the sensor), and what it hands on near the vehicle is
+the point nearest the vehicle of the box those moments describe: with ``mu`` and ``S`` the
+points' mean and covariance, ``S = E diag(lambda) E^T``, the box is centred on ``mu`` with
+axes ``E`` and half-extents ``a_k = sqrt(3 lambda_k)``, and for the vehicle at ``x``
+
+    o = mu + E clip(E^T (x - mu), -a, a)
+
+(then kept inside the voxel, where every one of its points lies; from ``BOX_FULL_M`` to
+``BOX_NONE_M`` away the box shrinks to the mean, farther the mean is handed on). For points spread
+uniformly over a segment of length ``L`` (std ``L / sqrt(12)``) the half-extent is ``L / 2``:
+over a patch seen from beside, ``o`` is on the patch's edge; seen from in front it is the foot
+of the perpendicular on the patch, moved towards the vehicle by ``sqrt(3)`` of the range
+noise's std along the normal (about 1.7 cm at 1 cm noise: the cost in clearance on a wall).
+
+Why a nearest point and not a farthest one. ``o`` is the projection onto a convex set, so
+``|x - o|`` is the distance to that set and its gradient in ``x`` is ``(x - o) / |x - o|``:
+exactly what the barrier's chain (13)-(14) takes a fixed obstacle point's to be. Between two
+map publications the point handed on stays where it was while the true nearest point slides
+along the box; the distance to the stale point differs from the box's only at second order in
+the vehicle's displacement, and the projection is continuous in ``x``. A first version handed
+on the ellipsoid's support point towards the vehicle, ``mu + sqrt(3) S u / sqrt(u^T S u)``;
+for a wire's voxel (a long thin ellipsoid) that is the segment's end on the side ``u`` leans
+to, which flips from one end to the other as the vehicle passes the perpendicular: at world
+6000194's 1 cm wire h1 jumped 2.5 -> -2.3 at one publication and the vehicle came to 0.40 m
+(0.52 m with plain means). It was reverted; this replaced it.
 """
 
 from __future__ import annotations
@@ -40,6 +72,17 @@ _BITS = 21
 _OFFSET = 1 << (_BITS - 1)
 _MASK = (1 << _BITS) - 1
 _ANGLE_REFRESH = 100
+# The second moments' order in VoxelMap.moments: (row, column) of the 3x3 -> column.
+_MOMENT_INDEX = {(0, 0): 0, (1, 1): 1, (2, 2): 2, (0, 1): 3, (0, 2): 4, (1, 2): 5}
+_FIRST_AND_SECOND = [(0, None), (1, None), (2, None), *_MOMENT_INDEX]
+# The boxes' nearest points within BOX_FULL_M of the vehicle, the means beyond BOX_NONE_M, and
+# between them boxes shrunk linearly to their means: a point handed on never jumps as a
+# voxel crosses a range.
+BOX_FULL_M = 3.0
+BOX_NONE_M = 4.0
+# The spread is measured within this of the sensor: a voxel 3 m away has had the last
+# (4 - 3) / 0.3 ~ 3 scans' spread at 3 m/s, of the eight its moments average.
+SPREAD_RANGE_M = 4.0
 
 
 @dataclass(frozen=True)
@@ -104,6 +147,10 @@ class VoxelMap:
         self.evidence = np.empty(0)
         self.centers = np.empty((0, 3))
         self.surface = np.empty((0, 3))
+        # Running means over the same scans of the raw points' x - c and (x - c)(x - c)^T
+        # (x, y, z, then xx, yy, zz, xy, xz, yz), c the voxel's centre: the surface's spread
+        # within the voxel (docstring, "Edges"), measured within SPREAD_RANGE_M of the sensor.
+        self.spread = np.empty((0, 9))
         self.samples = np.empty(0)
         self.last_hit = np.empty(0, dtype=np.int64)  # the scan count at the last hit
         self.scans = 0
@@ -122,7 +169,9 @@ class VoxelMap:
         sensor-frame points enable free-space clearing; without them only hits are added."""
         c = self.config
         pts = np.asarray(points_world, dtype=np.float64)
-        hits, means = scan_surface_points(pts, c.voxel_m)
+        hits, means, spread = scan_spread(
+            pts, c.voxel_m, *scan_surface_points(pts, c.voxel_m), sensor_origin_ned
+        )
         if ranges_m is not None and points_sensor_image is not None and self.keys.size:
             seen_free = self._seen_free(
                 sensor_origin_ned, R_world_sensor, ranges_m, points_sensor_image
@@ -133,12 +182,13 @@ class VoxelMap:
             seen_free[self._positions_of(hits)] = False
             self.evidence[seen_free] -= c.miss
         self.scans += 1
-        self._add_hits(hits, means)
+        self._add_hits(hits, means, spread)
         np.clip(self.evidence, 0.0, c.max_evidence, out=self.evidence)
         near = np.abs(self.centers - sensor_origin_ned).max(axis=1) <= c.window_m
         alive = ((self.evidence > 0.0) | self._held()) & near
         self.keys, self.evidence = self.keys[alive], self.evidence[alive]
         self.centers, self.surface = self.centers[alive], self.surface[alive]
+        self.spread = self.spread[alive]
         self.samples, self.last_hit = self.samples[alive], self.last_hit[alive]
 
     def _positions_of(self, keys: np.ndarray) -> np.ndarray:
@@ -148,9 +198,9 @@ class VoxelMap:
         pos = pos[inside]
         return pos[self.keys[pos] == keys[inside]]
 
-    def _add_hits(self, hits: np.ndarray, means: np.ndarray) -> None:
-        """Merge the sorted unique ``hits`` (with this scan's surface point in each) into the
-        sorted map (no re-sort of the map)."""
+    def _add_hits(self, hits: np.ndarray, means: np.ndarray, spread: np.ndarray) -> None:
+        """Merge the sorted unique ``hits`` (with this scan's surface point, and its raw
+        points' first and second moments, in each) into the sorted map (no re-sort)."""
         pos = np.searchsorted(self.keys, hits)
         known = np.zeros(hits.size, dtype=bool)
         inside = pos < self.keys.size
@@ -161,6 +211,7 @@ class VoxelMap:
             self.evidence = np.insert(self.evidence, at, 0.0)
             self.centers = np.insert(self.centers, at, voxel_centers(new, self.config.voxel_m), 0)
             self.surface = np.insert(self.surface, at, means[~known], 0)
+            self.spread = np.insert(self.spread, at, spread[~known], 0)
             self.samples = np.insert(self.samples, at, 0.0)
             self.last_hit = np.insert(self.last_hit, at, 0)
         idx = np.searchsorted(self.keys, hits)
@@ -168,6 +219,7 @@ class VoxelMap:
         self.evidence[idx] += self.config.hit
         n = np.minimum(self.samples[idx] + 1.0, self.config.surface_memory)
         self.surface[idx] += (means - self.surface[idx]) / n[:, None]
+        self.spread[idx] += (spread - self.spread[idx]) / n[:, None]
         self.samples[idx] = n
 
     def _seen_free(
@@ -234,13 +286,30 @@ class VoxelMap:
     def occupied_centers(self) -> np.ndarray:
         return self.centers[self.occupied()]
 
-    def occupied_surface(self) -> np.ndarray:
-        """The measured surface point of each occupied voxel (see the module's docstring)."""
-        return self.surface[self.occupied()]
+    def occupied_surface(self, toward_ned: np.ndarray | None = None) -> np.ndarray:
+        """The measured surface point of each occupied voxel: its points' mean, or with
+        ``toward_ned`` (the vehicle) the nearest point of the box
+        their spread describes (docstring, Edges)."""
+        occupied = self.occupied()
+        mu = self.surface[occupied]
+        if toward_ned is None or not mu.shape[0]:
+            return mu
+        # Far away a box moves a voxel's point by a few cm where that changes nothing the
+        # filter does: the mean, at a tenth the cost.
+        here = np.asarray(toward_ned, dtype=float)
+        near = np.flatnonzero(_within(mu, here, BOX_NONE_M))
+        out = mu.copy()
+        index = np.flatnonzero(occupied)[near]
+        r = np.linalg.norm(mu[near] - here, axis=1)
+        share = np.clip((BOX_NONE_M - r) / (BOX_NONE_M - BOX_FULL_M), 0.0, 1.0)
+        out[near] = _box_nearest(
+            self.centers[index], self.spread[index], here, self.config.voxel_m, share
+        )
+        return out
 
     def nearest(self, position_ned: np.ndarray, count: int) -> np.ndarray:
         """The ``count`` occupied voxels' surface points closest to ``position_ned``."""
-        return nearest_points(self.occupied_surface(), position_ned, count)
+        return nearest_points(self.occupied_surface(position_ned), position_ned, count)
 
 
 def scan_surface_points(points: np.ndarray, voxel_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -261,6 +330,78 @@ def scan_surface_points(points: np.ndarray, voxel_m: float) -> tuple[np.ndarray,
         means[:, axis] = np.bincount(inverse, weights=down[:, axis], minlength=keys.size)
     means /= counts[:, None]
     return keys, means
+
+
+def scan_spread(
+    points: np.ndarray,
+    voxel_m: float,
+    keys: np.ndarray,
+    means: np.ndarray,
+    sensor_origin_ned: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scan's voxels with their surface point and spread: ``keys`` and ``means`` (from
+    ``scan_surface_points``) joined by the voxels of the raw points within
+    ``SPREAD_RANGE_M`` of the sensor; sorted keys, means, and for each the first and second
+    moments about its centre (x, y, z, then xx, yy, zz, xy, xz, yz).
+
+    Near the sensor, where the filter asks for a voxel's box, each voxel's mean and
+    spread are its own raw points': one mean per cell of Open3D's own grid keeps none of a
+    surface's spread, and a few points at an edge fall into a cell whose mean lies in the
+    next voxel, so the edge's voxel was not hit at all. Farther (where no box is
+    asked for before a few more scans) Open3D's downsampled means, with no spread."""
+    first = means - voxel_centers(keys, voxel_m)
+    spread = np.hstack((first, first[:, [0, 1, 2, 0, 0, 1]] * first[:, [0, 1, 2, 1, 2, 2]]))
+    points = points[_within(points, sensor_origin_ned, SPREAD_RANGE_M)]
+    if not points.size:
+        return keys, means, spread
+    raw, inverse, counts = np.unique(
+        voxel_keys(points, voxel_m), return_inverse=True, return_counts=True
+    )
+    rel = points - voxel_centers(raw, voxel_m)[inverse]
+    sums = np.empty((raw.size, 9))
+    for k, (i, j) in enumerate(_FIRST_AND_SECOND):
+        w = rel[:, i] if j is None else rel[:, i] * rel[:, j]
+        sums[:, k] = np.bincount(inverse, weights=w, minlength=raw.size)
+    sums /= counts[:, None]
+    pos = np.minimum(np.searchsorted(raw, keys), raw.size - 1)
+    far = raw[pos] != keys  # both sorted: no np.isin's sort
+    joined = np.concatenate((keys[far], raw))
+    order = np.argsort(joined)
+    all_spread = np.vstack((spread[far], sums))[order]
+    all_means = np.vstack((means[far], voxel_centers(raw, voxel_m) + sums[:, :3]))[order]
+    return joined[order], all_means, all_spread
+
+
+def _within(points: np.ndarray, center: np.ndarray, radius_m: float) -> np.ndarray:
+    """Which of ``points`` lie within ``radius_m`` of ``center``."""
+    d = points - center
+    return np.einsum("ij,ij->i", d, d) <= radius_m * radius_m
+
+
+def _box_nearest(
+    centers: np.ndarray,
+    spread: np.ndarray,
+    here: np.ndarray,
+    voxel_m: float,
+    share: np.ndarray,
+) -> np.ndarray:
+    """Each voxel's point nearest ``here`` of the box its raw points' moments describe:
+    ``mu + E clip(E^T (here - mu), -a, a)`` with ``S = E diag(lambda) E^T`` and
+    ``a = share sqrt(3 lambda)`` (module docstring, "Edges"; ``share`` in [0, 1] per voxel, 0
+    the mean), kept inside the voxel. ``spread`` holds the points' first and second moments
+    about the voxel's centre."""
+    first, second = spread[:, :3], spread[:, 3:]
+    S = np.empty((centers.shape[0], 3, 3))
+    for (i, j), k in _MOMENT_INDEX.items():
+        S[:, i, j] = S[:, j, i] = second[:, k] - first[:, i] * first[:, j]
+    lam, E = np.linalg.eigh(S)
+    # Rounding can leave a flat patch's normal variance a hair below zero.
+    half = np.sqrt(3.0 * np.maximum(lam, 0.0)) * share[:, None]
+    local = np.einsum("nji,nj->ni", E, here - (centers + first))
+    np.clip(local, -half, half, out=local)
+    o = centers + first + np.einsum("nij,nj->ni", E, local)
+    h = 0.5 * voxel_m
+    return np.clip(o, centers - h, centers + h)
 
 
 def nearest_points(points: np.ndarray, position_ned: np.ndarray, count: int) -> np.ndarray:

@@ -20,7 +20,7 @@ from companion.core.filter import (
 )
 from companion.core.model import InvalidStateError, VehicleState
 from companion.core.obstacles import ObstacleSet
-from companion.core.params import CBFParams, FilterParams
+from companion.core.params import CBFParams, FilterParams, ParameterError
 
 from .exact_qp import solve_exact
 from .strategies import near_obstacle_offsets, states, u_input
@@ -34,7 +34,8 @@ def rows_of(result, state, fp: FilterParams, kept):
     A, lo, hi = [], [], []
     if COLLISION in kept:
         A.append(result.Lg_h1)
-        lo.append(-result.Lf_h1 - fp.alpha1 * result.h1)
+        slope = fp.alpha1_recovery if result.h1 < 0 and fp.alpha1_recovery else fp.alpha1
+        lo.append(-result.Lf_h1 - slope * result.h1)
         hi.append(np.inf)
     if THRUST_BARRIER in kept:
         A.append([0, 0, 0, 1.0])
@@ -354,3 +355,35 @@ def test_a_tick_s_acceleration_margin_is_the_barrier_with_that_delta_a():
     assert stronger.step(state, u_ref, wall, DT, 2.0).h1 == pytest.approx(
         SafetyFilter(replace(CBF, delta_a=3.0), FilterParams()).step(state, u_ref, wall, DT).h1
     )
+
+
+def test_below_zero_the_collision_row_asks_for_recovery_at_alpha1_recovery():
+    """With h1 < 0 (a surface inside the barrier's range, e.g. a wire seen late) the row is
+    ``Lg h1 u >= -Lf h1 - alpha1_recovery h1``; with h1 >= 0 the paper's ``alpha1 h1``, so
+    nothing changes inside the safe set (core/filter.py, "Recovery")."""
+    late = VehicleState(np.array([0, 0, -1.3]), np.array([2.0, 0, 0]), np.eye(3), HOVER_T)
+    early = VehicleState(np.array([0, 0, -1.3]), np.array([1.0, 0, 0]), np.eye(3), HOVER_T)
+    paper, recovery = FilterParams(), FilterParams(alpha1_recovery=5.0)
+    for state, distance_m in ((late, 1.2), (early, 2.2)):
+        wall = wall_ahead(distance_m)
+        answers = {}
+        for fp in (paper, recovery):
+            result = SafetyFilter(CBF, fp).step(state, np.zeros(4), wall, DT)
+            assert COLLISION in result.active
+            assert result.relaxed == ()
+            h1_rate = result.Lf_h1 + float(result.Lg_h1 @ result.u_safe)
+            answers[fp.alpha1_recovery] = (result.h1, h1_rate, result.u_safe)
+        (h1, rate_paper, u_paper), (_, rate_recovery, u_recovery) = answers.values()
+        assert (h1 < 0.0) == (state is late)
+        if h1 < 0.0:
+            assert rate_paper == pytest.approx(-1.0 * h1, rel=1e-5)
+            assert rate_recovery == pytest.approx(-5.0 * h1, rel=1e-5)
+            assert u_recovery[1] > u_paper[1] > 0.0  # pitches back harder
+        else:
+            np.testing.assert_array_equal(u_recovery, u_paper)
+
+
+@pytest.mark.parametrize("bad", [0.5, math.nan, math.inf])
+def test_a_recovery_slope_below_alpha1_or_not_finite_is_refused(bad):
+    with pytest.raises(ParameterError, match="alpha1_recovery"):
+        FilterParams(alpha1=1.0, alpha1_recovery=bad)

@@ -78,7 +78,7 @@ def test_what_is_outside_the_field_of_view_is_kept():
 def test_nearest_returns_the_closest_occupied_voxels():
     vmap = VoxelMap()
     scan_into(vmap, Scene([WALL, PILLAR]))
-    occ = vmap.occupied_surface()
+    occ = vmap.occupied_surface(POSE[0])
     near = vmap.nearest(POSE[0], 50)
     assert near.shape == (50, 3)
     d_near = np.linalg.norm(near - POSE[0], axis=1).max()
@@ -130,11 +130,62 @@ def test_the_surface_kept_is_the_measured_one_whatever_the_grid_alignment(offset
     vmap = VoxelMap()
     for _ in range(3):
         scan_into(vmap, Scene([wall]))
-    surface = vmap.occupied_surface()
-    nearest = np.linalg.norm(surface - POSE[0], axis=1).min()
-    assert nearest == pytest.approx(face_m, abs=0.02)
-    on_face = surface[np.abs(surface[:, 1]) < 2.0]
-    assert np.abs(on_face[:, 0] - face_m).max() <= 0.02  # every point on the face, not behind
+    for surface in (vmap.occupied_surface(), vmap.occupied_surface(POSE[0])):  # mean, box
+        nearest = np.linalg.norm(surface - POSE[0], axis=1).min()
+        assert nearest == pytest.approx(face_m, abs=0.02)
+        on_face = surface[np.abs(surface[:, 1]) < 2.0]
+        assert np.abs(on_face[:, 0] - face_m).max() <= 0.02  # on the face, not behind it
+
+
+# World 6000160's slab (a canopy 4.6-5.0 m up), and the vehicle's last 0.4 s beside its
+# lower edge as the campaign flew it (climbing at 0.45-0.64 m/s): there it came to 0.43 m.
+SLAB_6000160 = {"type": "box", "center": [0.310, 10.277, -4.793], "size": [2.192, 2.192, 0.4],
+                "yaw_deg": 98.72}  # fmt: skip
+
+
+@pytest.mark.parametrize("offset_cm", range(0, 20, 2))
+def test_beside_an_edge_the_point_handed_on_is_the_edge_not_the_faces_mean(offset_cm) -> None:
+    """Level with a slab's lower edge the nearest surface is the edge, while the mean of the
+    side face's points in its voxel lies up to half a voxel above it: the map's nearest mean
+    is 0.8-8.4 cm farther than the truth over these grid offsets, the nearest point of each
+    voxel's box (module docstring, "Edges") -0.4 to +1.4 cm. Held to 2 cm either way."""
+    shift = offset_cm / 100.0 * np.array([1.0, 0.7, 0.3])
+    slab = dict(SLAB_6000160, center=list(np.add(SLAB_6000160["center"], shift)))
+    scene, end = Scene([slab]), np.array([-1.219, 11.515, -4.519]) + shift
+    vmap = VoxelMap()
+    for back in range(5, -1, -1):
+        scan_into(vmap, scene, end - back * np.array([0.0, 0.013, -0.045]), np.eye(3))
+    true = float(scene.distance(end[None])[0])
+    box = np.linalg.norm(vmap.occupied_surface(end) - end, axis=1).min()
+    assert abs(box - true) <= 0.02, (box, true)
+    mean = np.linalg.norm(vmap.occupied_surface() - end, axis=1).min()
+    assert mean >= box  # the mean is never the nearer of the two here
+
+
+def test_a_wire_s_points_slide_with_the_vehicle_and_never_jump():
+    """A 1 cm wire 0.2 m below and 1.4 m ahead, passed along: each voxel's point handed on is
+    the nearest of its box, so it moves no more than the vehicle does (the projection onto a
+    convex set is 1-Lipschitz) and the nearest is the wire's true distance (at most 4 cm
+    nearer: the 1 cm range noise's spread along the beams). The ellipsoid's
+    support point, tried first, jumped from one end of a voxel's segment to the other as the
+    vehicle crossed its perpendicular (docstring, "Why a nearest point")."""
+    wire = {"type": "capsule", "center": [1.43, 0.0, -1.1], "radius": 0.005, "length": 12.0,
+            "axis": [0.0, 1.0, 0.0]}  # fmt: skip
+    scene = Scene([wire])
+    model = LidarModel(columns=1024, range_noise_m=0.01)
+    vmap = VoxelMap()
+    for y in np.linspace(-0.5, 0.5, 11):
+        scan_into(vmap, scene, np.array([0.0, y, -1.3]), np.eye(3), model)
+    before = None
+    for y in np.arange(-0.25, 0.25, 0.01):
+        here = np.array([0.0, y, -1.3])
+        points = vmap.occupied_surface(here)
+        nearest = np.linalg.norm(points - here, axis=1).min()
+        true = float(scene.distance(here[None])[0])
+        assert -0.04 <= nearest - true <= 0.02, (y, nearest, true)
+        if before is not None:
+            assert np.linalg.norm(points - before, axis=1).max() <= 0.0101, y
+        before = points
 
 
 WIRE_3000171 = {  # the campaign's world 3000171: a 1 cm wire 1.02 m above the ground
@@ -162,7 +213,7 @@ def test_a_wire_flown_at_stays_mapped_scan_after_scan(height_above_m):
         position = start + i * np.array([0.105, 0.016, 0.0])
         scan_into(vmap, scene, position, R, model)
         true = float(wire.distance(position)[0])
-        occupied = vmap.occupied_surface()
+        occupied = vmap.occupied_surface(position)  # as the filter is handed it
         on_wire = occupied[wire.distance(occupied) < 0.1]
         mapped = np.linalg.norm(on_wire - position, axis=1).min() if on_wire.size else np.inf
         if true < 1.5 and mapped > true + 0.05:
