@@ -9,6 +9,7 @@ like.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
@@ -143,31 +144,38 @@ def run_campaign(
                 group = scenario.name if randomise_draws else scenario.name.rsplit("-", 1)[0]
                 flown = drawn if filt or not fast else twin_of(drawn)
                 tasks.append((group, filt, flown, out / name, len(draws) - 1))
-    results = []
-    for task in list(tasks):
-        done = journal.result_for(task[3].name, task[2])
-        if done is not None:
-            results.append({**done, "scenario": task[0], "filter": task[1], "draw": task[4]})
-            tasks.remove(task)
+    results, to_fly = [], []
+    for group, filt, flown, path, draw in tasks:
+        digest = journal.digest(flown)
+        done = journal.result_for(path.name, digest)
+        if done is None:
+            to_fly.append((group, filt, flown, path, draw, digest))
+        else:
+            results.append({**done, "scenario": group, "filter": filt, "draw": draw})
     resumed = len(results)
     started = time.monotonic()
     # Fast runs are CPU-bound: processes on a Dask cluster, local or not. A full run is a set
-    # of processes of its own; a thread only supervises it.
-    pool = dask_executor(jobs, scheduler) if fast else ThreadPoolExecutor(max_workers=jobs)
-    with pool, tqdm(total=len(tasks), desc="campaign", unit="run") as bar:
+    # of processes of its own; a thread only supervises it. Nothing left: no cluster at all.
+    if not to_fly:
+        pool = contextlib.nullcontext()
+    elif fast:
+        pool = dask_executor(jobs, scheduler)
+    else:
+        pool = ThreadPoolExecutor(max_workers=jobs)
+    with pool, tqdm(total=len(to_fly), desc="campaign", unit="run") as bar:
         futures = {}
-        for name, filt, drawn, path, draw in tasks:
+        for name, filt, drawn, path, draw, digest in to_fly:
             if fast:
                 future = pool.submit(_fast_run, drawn, path, filt)
             else:
                 future = pool.submit(run_scenario, drawn, path, filt, None, False)
-            futures[future] = (name, filt, path, draw, drawn)
+            futures[future] = (name, filt, path, draw, digest)
         for future in as_completed(futures):
-            name, filt, path, draw, drawn = futures[future]
+            name, filt, path, draw, digest = futures[future]
             head = {"scenario": name, "filter": filt, "run": str(path), "draw": draw}
             try:
                 results.append({**future.result(), **head})
-                journal.record(path.name, drawn, results[-1])
+                journal.record(path.name, digest, results[-1])
             except Exception as exc:  # a run that could not fly is reported, not hidden
                 results.append({**head, "error": f"{type(exc).__name__}: {exc}"})
             bar.update(1)
@@ -236,12 +244,13 @@ class CampaignJournal:
         text = json.dumps(flown.model_dump(mode="json"), sort_keys=True) + code_digest()
         return hashlib.sha256(text.encode()).hexdigest()
 
-    def result_for(self, run_name: str, flown: Scenario) -> dict | None:
-        result = self.done.get((run_name, self.digest(flown)))
+    def result_for(self, run_name: str, digest: str) -> dict | None:
+        """The result recorded for ``run_name`` flown as ``digest`` (``digest(scenario)``)."""
+        result = self.done.get((run_name, digest))
         return None if result is None else {**result, "resumed": True}
 
-    def record(self, run_name: str, flown: Scenario, result: dict) -> None:
-        entry = {"run_name": run_name, "digest": self.digest(flown), "result": result}
+    def record(self, run_name: str, digest: str, result: dict) -> None:
+        entry = {"run_name": run_name, "digest": digest, "result": result}
         with self.path.open("a") as f:
             f.write(json.dumps(entry) + "\n")
 

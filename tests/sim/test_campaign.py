@@ -166,6 +166,18 @@ def test_a_stopped_campaign_resumes_without_flying_its_finished_runs_again(
     assert again["throughput"]["runs"] == 1
     assert [r["draw"] for r in again["runs"]] == [0, 1, 2]
     assert again["draws"] == first["draws"]
+
+    # Nothing left to fly: no pool, no cluster is started for it.
+    def no_pool(*args, **kwargs):
+        raise AssertionError("a pool was started with nothing to fly")
+
+    monkeypatch.setattr(campaign, "ThreadPoolExecutor", no_pool)
+    monkeypatch.setattr(campaign, "dask_executor", no_pool)
+    done = campaign.run_campaign([base], 3, out, seed=7, unfiltered=False, resume=True)
+    assert done["throughput"]["resumed_runs"] == 3
+    assert done["throughput"]["runs"] == 0
+    monkeypatch.undo()
+    monkeypatch.setattr(campaign, "run_scenario", fake_run)
     # Another seed draws other scenarios: nothing is taken back for them.
     flown.clear()
     campaign.run_campaign([base], 3, out, seed=8, unfiltered=False, resume=True)
@@ -177,11 +189,11 @@ def test_a_run_is_taken_back_only_for_the_code_that_flew_it(tmp_path, monkeypatc
 
     journal = campaign.CampaignJournal(tmp_path / "runs.jsonl", resume=True)
     base = load_scenario("hallway")
-    journal.record("hallway-000-filter", base, {"min_distance_m": 1.0})
+    journal.record("hallway-000-filter", journal.digest(base), {"min_distance_m": 1.0})
     again = campaign.CampaignJournal(tmp_path / "runs.jsonl", resume=True)
-    assert again.result_for("hallway-000-filter", base) is not None
+    assert again.result_for("hallway-000-filter", again.digest(base)) is not None
     monkeypatch.setattr(campaign, "code_digest", lambda: "another version")
-    assert again.result_for("hallway-000-filter", base) is None
+    assert again.result_for("hallway-000-filter", again.digest(base)) is None
 
 
 def test_the_local_cluster_takes_none_of_dasks_default_ports() -> None:
