@@ -231,12 +231,18 @@ class CampaignJournal:
                 f"{path} holds a campaign's runs: --resume to go on with it, or another --out"
             )
         if resume and path.exists():
-            for line in path.read_text().splitlines():
+            text = path.read_text()
+            for line in text.splitlines():
                 try:
                     entry = json.loads(line)
                     self.done[(entry["run_name"], entry["digest"])] = entry["result"]
                 except (ValueError, KeyError, TypeError):
                     continue
+            if text and not text.endswith("\n"):
+                # A line cut short by a kill: end it, or the next record would be glued to
+                # it and lost to the resume after this one.
+                with path.open("a") as f:
+                    f.write("\n")
         path.parent.mkdir(parents=True, exist_ok=True)
 
     @staticmethod
