@@ -43,6 +43,7 @@ def test_default_file_agrees_with_code_defaults():
         ({"cbf": {"gamma": -1.0}}, "cbf.gamma", "-1.0"),
         ({"cbf": {"eps_m": -0.5}}, "cbf.eps_m", "-0.5"),
         ({"cbf": {"alpha1": 0.0}}, "cbf.alpha1", "0.0"),
+        ({"cbf": {"alpha1_recovery": 0.5}}, "cbf.alpha1_recovery", "0.5"),
         ({"vehicle": {"mass_kg": -2.58}}, "vehicle.mass_kg", "-2.58"),
         ({"thrust_barrier": {"eps_T_n": -1.0}}, "thrust_barrier.eps_T_n", "-1.0"),
         ({"thrust_barrier": {"alpha2": 0.0}}, "thrust_barrier.alpha2", "0.0"),
