@@ -57,6 +57,9 @@ class CBFSection(_Section):
     # Beyond the paper (core/filter.py, "Recovery"): the class-K slope of (16) while h1 < 0,
     # after the map has changed under the vehicle (a wire seen late). null: alpha1, the paper.
     alpha1_recovery: Num | None = 5.0
+    # ... on h1's excess below this (<= 0): riding the boundary, h1 dips 0.1-0.6 below zero
+    # from the tick's discretisation alone, and the steeper slope there slowed the tunnel.
+    recovery_below_h1: Num = -0.5
     gamma: Num = 40.0
     # The paper's 20 crept down corridors; with a row per sector 50 still held the vehicle at
     # the tunnel's mouth (README, "Sectors").
@@ -328,6 +331,7 @@ def core_params(settings: Settings) -> CoreParams:
         {
             "alpha1": "cbf.alpha1",
             "alpha1_recovery": "cbf.alpha1_recovery",
+            "recovery_below_h1": "cbf.recovery_below_h1",
             "alpha2": "thrust_barrier.alpha2",
             "eps_T_n": "thrust_barrier.eps_T_n",
             "weights": "filter.weights",
@@ -341,6 +345,7 @@ def core_params(settings: Settings) -> CoreParams:
         {
             "alpha1": s.cbf.alpha1,
             "alpha1_recovery": s.cbf.alpha1_recovery,
+            "recovery_below_h1": s.cbf.recovery_below_h1,
             "alpha2": s.thrust_barrier.alpha2,
             "eps_T_n": s.thrust_barrier.eps_T_n,
             "weights": tuple(s.filter.weights),

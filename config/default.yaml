@@ -14,6 +14,7 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   alpha1: 1.0            # class-K gain of condition (16)
   alpha1_recovery: 5.0   # its slope while h1 < 0, after the map changed under the vehicle
                          # (README, "Recovery"); null: alpha1, the paper's
+  recovery_below_h1: -0.5  # ... on the part of h1 below this (<= 0)
   gamma: 40.0            # tanh saturation of (15)
   kappa: 100.0           # softmin sharpness of (15); the paper's 20 creeps in corridors
                          # (README, "One kappa" and "Sectors")

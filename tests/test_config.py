@@ -28,7 +28,11 @@ def test_default_file_agrees_with_code_defaults():
     assert params.cbf == replace(CBFParams(), p1=-1.5, kappa=100.0, sectors=6)
     # The app smooths the QP's answer by default; the library's default is the paper's (23).
     assert params.filter == replace(
-        FilterParams(), smoothing=4.0, max_rate_rad_s=8.0, alpha1_recovery=5.0
+        FilterParams(),
+        smoothing=4.0,
+        max_rate_rad_s=8.0,
+        alpha1_recovery=5.0,
+        recovery_below_h1=-0.5,
     )
     assert params.controller == ControllerGains()
     assert parse_settings({}).settings == params.settings
@@ -44,6 +48,7 @@ def test_default_file_agrees_with_code_defaults():
         ({"cbf": {"eps_m": -0.5}}, "cbf.eps_m", "-0.5"),
         ({"cbf": {"alpha1": 0.0}}, "cbf.alpha1", "0.0"),
         ({"cbf": {"alpha1_recovery": 0.5}}, "cbf.alpha1_recovery", "0.5"),
+        ({"cbf": {"recovery_below_h1": 0.2}}, "cbf.recovery_below_h1", "0.2"),
         ({"vehicle": {"mass_kg": -2.58}}, "vehicle.mass_kg", "-2.58"),
         ({"thrust_barrier": {"eps_T_n": -1.0}}, "thrust_barrier.eps_T_n", "-1.0"),
         ({"thrust_barrier": {"alpha2": 0.0}}, "thrust_barrier.alpha2", "0.0"),

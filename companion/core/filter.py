@@ -273,7 +273,7 @@ class SafetyFilter:
             A_rows[row] = [entry if abs(entry) >= noise else 0.0 for entry in lg]
             if value.n_obstacles == 0:
                 continue
-            b1 = -value.Lf_h - self._alpha1_of(value.h) * value.h
+            b1 = -value.Lf_h - self._class_k(value.h)
             if not (math.isfinite(b1) and math.isfinite(float(value.Lg_h @ value.Lg_h))):
                 raise InvalidStateError(
                     f"collision barrier is not finite at this state (h1={value.h}, "
@@ -423,12 +423,14 @@ class SafetyFilter:
                     yield (*others, *authority), tuple(order[:-1])
             yield (relaxed + authority if COLLISION in relaxed else relaxed), ()
 
-    def _alpha1_of(self, h1: float) -> float:
-        """The slope of (16)'s class-K function at ``h1`` (module docstring, "Recovery")."""
+    def _class_k(self, h1: float) -> float:
+        """(16)'s class-K function of ``h1`` (module docstring, "Recovery"): ``alpha1 h1``,
+        and below ``recovery_below_h1`` the steeper ``alpha1_recovery`` on the excess."""
         fp = self.params
-        if h1 < 0.0 and fp.alpha1_recovery is not None:
-            return fp.alpha1_recovery
-        return fp.alpha1
+        value = fp.alpha1 * h1
+        if fp.alpha1_recovery is not None and h1 < fp.recovery_below_h1:
+            value += (fp.alpha1_recovery - fp.alpha1) * (h1 - fp.recovery_below_h1)
+        return value
 
     def _collision_is_singular(self, u_ref: np.ndarray, lower: Bounds) -> bool:
         """True on (or numerically at) the singular set of Prop. 1 in some row: Lg h1 ~ 0

@@ -96,7 +96,8 @@ class FilterParams:
 
     alpha1 > 0: class-K gain of the collision condition (16).
     alpha1_recovery >= alpha1, or None (= alpha1, the paper's linear class-K function): the
-        gain of (16) while h1 < 0 (beyond the paper, ``core/filter.py``, "Recovery").
+        class-K function's slope of (16) below ``recovery_below_h1`` <= 0 (beyond the paper,
+        ``core/filter.py``, "Recovery").
     alpha2 > 0, eps_T_n >= 0: thrust barrier h2 = T - eps_T of (18)-(19).
     weights: diagonal of P in (23) for u = [Omega_x, Omega_y, Omega_z, tau]; a weight of 1 on a
         body rate of 1 rad/s costs as much as sqrt(1/w_tau) N/s of thrust rate.
@@ -112,6 +113,7 @@ class FilterParams:
 
     alpha1: float = 1.0
     alpha1_recovery: float | None = None
+    recovery_below_h1: float = 0.0
     alpha2: float = 5.0
     eps_T_n: float = 7.5
     weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 0.0025)
@@ -130,6 +132,9 @@ class FilterParams:
                 raise ParameterError(
                     "alpha1_recovery", self.alpha1_recovery, "must be >= alpha1 (or null)"
                 )
+        _finite("recovery_below_h1", self.recovery_below_h1)
+        if self.recovery_below_h1 > 0.0:
+            raise ParameterError("recovery_below_h1", self.recovery_below_h1, "must be <= 0")
         _positive("alpha2", self.alpha2)
         _finite("eps_T_n", self.eps_T_n)
         if self.eps_T_n < 0.0:

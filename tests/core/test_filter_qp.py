@@ -29,13 +29,19 @@ CBF = CBFParams()
 DT = 0.01
 
 
+def class_k(fp: FilterParams, h1: float) -> float:
+    """(16)'s class-K function as README "Recovery" writes it."""
+    if fp.alpha1_recovery is None or h1 >= fp.recovery_below_h1:
+        return fp.alpha1 * h1
+    return fp.alpha1 * h1 + (fp.alpha1_recovery - fp.alpha1) * (h1 - fp.recovery_below_h1)
+
+
 def rows_of(result, state, fp: FilterParams, kept):
     """The QP rows (A, lo, hi) the filter had in force, rebuilt from its diagnostics."""
     A, lo, hi = [], [], []
     if COLLISION in kept:
         A.append(result.Lg_h1)
-        slope = fp.alpha1_recovery if result.h1 < 0 and fp.alpha1_recovery else fp.alpha1
-        lo.append(-result.Lf_h1 - slope * result.h1)
+        lo.append(-result.Lf_h1 - class_k(fp, result.h1))
         hi.append(np.inf)
     if THRUST_BARRIER in kept:
         A.append([0, 0, 0, 1.0])
@@ -387,3 +393,32 @@ def test_below_zero_the_collision_row_asks_for_recovery_at_alpha1_recovery():
 def test_a_recovery_slope_below_alpha1_or_not_finite_is_refused(bad):
     with pytest.raises(ParameterError, match="alpha1_recovery"):
         FilterParams(alpha1=1.0, alpha1_recovery=bad)
+
+
+@pytest.mark.parametrize(
+    ("distance_m", "speed_m_s", "regime"),
+    [(2.2, 1.0, "safe"), (2.13, 1.0, "band"), (2.0, 1.0, "below"), (2.0, 1.5, "below")],
+)
+def test_the_recovery_slope_acts_only_on_h1_below_recovery_below_h1(distance_m, speed_m_s, regime):
+    """With ``recovery_below_h1`` b < 0 the class-K function is ``alpha1 h1`` down to b and
+    ``alpha1 h1 + (alpha1_recovery - alpha1)(h1 - b)`` below it: continuous, increasing, and
+    the paper's while the filter rides the boundary a little below zero."""
+    state = VehicleState(np.array([0, 0, -1.3]), np.array([speed_m_s, 0, 0]), np.eye(3), HOVER_T)
+    wall = wall_ahead(distance_m)
+    banded = FilterParams(alpha1_recovery=5.0, recovery_below_h1=-0.5)
+    result = SafetyFilter(CBF, banded).step(state, np.zeros(4), wall, DT)
+    paper = SafetyFilter(CBF, FilterParams()).step(state, np.zeros(4), wall, DT)
+    assert result.h1 == pytest.approx(paper.h1)
+    assert regime == ("safe" if result.h1 >= 0 else "band" if result.h1 >= -0.5 else "below")
+    assert COLLISION in result.active
+    h1_rate = result.Lf_h1 + float(result.Lg_h1 @ result.u_safe)
+    if regime == "below":
+        assert h1_rate == pytest.approx(-result.h1 - 4.0 * (result.h1 + 0.5), rel=1e-5)
+    else:
+        np.testing.assert_array_equal(result.u_safe, paper.u_safe)
+        assert h1_rate == pytest.approx(-result.h1, rel=1e-5, abs=1e-9)
+
+
+def test_the_recovery_threshold_must_not_be_above_zero():
+    with pytest.raises(ParameterError, match="recovery_below_h1"):
+        FilterParams(alpha1_recovery=5.0, recovery_below_h1=0.1)
