@@ -204,3 +204,29 @@ def test_an_unknown_vehicle_keeps_eps_from_the_hand_over_on(tmp_path, mass_facto
     control = read_log(s["flight_log"])["/control"]
     first = next(m for m in control if m["state"] == "flying")
     assert first["hover_throttle"] == pytest.approx(true_hover, abs=0.03)
+
+
+def test_a_wall_off_the_grid_is_kept_at_eps_whatever_its_offset(tmp_path) -> None:
+    """Issue 12, item 2: a wall's face 0.00-0.20 m off the 0.2 m voxel grid in 0.01 m steps,
+    flown at at 3 m/s and held against: the true minimum distance is >= eps - 0.02 m in every
+    one, and it does not depend on the offset (kept from voxel centres, the same corridor came
+    to 0.31-0.42 m off the grid and 0.55 m on it). Measured: 0.720-0.736 m over the 21. 32x512
+    LiDAR: the same map and filter at a third of the cost; the distance kept was the same at
+    64x1024 where compared (0.721 m at 0.07 m)."""
+    base = _wall(duration_s=6.0)
+    kept = {}
+    for offset_cm in range(0, 21):
+        face_m = 4.0 + offset_cm / 100.0
+        wall = {"type": "box", "center": [face_m + 0.2, 0.0, -1.5], "size": [0.4, 6.0, 3.0]}
+        scenario = base.with_changes(
+            scene=[WALL_AHEAD[0], wall],
+            lidar=base.lidar.model_copy(update={"beams": 32, "columns": 512}),
+            operator=base.operator.model_copy(update={"velocity_ned_m_s": (3.0, 0.0, 0.0)}),
+            app={"operator": {"max_speed_m_s": 3.0, "max_descent_m_s": 1.5}},
+        )
+        s = run_fast(scenario, tmp_path / f"{offset_cm:02d}")
+        assert s["verdict"] == "pass", (offset_cm, s["verdict"], s["void_reasons"])
+        assert s["final_position_ned_m"][0] > face_m - 1.5, offset_cm  # it went to the wall
+        kept[offset_cm] = s["min_distance_m"]
+    assert min(kept.values()) >= EPS_M - 0.02, kept
+    assert max(kept.values()) - min(kept.values()) <= 0.05, kept
