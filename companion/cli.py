@@ -99,6 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim_bench.add_argument("--lidars", nargs="+", default=None, help="BEAMSxCOLUMNS each")
     sim_bench.add_argument("--duration-s", type=float, default=20.0)
     sim_bench.add_argument("--json", type=Path, default=Path("bench-results/sim.json"))
+    sim_bench.add_argument(
+        "--target-speedup", type=float, default=20.0, help="real time per core to budget for"
+    )
     perception = bench_targets.add_parser("perception", help="the scan pipeline per scan")
     perception.add_argument("--scans", type=int, default=60)
     perception.add_argument(
@@ -315,7 +318,7 @@ def main(argv: list[str] | None = None) -> int:
 
         sim_bench.main(
             args.scenarios, args.lidars or list(sim_bench.DEFAULT_LIDARS), args.duration_s,
-            args.json,
+            args.json, target_speedup=args.target_speedup,
         )  # fmt: skip
         return 0
     if args.command == "bench" and args.target == "perception":

@@ -16,6 +16,9 @@ from __future__ import annotations
 import asyncio
 import math
 import tempfile
+import time
+from collections import defaultdict
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +43,22 @@ from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot
 
 PHYSICS_RATE_HZ = 500.0
 SETPOINT_LOSS_S = 1.0  # COM_OF_LOSS_T
+
+
+class StageCpu:
+    """CPU seconds (this process's, not the wall clock's: a shared machine's other load
+    does not count) spent in each stage of a fast run, for ``companion bench sim``."""
+
+    def __init__(self) -> None:
+        self.seconds: defaultdict[str, float] = defaultdict(float)
+
+    @contextmanager
+    def stage(self, name: str):
+        t0 = time.process_time()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.process_time() - t0
 
 
 class SimLink:
@@ -227,6 +246,8 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
     collided_at = None
     start = None
     step = 0
+    cpu = StageCpu()
+    cpu_start = time.process_time()
     try:
         while True:
             clock[0] = step * physics_dt
@@ -235,15 +256,20 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
                 link.publish_odometry()
                 odo = link.odometry
                 worker.add_pose(odo.time_usec * 1e-6, odo.position_ned, odo.R_body_to_ned)
-                app.tick(clock[0])
+                with cpu.stage("app ticks"):
+                    app.tick(clock[0])
                 await asyncio.sleep(0)  # let an engage request (inline) complete
                 await asyncio.sleep(0)
             p = link.physics.position_ned
             if step % scan_every == 0 and link.odometry is not None:
                 R = quat_to_rot(link.physics.q)
-                points = lidar.scan(p.copy(), R)
+                with cpu.stage("simulated lidar"):
+                    points = lidar.scan(p.copy(), R)
                 stamp = link.odometry.time_usec * 1e-6  # the autopilot's clock, as on the wire
-                worker.process(encode_pointcloud2(points, stamp, "os_sensor", lidar.model.beams))
+                with cpu.stage("cloud encoding"):
+                    payload = encode_pointcloud2(points, stamp, "os_sensor", lidar.model.beams)
+                with cpu.stage("perception"):
+                    worker.process(payload)
             if start is None:
                 handed_over = app.state == State.FLYING and not app.reference.climbing
                 if handed_over and worker.stats.clouds > 3:
@@ -277,6 +303,9 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
     )
     summary["mode"] = "fast"
     summary["simulated_s"] = clock[0]
+    # The rest: the 500 Hz physics, the operator, the truth's distance queries, the loop.
+    rest = time.process_time() - cpu_start - sum(cpu.seconds.values())
+    summary["cpu_s_by_stage"] = {**cpu.seconds, "physics and the rest": rest}
     if tmp is not None:
         tmp.cleanup()
         summary["flight_log"] = None

@@ -100,6 +100,11 @@ def test_a_coarser_lidar_changes_the_cloud_the_app_maps(tmp_path) -> None:
     }
     assert runs["16x256"]["lidar"] == "16x256"
     assert sizes["16x256"] < sizes["64x1024"]  # the decimated scan: fewer 0.4 m cells seen
+    # The CPU time by stage: 16x fewer rays cast (a ratio of CPU times, which a busy machine
+    # does not skew the way it skews the wall clock).
+    cpu = {label: s["cpu_s_by_stage"] for label, s in runs.items()}
+    assert cpu["64x1024"]["simulated lidar"] > 4 * cpu["16x256"]["simulated lidar"]
+    assert all(v >= 0.0 for c in cpu.values() for v in c.values())
 
 
 def test_the_forest_dive_keeps_eps_through_px4s_actuation_lag_only_when_predicted(tmp_path):
