@@ -11,7 +11,8 @@ def test_the_bench_splits_a_run_by_stage_against_the_budget(tmp_path, capsys) ->
     out = tmp_path / "sim.json"
     result = sim_bench.main(["hallway"], ["16x256"], 2.0, out, target_speedup=20.0)
     printed = capsys.readouterr().out
-    assert "50 ms" in printed and "sim floor" in printed  # 20x real time: 50 ms per sim s
+    assert "50 ms" in printed  # 20x real time: 50 ms per simulated second
+    assert "sim floor" in printed
     (row,) = json.loads(out.read_text())["rows"]
     assert row == result["rows"][0]
     stages = row["cpu_ms_per_simulated_s"]
