@@ -31,6 +31,7 @@ from ..edges.flight_log import FlightLog
 from ..edges.operator import OperatorChannel
 from ..edges.px4 import Px4Link
 from ..edges.service import ServiceNotifier
+from ..mapping.transform import stamp_order
 from . import state_machine as sm
 from .drills import run_tick_drills
 from .engage import EngageSettings
@@ -149,7 +150,7 @@ class CompanionApp:
         self._stop_watchdog = False
         self.perception = None
         self.perception_stale = False
-        self._last_pose_stamp = -1.0
+        self._last_pose_stamp: float | None = None
         self._offboard_seen_off = False
 
     # -- status -----------------------------------------------------------------------------
@@ -671,7 +672,8 @@ class CompanionApp:
         # After the setpoint is out: handing the pose over wakes a queue-feeder thread.
         if self.perception is not None and tracked.new_sample:
             stamp = odo.time_usec * 1e-6
-            if stamp > self._last_pose_stamp:
+            # The history's own rule: a clock that jumped back starts it again.
+            if stamp_order(self._last_pose_stamp, stamp) != "stale":
                 self._last_pose_stamp = stamp
                 self.perception.add_pose(stamp, odo.position_ned, odo.R_body_to_ned)
 

@@ -127,7 +127,12 @@ class PerceptionWorker:
 
     def add_pose(self, stamp_s: float, position_ned: np.ndarray, R: np.ndarray) -> None:
         with self.poses_lock:
-            self.poses.add(stamp_s, position_ned, R)
+            order = self.poses.add(stamp_s, position_ned, R)
+        if order == "reset":
+            log.warning(
+                "event=pose_history_reset stamp_s=%.3f reason='odometry clock jumped back'",
+                stamp_s,
+            )
 
     def _reject(self, reason: str) -> None:
         self.stats.rejected += 1

@@ -3,6 +3,12 @@
 A scan is stamped when it was taken, and arrives tens of milliseconds later; at 3 m/s the pose
 at arrival is 10 cm off. The odometry history interpolates the pose at the stamp (linear in
 position, slerp in attitude); stamps outside the history are refused, not extrapolated.
+
+The history's stamps only move forward, but the clock behind them can jump back: an autopilot
+reboot, a time resync, or one sample stamped far ahead (a glitch) after which every honest
+stamp is "older". Dropping those forever froze perception for the rest of a flight
+(issue 13, item 2). ``stamp_order`` is the one rule: a stamp more than ``CLOCK_RESET_S``
+behind the newest means the clock was reset, and the history starts again from it.
 """
 
 from __future__ import annotations
@@ -64,6 +70,21 @@ def slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
 
 
 STAMP_TOLERANCE_S = 1e-6
+# Farther back than this, a stamp is not a late sample but a clock that was reset (or a
+# newest stamp that was a glitch ahead): odometry arrives at 30-250 Hz, never a second late.
+CLOCK_RESET_S = 1.0
+
+
+def stamp_order(newest_s: float | None, stamp_s: float) -> str:
+    """What a pose stamped ``stamp_s`` is to a history whose newest stamp is ``newest_s``:
+    ``"next"`` (newer: keep it), ``"stale"`` (not finite, a duplicate, or a little older:
+    drop it) or ``"reset"`` (more than ``CLOCK_RESET_S`` older: the clock jumped back, so
+    start again from this one)."""
+    if not math.isfinite(stamp_s):
+        return "stale"
+    if newest_s is None or stamp_s > newest_s:
+        return "next"
+    return "reset" if newest_s - stamp_s > CLOCK_RESET_S else "stale"
 
 
 class PoseHistory:
@@ -75,9 +96,15 @@ class PoseHistory:
         self._x: deque[np.ndarray] = deque()
         self._q: deque[np.ndarray] = deque()
 
-    def add(self, stamp_s: float, position_ned: np.ndarray, R_body_to_ned: np.ndarray) -> None:
-        if self._t and stamp_s <= self._t[-1]:
-            return  # out of order or duplicate: the history stays monotonic
+    def add(self, stamp_s: float, position_ned: np.ndarray, R_body_to_ned: np.ndarray) -> str:
+        """Keep the pose (or not): ``stamp_order``'s verdict on its stamp."""
+        order = stamp_order(self._t[-1] if self._t else None, stamp_s)
+        if order == "stale":
+            return order  # out of order or duplicate: the history stays monotonic
+        if order == "reset":
+            self._t.clear()
+            self._x.clear()
+            self._q.clear()
         self._t.append(stamp_s)
         self._x.append(np.asarray(position_ned, dtype=float).copy())
         self._q.append(quat_from_rot(np.asarray(R_body_to_ned, dtype=float)))
@@ -85,6 +112,7 @@ class PoseHistory:
             self._t.popleft()
             self._x.popleft()
             self._q.popleft()
+        return order
 
     def at(self, stamp_s: float) -> tuple[np.ndarray, np.ndarray] | None:
         """(position, R) at ``stamp_s``, or None outside the history."""

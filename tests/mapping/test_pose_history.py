@@ -15,3 +15,16 @@ def test_a_stamp_a_nanosecond_past_the_newest_pose_is_that_pose() -> None:
     assert h.at(1.05)[0] == pytest.approx([0.5, 0.0, 0.0])
     assert h.at(1.2) is None  # truly newer than anything known: no pose
     assert h.at(0.9) is None
+
+
+def test_a_clock_that_jumps_back_starts_the_history_again() -> None:
+    h = PoseHistory()
+    assert h.add(10.0, np.zeros(3), np.eye(3)) == "next"
+    assert h.add(10.0, np.ones(3), np.eye(3)) == "stale"  # a duplicate
+    assert h.add(9.5, np.ones(3), np.eye(3)) == "stale"  # a little late: dropped
+    assert h.add(float("nan"), np.ones(3), np.eye(3)) == "stale"
+    assert h.add(3610.0, np.ones(3), np.eye(3)) == "next"  # one glitch an hour ahead
+    assert h.add(10.1, np.array([2.0, 0.0, 0.0]), np.eye(3)) == "reset"
+    assert h.add(10.2, np.array([3.0, 0.0, 0.0]), np.eye(3)) == "next"
+    assert h.at(10.15)[0] == pytest.approx([2.5, 0.0, 0.0])
+    assert h.at(3610.0) is None  # the glitch is gone with the old history
