@@ -155,6 +155,8 @@ class OperatorSection(_Section):
     # Descent apart, as PX4's MPC_Z_VEL_MAX_DN (1 m/s): the campaign's fast draws that still
     # collided all went into the ground while the operator steered down at it.
     max_descent_m_s: Annotated[Num, Field(gt=0.0, le=20.0)] = 1.0
+    # The yaw rate of every teleop source (below PX4's MPC_MAN_Y_MAX, 150 deg/s).
+    max_yaw_rate_rad_s: Annotated[Num, Field(gt=0.0, le=5.0)] = 2.0
     # Test drills only: lets {"cmd": "inject_stall", "seconds": s} block the loop.
     allow_fault_injection: StrictBool = False
 

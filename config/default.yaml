@@ -92,6 +92,7 @@ operator:                         # local JSON-over-UDP channel: engage, velocit
   port: 0                         # 0: disabled
   max_speed_m_s: 1.5              # any teleop source: the filter's tested envelope (README)
   max_descent_m_s: 1.0            # descending apart, as PX4's MPC_Z_VEL_MAX_DN
+  max_yaw_rate_rad_s: 2.0         # every teleop source's yaw rate (PX4's MPC_MAN_Y_MAX: 150 deg/s)
   allow_fault_injection: false    # drills only: {"cmd": "inject_stall"} freezes the loop
 
 obstacles:

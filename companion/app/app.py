@@ -97,6 +97,7 @@ class CompanionApp:
             max_accel_m_s2=s.teleop.max_accel_m_s2,
             max_jerk_m_s3=s.teleop.max_jerk_m_s3,
             max_descent_m_s=s.operator.max_descent_m_s,
+            max_yaw_rate_rad_s=s.operator.max_yaw_rate_rad_s,
         )
         self.obstacles = ObstacleSource(s.obstacles.static_points_ned)
         self.operator = OperatorChannel(

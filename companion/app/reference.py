@@ -12,6 +12,12 @@ altitude moves with the smoothed climb rate, never more than ``max_altitude_lead
 the vehicle. A hand-over may come with a goal altitude (PX4's takeoff ends within
 NAV_MC_ALT_RAD of the one asked): the hold altitude then climbs to it at ``climb_m_s``,
 until it is reached or the operator commands a climb or descent of their own.
+
+Every teleop source (the operator channel, Zenoh teleop, the joystick, a script) passes
+through ``VelocityReference.update``: it is the one place where the horizontal speed, the
+climb, the descent and the yaw rate are limited, and where a command that is not finite is
+refused (a hover). A source's own checks come first, but none is relied on: the operator
+channel once sent 1e6 rad/s of yaw to PX4 (issue 13, item 4).
 """
 
 from __future__ import annotations
@@ -31,6 +37,11 @@ class VelocityCommand:
     velocity_ned: np.ndarray  # m/s; z is the climb rate (negative = up)
     yaw_rate_rad_s: float
     received_s: float
+
+
+def _finite_command(command: VelocityCommand) -> bool:
+    v = np.asarray(command.velocity_ned, dtype=float)
+    return v.shape == (3,) and bool(np.isfinite(v).all()) and math.isfinite(command.yaw_rate_rad_s)
 
 
 def _clip_norm(x: np.ndarray, limit: float) -> np.ndarray:
@@ -73,8 +84,10 @@ class VelocityReference:
         max_accel_m_s2: float = 2.0,
         max_jerk_m_s3: float = 6.0,
         max_descent_m_s: float | None = None,
+        max_yaw_rate_rad_s: float = 2.0,
     ) -> None:
         self.max_speed = max_speed_m_s
+        self.max_yaw_rate = max_yaw_rate_rad_s
         # PX4's MPC_Z_VEL_MAX_DN: descending is limited apart (default: as fast as anything)
         self.max_descent = max_speed_m_s if max_descent_m_s is None else max_descent_m_s
         self.max_lead = max_altitude_lead_m
@@ -118,11 +131,13 @@ class VelocityReference:
             raise RuntimeError("VelocityReference.update before reset")
         target = np.zeros(3)
         yaw_rate = 0.0
-        if command is not None:
+        if command is not None and _finite_command(command):
             target = np.asarray(command.velocity_ned, dtype=float).copy()
             target[:2] = _clip_norm(target[:2], self.max_speed)
             target[2] = float(np.clip(target[2], -self.max_speed, self.max_descent))
-            yaw_rate = command.yaw_rate_rad_s
+            yaw_rate = min(
+                max(float(command.yaw_rate_rad_s), -self.max_yaw_rate), self.max_yaw_rate
+            )
         if target[2] != 0.0:
             self.goal_z_ned = None  # the operator's own climb or descent takes over
         climb_rate = self._toward_goal(dt_s) if self.goal_z_ned is not None else 0.0

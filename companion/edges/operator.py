@@ -24,6 +24,9 @@ from ..app.reference import VelocityCommand
 
 log = logging.getLogger("companion.operator")
 
+# A request is a line of JSON; anything longer is refused before it is parsed.
+MAX_REQUEST_BYTES = 4096
+
 
 class OperatorChannel(asyncio.DatagramProtocol):
     def __init__(
@@ -51,12 +54,21 @@ class OperatorChannel(asyncio.DatagramProtocol):
 
     def datagram_received(self, data: bytes, addr: tuple) -> None:
         try:
-            request = json.loads(data)
+            if len(data) > MAX_REQUEST_BYTES:
+                raise ValueError(f"{len(data)} bytes is not a request")
+            try:
+                request = json.loads(data)
+            except RecursionError:  # "[[[[..." nested a thousand deep
+                raise ValueError("JSON nested too deep") from None
             reply = self._handle(request)
         except (ValueError, TypeError, KeyError) as exc:
             self.rejected += 1
             log.warning("event=operator_rejected from=%s error=%s", addr, exc)
             reply = {"ok": False, "error": str(exc)}
+        except Exception as exc:  # a bug of ours: answered and counted, never unhandled
+            self.rejected += 1
+            log.exception("event=operator_error from=%s", addr)
+            reply = {"ok": False, "error": f"internal error: {type(exc).__name__}"}
         if self.transport is not None:
             self.transport.sendto(json.dumps(reply).encode(), addr)
 

@@ -66,6 +66,8 @@ def decode_teleop(payload: bytes) -> TeleopMessage:
         data = json.loads(payload)
     except (UnicodeDecodeError, ValueError) as exc:
         raise TeleopDecodeError(f"not JSON: {exc}") from None
+    except RecursionError:  # "[[[[..." a thousand deep fits in the size limit
+        raise TeleopDecodeError("JSON nested too deep") from None
     if not isinstance(data, dict):
         raise TeleopDecodeError("a teleop message is a JSON object")
     unknown = set(data) - {"seq", "frame", "velocity_m_s", "yaw_rate_rad_s", "enable"}

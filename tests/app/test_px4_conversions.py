@@ -53,6 +53,9 @@ class FakeTransport:
         b'{"cmd": "velocity", "ned": [1, 0]}',
         b'{"cmd": "arm"}',
         b'{"cmd": "inject_stall", "seconds": 5}',
+        b"[" * 1000 + b"]" * 23,  # nested deeper than Python recurses (issue 13, item 3)
+        b'{"cmd": "velocity", "ned": [' + b"[" * 1500 + b"]" * 1500 + b", 0, 0]}",
+        b'{"cmd": "status", "pad": "' + b"x" * 5000 + b'"}',  # beyond the size limit
     ],
 )
 def test_operator_channel_refuses_bad_requests(payload):
@@ -64,6 +67,18 @@ def test_operator_channel_refuses_bad_requests(payload):
     assert channel.rejected == 1
     assert channel.command is None
     assert channel.stall_request_s == 0.0
+
+
+def test_a_fault_of_the_channels_own_is_answered_and_counted():
+    def broken_status() -> dict:
+        raise RuntimeError("a bug")
+
+    channel = OperatorChannel(broken_status)
+    transport = FakeTransport()
+    channel.connection_made(transport)
+    channel.datagram_received(b'{"cmd": "status"}', ("127.0.0.1", 1))
+    assert transport.sent[-1] == {"ok": False, "error": "internal error: RuntimeError"}
+    assert channel.rejected == 1
 
 
 def test_operator_velocity_expires():

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -107,3 +109,26 @@ def test_the_operators_own_climb_cancels_the_goal():
     cmd = VelocityCommand(np.array([0.0, 0.0, 0.3]), 0.0, 0.0)  # descending
     ref.update(np.array([0.0, 0.0, -0.45]), cmd, 0.01)
     assert not ref.climbing
+
+
+@pytest.mark.parametrize("yaw_rate", [50.0, 1e6, -1e6])
+def test_every_sources_yaw_rate_is_limited_here(yaw_rate) -> None:
+    """Issue 13, item 4: the operator channel's 1e6 rad/s reached PX4."""
+    ref = VelocityReference(1.5, max_yaw_rate_rad_s=2.0)
+    ref.reset(np.zeros(3), 0.0, None)
+    r = ref.update(np.zeros(3), VelocityCommand(np.zeros(3), yaw_rate, 0.0), DT)
+    assert r.yaw_rate_rad_s == pytest.approx(math.copysign(2.0, yaw_rate))
+    assert abs(r.yaw_rad) <= 2.0 * DT + 1e-12
+
+
+@pytest.mark.parametrize(
+    ("velocity", "yaw_rate"),
+    [([math.nan, 0.0, 0.0], 0.0), ([0.0, math.inf, 0.0], 0.0), ([1.0, 0.0, 0.0], math.nan)],
+)
+def test_a_command_that_is_not_finite_is_a_hover(velocity, yaw_rate) -> None:
+    ref = VelocityReference(1.5)
+    ref.reset(np.zeros(3), 0.0, None)
+    r = ref.update(np.zeros(3), VelocityCommand(np.array(velocity), yaw_rate, 0.0), DT)
+    assert np.isfinite(r.position_ned).all()
+    assert r.yaw_rate_rad_s == 0.0
+    assert r.velocity_ned == pytest.approx([0.0, 0.0, 0.0])

@@ -65,3 +65,10 @@ def test_any_json_object_decodes_or_is_refused_cleanly(data: dict) -> None:
         return
     assert len(m.velocity_m_s) == 3
     assert m.frame in ("ned", "heading")
+
+
+def test_json_nested_deeper_than_python_recurses_is_refused_cleanly() -> None:
+    payload = b"[" * 1000 + b"]" * 23  # 1023 bytes: under the size limit (issue 13, item 3)
+    assert len(payload) < 1024
+    with pytest.raises(TeleopDecodeError, match="nested too deep"):
+        decode_teleop(payload)
