@@ -184,6 +184,9 @@ class PerceptionSection(_Section):
     max_range_m: Annotated[Num, Field(gt=0.0)] = 50.0
     self_box_min_m: Vec3 = (-0.35, -0.35, -0.3)
     self_box_max_m: Vec3 = (0.35, 0.35, 0.1)
+    # A cloud with fewer usable returns than this share of its points is a blind sensor:
+    # rejected, and perception goes stale (the vehicle brakes). 0: only a cloud with none.
+    min_usable_share: Annotated[Num, Field(ge=0.0, le=0.5)] = 0.01
     voxel_m: Annotated[Num, Field(gt=0.0)] = 0.2
     window_m: Annotated[Num, Field(gt=0.0)] = 20.0
     obstacle_count: Annotated[StrictInt, Field(ge=1, le=100_000)] = 400

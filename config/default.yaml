@@ -111,6 +111,7 @@ perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel
   max_range_m: 50.0
   self_box_min_m: [-0.35, -0.35, -0.3]   # returns inside this sensor-frame box: the airframe
   self_box_max_m: [0.35, 0.35, 0.1]
+  min_usable_share: 0.01          # fewer usable returns than this: a blind sensor (brake)
   voxel_m: 0.2
   window_m: 20.0
   obstacle_count: 400             # at most this many map points feed the filter:

@@ -424,6 +424,7 @@ class CompanionApp:
                 t_body_sensor_m=list(pc.sensor_translation_body_m),
                 min_range_m=pc.min_range_m,
                 max_range_m=pc.max_range_m,
+                min_usable_share=pc.min_usable_share,
                 self_box_min_m=tuple(pc.self_box_min_m),
                 self_box_max_m=tuple(pc.self_box_max_m),
                 voxel_m=pc.voxel_m,

@@ -49,6 +49,7 @@ class PerceptionSettings:
     obstacles_per_direction: int = 1
     log_clouds: bool = False
     zenoh_config_file: str = ""
+    min_usable_share: float = 0.01
 
 
 CPU_POLICIES = {"idle": os.SCHED_IDLE, "batch": os.SCHED_BATCH, "normal": os.SCHED_OTHER}
@@ -109,7 +110,9 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
         publish,
         lambda: latest_position[0],
         Extrinsics(np.array(s.R_body_sensor), np.array(s.t_body_sensor_m)),
-        CloudFilter(s.min_range_m, s.max_range_m, s.self_box_min_m, s.self_box_max_m),
+        CloudFilter(
+            s.min_range_m, s.max_range_m, s.self_box_min_m, s.self_box_max_m, s.min_usable_share
+        ),
         MapConfig(voxel_m=s.voxel_m, window_m=s.window_m),
         s.obstacle_count,
         None if s.blind_cone_half_fov_deg is None else math.radians(s.blind_cone_half_fov_deg),

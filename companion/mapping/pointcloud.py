@@ -6,6 +6,14 @@ point layout is then read from the message itself: the x/y/z field offsets and t
 point step, the row step, organised (64 x 1024) or unorganised. Invalid returns (zero range,
 NaN, inf), returns outside [min, max] range and returns inside the airframe's self-filter box
 are dropped and counted. Anything malformed raises :class:`CloudDecodeError` with the reason.
+
+A well-formed cloud with (nearly) no usable return is a blind sensor, not a view of empty
+space: all NaN or inf, all at the origin, all inside the airframe's box, or no points at all.
+Taken as seen, it kept perception fresh while the vehicle flew on the old map (issue 13,
+item 1). It raises :class:`BlindCloudError`: counted, logged with the breakdown, and with no
+new obstacle set perception goes stale and the vehicle brakes to a hover. An Ouster sees the
+ground and the walls in every scan it takes near them; below ``min_usable_share`` of its
+points it sees nothing the filter could trust.
 """
 
 from __future__ import annotations
@@ -25,6 +33,10 @@ class CloudDecodeError(ValueError):
     """The payload is not a usable PointCloud2; the message says why."""
 
 
+class BlindCloudError(CloudDecodeError):
+    """A well-formed cloud with too few usable returns to be a view (module docstring)."""
+
+
 @dataclass(frozen=True)
 class CloudFilter:
     min_range_m: float = 0.3
@@ -33,6 +45,8 @@ class CloudFilter:
     # vehicle itself (arms, props, legs).
     self_box_min_m: tuple[float, float, float] = (-0.35, -0.35, -0.3)
     self_box_max_m: tuple[float, float, float] = (0.35, 0.35, 0.1)
+    # Fewer usable returns than this share of the cloud's points is a blind sensor.
+    min_usable_share: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -62,6 +76,10 @@ def decode_pointcloud2(payload: bytes | memoryview, cloud_filter: CloudFilter) -
         raise CloudDecodeError(f"absurd size {height} x {width}")
     if msg.is_bigendian:
         raise CloudDecodeError("big-endian clouds are not supported")
+    names = [f.name for f in msg.fields]
+    repeated = sorted({name for name in names if names.count(name) > 1})
+    if repeated:  # which one is meant? ouster-ros never repeats one
+        raise CloudDecodeError(f"field(s) {repeated} appear more than once")
     fields = {f.name: f for f in msg.fields}
     for axis in "xyz":
         f = fields.get(axis)
@@ -100,6 +118,13 @@ def decode_pointcloud2(payload: bytes | memoryview, cloud_filter: CloudFilter) -
         (lx, ly, lz), (hx, hy, hz) = cloud_filter.self_box_min_m, cloud_filter.self_box_max_m
         inside_self = (x >= lx) & (x <= hx) & (y >= ly) & (y <= hy) & (z >= lz) & (z <= hz)
     keep = in_range & ~inside_self
+    kept = int(np.count_nonzero(keep))
+    if kept == 0 or kept < cloud_filter.min_usable_share * n:
+        raise BlindCloudError(
+            f"blind: {kept} of {n} returns usable ({n - int(np.count_nonzero(valid))} none, "
+            f"NaN, inf or at the origin; {int(np.count_nonzero(valid & ~in_range))} out of "
+            f"range; {int(np.count_nonzero(in_range & inside_self))} inside the airframe)"
+        )
     xyz = np.stack((x, y, z), axis=-1) if height > 1 else None
     stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
     ranges = np.where(valid, rng, np.inf) if height > 1 else None

@@ -113,3 +113,30 @@ def test_client_mode_through_a_router():
         sensor.close()
         drone.close()
         router.close()
+
+
+def test_a_blind_cloud_is_rejected_with_why_and_publishes_nothing(caplog):
+    """Issue 13, item 1: no new obstacle set, so perception goes stale and the app brakes."""
+    published: list[ObstacleSet] = []
+    worker = PerceptionWorker(
+        None,
+        "ouster/points",
+        PoseHistory(),
+        published.append,
+        lambda: None,
+        Extrinsics.identity(),
+        CloudFilter(),
+        MapConfig(),
+        400,
+    )
+    worker.add_pose(4.0, np.zeros(3), np.eye(3))
+    worker.add_pose(6.0, np.zeros(3), np.eye(3))
+    blind = encode_pointcloud2(np.full((64 * 16, 3), np.nan), 5.0, "os_sensor", 64)
+    with caplog.at_level("WARNING", logger="companion.lidar"):
+        assert worker.process(blind) is None
+    assert published == []
+    assert worker.stats.rejected == 1
+    assert worker.stats.clouds == 0
+    assert "blind: 0 of 1024 returns usable" in worker.stats.last_reason
+    assert "event=cloud_rejected" in caplog.text
+    assert "blind" in caplog.text

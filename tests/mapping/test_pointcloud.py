@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from rosbags.typesys import Stores, get_typestore
 
 from companion.mapping.pointcloud import (
+    BlindCloudError,
     CloudDecodeError,
     CloudFilter,
     decode_pointcloud2,
@@ -119,6 +120,48 @@ def test_wrong_fields_are_refused(mutate, match):
     fields = [PF(name=a, offset=4 * i, datatype=7, count=1) for i, a in enumerate("xyz")]
     with pytest.raises(CloudDecodeError, match=match):
         decode_pointcloud2(cloud_bytes(rec, mutate(fields)), NO_FILTER)
+
+
+N_BLIND = 64 * 16
+
+
+@pytest.mark.parametrize(
+    "points",
+    [
+        np.full((N_BLIND, 3), np.nan),
+        np.full((N_BLIND, 3), np.inf),
+        np.zeros((N_BLIND, 3)),  # all at the origin: what an Ouster sends for no return
+        np.tile([0.2, 0.0, 0.05], (N_BLIND, 1)),  # all inside the airframe's box
+        np.tile([80.0, 0.0, 0.0], (N_BLIND, 1)),  # all beyond the maximum range
+        np.empty((0, 3)),  # width 0
+    ],
+    ids=["nan", "inf", "origin", "airframe", "beyond_range", "empty"],
+)
+def test_a_well_formed_cloud_with_no_usable_return_is_a_blind_sensor(points):
+    """Issue 13, item 1: such a cloud kept perception fresh, and the vehicle flew on."""
+    height = 64 if len(points) else 1
+    with pytest.raises(BlindCloudError, match="blind: 0 of"):
+        decode_pointcloud2(encode_pointcloud2(points, 1.0, "s", height), CloudFilter())
+
+
+def test_below_the_usable_share_a_cloud_is_blind_and_at_it_a_view():
+    points = np.zeros((1000, 3))
+    points[:10] = [3.0, 0.0, 0.0]  # 1% of the points: a view
+    decoded = decode_pointcloud2(encode_pointcloud2(points, 1.0, "s"), CloudFilter())
+    assert decoded.points_sensor.shape == (10, 3)
+    points[9] = 0.0  # 0.9%: blind
+    with pytest.raises(BlindCloudError, match="9 of 1000"):
+        decode_pointcloud2(encode_pointcloud2(points, 1.0, "s"), CloudFilter())
+
+
+def test_a_field_named_twice_is_refused():
+    """A second ``x`` (at the padding) was taken, so every x was 0 (issue 13, item 1)."""
+    rec = np.zeros(4, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("p", "<f4")])
+    rec["x"] = 2.0
+    fields = [PF(name=a, offset=4 * i, datatype=7, count=1) for i, a in enumerate("xyz")]
+    fields.append(PF(name="x", offset=12, datatype=7, count=1))
+    with pytest.raises(CloudDecodeError, match=r"\['x'\] appear more than once"):
+        decode_pointcloud2(cloud_bytes(rec, fields), NO_FILTER)
 
 
 def test_inconsistent_sizes_are_refused():

@@ -23,7 +23,10 @@ def scan_into(
 ) -> None:
     lidar = SimulatedLidar(scene, model)
     raw = lidar.scan(position, R)
-    cloud = decode_pointcloud2(encode_pointcloud2(raw, 0.0, "s", model.beams), CloudFilter())
+    # A wire alone in space is a blind scan to perception (pointcloud.py); the map takes it.
+    cloud = decode_pointcloud2(
+        encode_pointcloud2(raw, 0.0, "s", model.beams), CloudFilter(min_usable_share=0.0)
+    )
     world = sensor_to_world(cloud.points_sensor, Extrinsics.identity(), position, R)
     vmap.integrate(world, position, R, cloud.ranges_m, cloud.points_image)
 
@@ -67,12 +70,13 @@ def test_a_person_who_walks_away_is_cleared_but_the_wall_behind_stays():
 def test_what_is_outside_the_field_of_view_is_kept():
     """Straight above the sensor (beyond its 45 degree half-FOV) nothing is seen free."""
     ceiling = {"type": "box", "center": [0.0, 0.0, -3.0], "size": [0.6, 0.6, 0.2]}
+    floor = {"type": "plane", "z": 0.0, "size": 40}
     vmap = VoxelMap()
-    scan_into(vmap, Scene([ceiling]), position=np.array([4.0, 0.0, -1.3]))  # seen from afar
-    assert vmap.occupied_centers().size
-    for _ in range(5):
-        scan_into(vmap, Scene([]), position=np.array([0.0, 0.0, -1.3]))  # now right below it
-    assert vmap.occupied_centers().size
+    scan_into(vmap, Scene([ceiling, floor]), position=np.array([4.0, 0.0, -1.3]))  # from afar
+    assert (vmap.occupied_centers()[:, 2] < -2.5).any()
+    for _ in range(5):  # now right below it, seeing only the floor (a scan of nothing is blind)
+        scan_into(vmap, Scene([floor]), position=np.array([0.0, 0.0, -1.3]))
+    assert (vmap.occupied_centers()[:, 2] < -2.5).any()
 
 
 def test_nearest_returns_the_closest_occupied_voxels():
