@@ -36,6 +36,7 @@ from . import state_machine as sm
 from .drills import run_tick_drills
 from .engage import EngageSettings
 from .engage_runner import EngageRunner
+from .faults import EXCEPTION_QUIET_TICKS, FaultKind, FaultLatch, Health
 from .loop import LoopStats, OdometryWake, collect_after_tick, realtime_loop, run_ticks
 from .odometry_timing import OdometryTracker, TrackedState
 from .reference import VelocityReference
@@ -120,7 +121,8 @@ class CompanionApp:
         self.stats = LoopStats()
         self.period_s = params.control_period_s
         self.stop_event = asyncio.Event()
-        self.fault: str | None = None
+        self.faults = FaultLatch()
+        self._ticks_since_exception = EXCEPTION_QUIET_TICKS
         self.engage_failure: str | None = None
         self.engage = EngageRunner(
             self.link,
@@ -153,6 +155,12 @@ class CompanionApp:
         self.perception_stale = False
         self._last_pose_stamp: float | None = None
         self._offboard_seen_off = False
+        self._offboard_left_since_stop = False
+
+    @property
+    def fault(self) -> str | None:
+        """The latched fault's reason (faults.py), if any."""
+        return self.faults.reason
 
     # -- status -----------------------------------------------------------------------------
     def status(self) -> dict:
@@ -500,9 +508,11 @@ class CompanionApp:
     def _guarded_tick(self, now: float) -> None:
         try:
             self.tick(now)
+            self._ticks_since_exception += 1
         except Exception as exc:
             log.exception("event=tick_exception")
-            self._raise_fault(f"exception in tick: {exc!r}")
+            self._ticks_since_exception = 0
+            self._raise_fault(FaultKind.EXCEPTION, f"exception in tick: {exc!r}")
 
     def _tick_ended(self, now: float, latency_s: float, compute_s: float, by_sample: bool) -> None:
         end = now + compute_s
@@ -512,12 +522,12 @@ class CompanionApp:
         if self.stats.record(now, latency_s, compute_s, self.period_s * 1.5):
             limit = self.settings.loop.max_consecutive_overruns
             if self.stats.consecutive_overruns >= limit:
-                self._raise_fault(f"loop overran {self.stats.consecutive_overruns} ticks in a row")
+                overran = self.stats.consecutive_overruns
+                self._raise_fault(FaultKind.OVERRUN, f"loop overran {overran} ticks in a row")
         collect_after_tick(self.stats.ticks)
 
-    def _raise_fault(self, reason: str) -> None:
-        if self.fault is None:
-            self.fault = reason
+    def _raise_fault(self, kind: FaultKind, reason: str) -> None:
+        if self.faults.raise_fault(kind, reason):
             log.error("event=fault reason=%r state=%s", reason, self.state.value)
 
     def tick(self, now: float) -> None:
@@ -529,14 +539,17 @@ class CompanionApp:
         self.last_tracked = tracked
         status = self.link.status()
         if self.state == sm.State.FLYING and not tracked.usable:
-            self._raise_fault(f"odometry stale ({tracked.sample_age_s:.3f} s old)")
+            self._raise_fault(
+                FaultKind.ODOMETRY, f"odometry stale ({tracked.sample_age_s:.3f} s old)"
+            )
         if self.watchdog_tripped.is_set():
-            self._raise_fault("control loop stalled (watchdog)")
+            self._raise_fault(FaultKind.STALL, "control loop stalled (watchdog)")
         if self.state == sm.State.ENGAGING:
             self.engage.update(now, status)
         streaming_s = 0.0 if self.streaming_since is None else now - self.streaming_since
         if status.connected and status.flight_mode != "OFFBOARD":
             self._offboard_seen_off = True
+            self._offboard_left_since_stop = True
         inputs = sm.Inputs(
             connected=status.connected,
             odometry_fresh=tracked.usable,
@@ -549,10 +562,20 @@ class CompanionApp:
             engage_done=self.engage.done,
             engage_failed=self.engage.failed,
             offboard_seen_off=self._offboard_seen_off,
+            fault_cause_present=self.faults.cause_present(
+                Health(
+                    tracked.usable,
+                    self.stats.consecutive_overruns,
+                    self._ticks_since_exception,
+                )
+            ),
+            offboard_left_since_stop=self._offboard_left_since_stop,
         )
         result = sm.step(self.state, self.mode, inputs)
         if result.consumed_engage:
             self.operator.take_engage()
+            if result.state == self.state:
+                log.warning("event=engage_refused reason=%r", result.reason)
         if result.state != self.state:
             self._change_state(now, result, tracked)
         self._act(now, result.action, status, tracked)
@@ -578,9 +601,11 @@ class CompanionApp:
                 goal = ground - self.settings.px4.takeoff_altitude_m
             self.reference.reset(tracked.position_ned, yaw_of(tracked.R_body_to_ned), goal)
         if new in (sm.State.ENGAGING, sm.State.FLYING) and old != sm.State.ENGAGING:
-            self.fault = None  # an explicit engage clears an old fault
+            self.faults.clear(by=result.reason)  # an explicit engage, the cause gone
             self.engage_failure = None
             self.watchdog_tripped.clear()
+        if new in (sm.State.YIELDED, sm.State.HOLDING, sm.State.ENGAGE_FAILED):
+            self._offboard_left_since_stop = False
         if new != sm.State.ENGAGING:
             self.engage.cancel()
         if new == sm.State.FLYING:

@@ -13,7 +13,9 @@ time, each confirmed by PX4's reports); this machine only starts it and reads ho
 How ENGAGING happens is configured: ``auto`` (simulation only: arm, take off, then offboard),
 ``operator`` (an explicit engage request) or ``pilot`` (the pilot switches PX4 to Offboard).
 The app never re-engages by itself after a kick-out or a fault: only a new operator request
-leaves YIELDED/HOLDING (and in ``pilot`` mode the pilot's switch does).
+leaves YIELDED/HOLDING/ENGAGE_FAILED (and in ``pilot`` mode the pilot's switch, made after
+PX4 left Offboard, does). After a fault, only once the fault's cause is gone (``faults.py``):
+before that the request is refused, and used up.
 """
 
 from __future__ import annotations
@@ -60,6 +62,12 @@ class Inputs:
     # PX4 has been seen outside Offboard since this process started. Until then an Offboard
     # PX4 is an earlier process's (a restart within COM_OF_LOSS_T), not the pilot's switch.
     offboard_seen_off: bool = True
+    # The latched fault's cause persists (faults.py): no engage may clear it yet.
+    fault_cause_present: bool = True
+    # PX4 has been outside Offboard since the app last stopped flying (entered YIELDED,
+    # HOLDING or ENGAGE_FAILED): PX4 in Offboard now is the pilot's switch, not a Hold that
+    # has not yet taken effect.
+    offboard_left_since_stop: bool = True
 
 
 @dataclass(frozen=True)
@@ -84,6 +92,8 @@ def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
 
     if inp.fault is not None and state in (State.FLYING, State.ENGAGING):
         return Step(State.HOLDING, Action.COMMAND_HOLD, inp.fault)
+    # A latched fault whose cause persists: nothing may engage (faults.py).
+    persisting = inp.fault if inp.fault is not None and inp.fault_cause_present else None
 
     if state == State.CONNECTING:
         return Step(State.WAITING_ODOMETRY, Action.NONE, "PX4 connected")
@@ -97,6 +107,8 @@ def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
     if state == State.STREAMING:
         if inp.streaming_s < MIN_STREAMING_S:
             return Step(state, Action.NONE, "streaming")
+        if persisting is not None:
+            return Step(state, Action.NONE, f"no engage: {persisting}", inp.engage_requested)
         if mode == EngageMode.PILOT:
             if inp.px4_offboard and not inp.offboard_seen_off:
                 return Step(
@@ -129,13 +141,16 @@ def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
         return Step(state, Action.NONE, "flying")
 
     # YIELDED, HOLDING or ENGAGE_FAILED: only an explicit request (or the pilot's switch)
-    # engages again.
-    if (
-        mode == EngageMode.PILOT
-        and inp.px4_offboard
-        and state in (State.YIELDED, State.ENGAGE_FAILED)
-    ):
+    # engages again, and after a fault only once its cause is gone.
+    if mode == EngageMode.PILOT and inp.px4_offboard and inp.offboard_left_since_stop:
+        if persisting is not None:
+            return Step(state, Action.NONE, f"pilot's Offboard switch refused: {persisting}")
         return Step(State.FLYING, Action.NONE, "pilot switched to Offboard again")
-    if inp.engage_requested and inp.odometry_fresh and inp.fault is None:
-        return Step(State.ENGAGING, Action.BEGIN_ENGAGE, "operator re-engage", True)
+    if inp.engage_requested:
+        if persisting is not None:
+            return Step(state, Action.NONE, f"engage refused: {persisting}", True)
+        if not inp.odometry_fresh:
+            return Step(state, Action.NONE, "engage refused: no healthy odometry", True)
+        cleared = "" if inp.fault is None else f" (fault {inp.fault!r}: its cause is gone)"
+        return Step(State.ENGAGING, Action.BEGIN_ENGAGE, "operator re-engage" + cleared, True)
     return Step(state, Action.NONE, "waiting for the operator")

@@ -134,3 +134,40 @@ def test_a_restart_that_finds_px4_still_in_offboard_does_not_take_over_in_pilot_
     # the pilot switches out (seen), then back in: now it flies
     s = step(State.STREAMING, EngageMode.PILOT, restarted)
     assert s.state == State.FLYING
+
+
+@pytest.mark.parametrize("state", [State.HOLDING, State.YIELDED, State.ENGAGE_FAILED])
+def test_an_engage_is_refused_while_the_faults_cause_persists_and_taken_once_it_is_gone(state):
+    held = given(engage_requested=True, fault="odometry stale", fault_cause_present=True)
+    s = step(state, EngageMode.OPERATOR, held)
+    assert (s.state, s.action, s.consumed_engage) == (state, Action.NONE, True)
+    assert s.reason == "engage refused: odometry stale"
+    gone = given(engage_requested=True, fault="odometry stale", fault_cause_present=False)
+    s = step(state, EngageMode.OPERATOR, gone)
+    assert (s.state, s.action, s.consumed_engage) == (State.ENGAGING, Action.BEGIN_ENGAGE, True)
+    assert "its cause is gone" in s.reason
+
+
+def test_no_engage_from_streaming_while_a_faults_cause_persists():
+    for mode in EngageMode:
+        inputs = given(
+            streaming_s=5.0, engage_requested=True, px4_offboard=mode == EngageMode.PILOT,
+            fault="loop overran 5 ticks in a row", fault_cause_present=True,
+        )  # fmt: skip
+        s = step(State.STREAMING, mode, inputs)
+        assert (s.state, s.action) == (State.STREAMING, Action.NONE), mode
+
+
+def test_the_pilots_switch_counts_only_after_px4_left_offboard():
+    not_yet = given(px4_offboard=True, offboard_left_since_stop=False)
+    assert step(State.HOLDING, EngageMode.PILOT, not_yet).state == State.HOLDING
+    switched = given(px4_offboard=True, offboard_left_since_stop=True)
+    assert step(State.HOLDING, EngageMode.PILOT, switched).state == State.FLYING
+    persisting = given(px4_offboard=True, fault="x", fault_cause_present=True)
+    s = step(State.YIELDED, EngageMode.PILOT, persisting)
+    assert (s.state, s.reason) == (State.YIELDED, "pilot's Offboard switch refused: x")
+
+
+def test_an_engage_without_healthy_odometry_is_refused_and_used_up():
+    s = step(State.HOLDING, EngageMode.OPERATOR, given(engage_requested=True, odometry_fresh=False))
+    assert (s.state, s.consumed_engage) == (State.HOLDING, True)
