@@ -70,6 +70,13 @@ class ObstacleSource:
         self._set = obstacles  # one reference swap: the loop never waits for the map
 
 
+def _odometry_problem(odo, tracked: TrackedState) -> str:
+    """Why the odometry is not usable, in the fault's words."""
+    if odo is not None and not odo.finite():
+        return "odometry not finite (NaN or inf in position, velocity or attitude)"
+    return f"odometry stale ({tracked.sample_age_s:.3f} s old)"
+
+
 class CompanionApp:
     def __init__(
         self,
@@ -197,6 +204,7 @@ class CompanionApp:
             "teleop_rejected": None if sub is None else sub.rejected,
             "teleop_foreign": None if sub is None else sub.foreign,
             "flight_log": None if self.flight_log is None else str(self.flight_log.path),
+            "flight_log_problem": None if self.flight_log is None else self.flight_log.problem,
         }
 
     def loop_stats(self, reset: bool) -> dict:
@@ -462,6 +470,8 @@ class CompanionApp:
             self.perception_stale = not fresh
             if fresh:
                 log.warning("event=perception_back")
+            elif self.perception.clouds == 0:  # never there: its "age" would be the uptime
+                log.warning("event=perception_waiting reason='no cloud yet' action=brake_to_hover")
             else:
                 log.warning("event=perception_stale age_s=%.2f action=brake_to_hover", age)
         return fresh
@@ -539,9 +549,7 @@ class CompanionApp:
         self.last_tracked = tracked
         status = self.link.status()
         if self.state == sm.State.FLYING and not tracked.usable:
-            self._raise_fault(
-                FaultKind.ODOMETRY, f"odometry stale ({tracked.sample_age_s:.3f} s old)"
-            )
+            self._raise_fault(FaultKind.ODOMETRY, _odometry_problem(self.link.odometry, tracked))
         if self.watchdog_tripped.is_set():
             self._raise_fault(FaultKind.STALL, "control loop stalled (watchdog)")
         if self.state == sm.State.ENGAGING:

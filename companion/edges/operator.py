@@ -86,6 +86,8 @@ class OperatorChannel(asyncio.DatagramProtocol):
             log.info("event=engage_requested")
             return {"ok": True}
         if cmd == "velocity":
+            if "ned" not in request:
+                raise ValueError("velocity needs 'ned': [north, east, down] in m/s")
             ned = np.array(request["ned"], dtype=float)
             yaw_rate = float(request.get("yaw_rate", 0.0))
             if ned.shape != (3,) or not np.isfinite(ned).all() or not math.isfinite(yaw_rate):

@@ -188,3 +188,46 @@ def test_in_pilot_mode_the_pilots_switch_recovers_once_px4_left_offboard(
         flight.link.hold = real_hold
 
     asyncio.run(scenario())
+
+
+def test_nan_odometry_is_a_fault_that_says_so_and_status_shows_a_stopped_log(tmp_path):
+    """Issue 13, item 11: it read "odometry stale (0.000 s old)"."""
+    import dataclasses
+
+    import numpy as np
+
+    async def scenario() -> None:
+        flight = await _flying(tmp_path)
+        flight.app.open_edges()  # the flight log
+        flight.odometry_frozen = True
+        odo = flight.link.odometry
+        flight.link.odometry = dataclasses.replace(
+            odo, position_ned=np.array([np.nan, 0.0, -1.0]), time_usec=odo.time_usec + 10_000
+        )
+        await flight.until(State.HOLDING, 1.0)
+        assert flight.app.fault.startswith("odometry not finite")
+        assert flight.app.status()["flight_log_problem"] is None
+        flight.app.flight_log.problem = "disk full"
+        assert flight.app.status()["flight_log_problem"] == "disk full"
+        flight.app.flight_log.close()
+
+    asyncio.run(scenario())
+
+
+def test_before_the_first_cloud_perception_is_waiting_not_stale(tmp_path, caplog) -> None:
+    class NoCloudsYet:
+        clouds = 0
+
+        def add_pose(self, *args) -> None:
+            pass
+
+    async def scenario() -> None:
+        flight = Flight(tmp_path)
+        flight.app.perception = NoCloudsYet()
+        flight.clock[0] = 1234.0  # the uptime the stale age used to report
+        await flight.ticks(120)
+
+    with caplog.at_level("WARNING"):
+        asyncio.run(scenario())
+    assert "event=perception_waiting reason='no cloud yet'" in caplog.text
+    assert "event=perception_stale" not in caplog.text

@@ -22,6 +22,8 @@ from companion.sim.scenario import load_scenario
 class PoseRecorder:
     """Stands where the perception worker (or process) takes the app's poses."""
 
+    clouds = 0  # none arrive: the app brakes, which does not matter here
+
     def __init__(self) -> None:
         self.stamps: list[float] = []
         self.history = PoseHistory()

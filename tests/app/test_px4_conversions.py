@@ -69,6 +69,17 @@ def test_operator_channel_refuses_bad_requests(payload):
     assert channel.stall_request_s == 0.0
 
 
+def test_a_velocity_without_ned_says_what_is_missing():
+    channel = OperatorChannel(lambda: {})
+    transport = FakeTransport()
+    channel.connection_made(transport)
+    channel.datagram_received(b'{"cmd": "velocity"}', ("127.0.0.1", 1))
+    assert transport.sent[-1] == {
+        "ok": False,
+        "error": "velocity needs 'ned': [north, east, down] in m/s",
+    }
+
+
 def test_a_fault_of_the_channels_own_is_answered_and_counted():
     def broken_status() -> dict:
         raise RuntimeError("a bug")
