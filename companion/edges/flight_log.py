@@ -17,6 +17,13 @@ so that one damaged file never costs a whole flight. Before each write the free 
 checked (once a second): below ``min_free_bytes`` logging stops, the file is finished, and
 ``problem`` says why (the app puts it in the service status and the journal). The vehicle
 flies on; only the log stops.
+
+The free-space check cannot see everything: a disk that is really full (another writer,
+``min_free_mb: 0``) fails a write with ``OSError: No space left on device``. That killed the
+writer thread silently, the queue filled, and ``close()`` then waited forever to put its stop
+on it (issue 13, item 10). A failed write (or open, flush, sync) now stops logging the same
+way, with the error as ``problem``; the thread goes on draining the queue, counting what it
+drops, and ``close()`` never waits longer than its timeout.
 """
 
 from __future__ import annotations
@@ -207,24 +214,45 @@ class FlightLog:
                 item = None
             if item is _STOP:
                 break
-            if item is not None and self._writer is None:
-                self.dropped += 1  # logging has stopped (disk space)
-            elif item is not None:
-                topic, t_s, message = item
-                data = json.dumps(_finite_or_none(message), separators=(",", ":")).encode()
-                ns = int(t_s * 1e9)
-                self._writer.add_message(self._channels[topic], ns, data, ns)
-                self.written += 1
-            now = time.monotonic()
-            if now - last_flush >= FLUSH_PERIOD_S and self._writer is not None:
-                last_flush = now
-                self._flush()
-                if not self._enough_space():
-                    self._finish_file()
-                elif self._file.tell() >= self.max_file_bytes:
-                    self._finish_file()
-                    self._open_file()
-        self._finish_file()
+            try:
+                last_flush = self._write(item, last_flush)
+            except Exception as exc:  # a full disk, an I/O error, a bug: the log stops
+                self._stop_on_error(exc)
+        try:
+            self._finish_file()
+        except Exception as exc:
+            self._stop_on_error(exc)
+
+    def _write(self, item, last_flush: float) -> float:
+        if item is not None and self._writer is None:
+            self.dropped += 1  # logging has stopped (disk space, a write error)
+        elif item is not None:
+            topic, t_s, message = item
+            data = json.dumps(_finite_or_none(message), separators=(",", ":")).encode()
+            ns = int(t_s * 1e9)
+            self._writer.add_message(self._channels[topic], ns, data, ns)
+            self.written += 1
+        now = time.monotonic()
+        if now - last_flush >= FLUSH_PERIOD_S and self._writer is not None:
+            last_flush = now
+            self._flush()
+            if not self._enough_space():
+                self._finish_file()
+            elif self._file.tell() >= self.max_file_bytes:
+                self._finish_file()
+                self._open_file()
+        return last_flush
+
+    def _stop_on_error(self, exc: Exception) -> None:
+        """Stop logging after a failed write: say why, let go of the file, keep draining."""
+        why = f"stopped: writing {self.path} failed: {type(exc).__name__}: {exc}"
+        if self.problem is None:
+            self.problem = why
+            log.error("event=flight_log_stopped reason=%r", why)
+        file, self._writer, self._file = self._file, None, None
+        if file is not None:
+            with contextlib.suppress(Exception):
+                file.close()  # may fail too (its buffer cannot be written): what is on disk stays
 
     def _flush(self) -> None:
         self._writer.flush()  # ends the chunk in progress: readable up to here
@@ -235,8 +263,15 @@ class FlightLog:
         if self._closed:
             return
         self._closed = True
-        self._queue.put(_STOP)
-        self._thread.join(timeout_s)
+        deadline = time.monotonic() + timeout_s
+        try:
+            self._queue.put(_STOP, timeout=timeout_s)
+        except queue.Full:
+            log.error("event=flight_log_close_timeout reason='the writer does not drain'")
+        self._thread.join(max(0.0, deadline - time.monotonic()))
+        if self._thread.is_alive():
+            log.error("event=flight_log_close_timeout timeout_s=%g", timeout_s)
+        self.dropped += self._queue.qsize()  # never written
         log.info(
             "event=flight_log_closed path=%s messages=%d dropped=%d",
             self.path,

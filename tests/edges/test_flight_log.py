@@ -109,3 +109,79 @@ def test_no_log_is_begun_on_a_disk_already_too_full(tmp_path) -> None:
     assert flight_log.path is None
     assert list(tmp_path.iterdir()) == []
     assert "1 MB free" in flight_log.problem
+
+
+def _fill_until_stopped(flight_log: FlightLog, messages: int) -> None:
+    import time
+
+    for j in range(messages):
+        flight_log.put("/control", j * 1e-2, _control(j) | {"pad": "x" * 400})
+        if j % 200 == 0:
+            time.sleep(0.05)  # let the writer write (and fail) as the loop would
+    deadline = time.monotonic() + 5.0
+    while flight_log.problem is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+
+
+def _assert_stopped_and_closed(flight_log: FlightLog, caplog, messages: int) -> None:
+    import time
+
+    t0 = time.monotonic()
+    flight_log.close(timeout_s=3.0)
+    assert time.monotonic() - t0 < 3.5  # it used to wait forever on the full queue
+    assert flight_log.problem is not None
+    assert "No space left on device" in flight_log.problem
+    assert "event=flight_log_stopped" in caplog.text
+    assert flight_log.dropped > 0  # what came after the error, counted
+    assert flight_log.written + flight_log.dropped <= messages
+    assert not flight_log._thread.is_alive()
+
+
+def test_a_disk_that_is_really_full_stops_the_log_says_why_and_close_returns(tmp_path, caplog):
+    """Issue 13, item 10: a 256 kB tmpfs, min_free_mb 0. The write fails with ENOSPC; the
+    writer thread used to die silently and close() to hang once the queue was full."""
+    import pytest
+
+    mount = tmp_path / "small"
+    mount.mkdir()
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(mount)], capture_output=True
+    )
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
+    try:
+        flight_log = FlightLog(mount, max_queue=256, min_free_bytes=0)
+        _fill_until_stopped(flight_log, 20_000)
+        _assert_stopped_and_closed(flight_log, caplog, 20_000)
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def test_a_write_that_fails_stops_the_log_whatever_the_filesystem(tmp_path, caplog, monkeypatch):
+    """The same without a mount: the file's writes fail with ENOSPC after 64 kB."""
+    import builtins
+    import errno
+
+    real_open = builtins.open
+
+    class FullDisk:
+        def __init__(self, f) -> None:
+            self._f, self._room = f, 64 * 1024
+
+        def write(self, data) -> int:
+            if len(data) > self._room:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            self._room -= len(data)
+            return self._f.write(data)
+
+        def __getattr__(self, name):
+            return getattr(self._f, name)
+
+    def full_open(path, mode="r", *args, **kwargs):
+        f = real_open(path, mode, *args, **kwargs)
+        return FullDisk(f) if str(path).endswith(".mcap") and "w" in mode else f
+
+    monkeypatch.setattr(builtins, "open", full_open)
+    flight_log = FlightLog(tmp_path, max_queue=256, min_free_bytes=0)
+    _fill_until_stopped(flight_log, 20_000)
+    _assert_stopped_and_closed(flight_log, caplog, 20_000)
