@@ -328,9 +328,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "check-config":
         from .config import ConfigError, load_settings
+        from .host_checks import host_errors
 
         try:
             params = load_settings(args.file)
+            _refuse_host_errors(args.file, host_errors(params.settings))
         except ConfigError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
@@ -563,6 +565,15 @@ def _teleop(args: argparse.Namespace) -> int:
     return 0
 
 
+def _refuse_host_errors(source, errors: list[str]) -> None:
+    """host_checks' errors, raised as the config's own are (one line each, exit 2)."""
+    from .config import ConfigError
+
+    if errors:
+        where = source or "the default configuration"
+        raise ConfigError(f"{where}: invalid on this machine:\n  " + "\n  ".join(errors))
+
+
 def _run(args: argparse.Namespace) -> int:
     import asyncio
     import logging
@@ -576,8 +587,11 @@ def _run(args: argparse.Namespace) -> int:
         stream=sys.stderr,
     )
     use_journal_if_systemd()  # under systemd: native journal entries with EVENT=... fields
+    from .host_checks import host_errors
+
     try:
         params = load_settings(args.config)
+        _refuse_host_errors(args.config, host_errors(params.settings))
     except ConfigError as exc:
         print(f"error: refusing to start: {exc}", file=sys.stderr)
         first = str(exc).splitlines()[0] if str(exc) else "invalid config"

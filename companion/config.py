@@ -8,10 +8,13 @@ the key and the value, and the program refuses to start on any of them.
 
 from __future__ import annotations
 
+import ipaddress
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar
 
+import numpy as np
 import yaml
 from pydantic import (
     BaseModel,
@@ -25,7 +28,8 @@ from pydantic import (
 
 from .core.params import CBFParams, ControllerGains, FilterParams, ParameterError
 
-Num = StrictFloat
+# Every number of the configuration is finite: a NaN static point or a .inf gain is refused.
+Num = Annotated[StrictFloat, Field(allow_inf_nan=False)]
 Vec3 = tuple[Num, Num, Num]
 
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "default.yaml"
@@ -48,7 +52,8 @@ class CBFSection(_Section):
     """Composite collision CBF, Table II except p1 and kappa (README, "Gains for 3 m/s" and
     "One kappa"; the core's CBFParams defaults stay the paper's)."""
 
-    eps_m: Num = 0.5
+    # Up to 5 m: beyond it no room or corridor is flyable, and it is surely a typo.
+    eps_m: Annotated[Num, Field(gt=0.0, le=5.0)] = 0.5
     p0: Num = -3.0
     # The paper's -2 let an adversary climbing at 3 m/s through a canopy seen only at the
     # blind cone's edge (the forest), and only there; -1.5 brakes 0.9 m earlier at 3 m/s.
@@ -187,8 +192,8 @@ class PerceptionSection(_Section):
     # A cloud with fewer usable returns than this share of its points is a blind sensor:
     # rejected, and perception goes stale (the vehicle brakes). 0: only a cloud with none.
     min_usable_share: Annotated[Num, Field(ge=0.0, le=0.5)] = 0.01
-    voxel_m: Annotated[Num, Field(gt=0.0)] = 0.2
-    window_m: Annotated[Num, Field(gt=0.0)] = 20.0
+    voxel_m: Annotated[Num, Field(gt=0.0, le=1.0)] = 0.2
+    window_m: Annotated[Num, Field(gt=0.0, le=200.0)] = 20.0
     obstacle_count: Annotated[StrictInt, Field(ge=1, le=100_000)] = 400
     # The filter's set: the nearest point in each direction bin of about this size (world
     # frame, mapping/selection.py), at most obstacle_count; null: the obstacle_count nearest.
@@ -375,6 +380,9 @@ def core_params(settings: Settings) -> CoreParams:
         errors,
     )
     errors += _vehicle_link_errors(s)
+    errors += _perception_errors(s.perception)
+    errors += _endpoint_errors(s)
+    errors += _bind_address_errors(s.operator.bind_address)
     errors += _zenoh_file_errors(
         [
             ("perception.zenoh_config_file", s.perception.zenoh_config_file),
@@ -422,6 +430,93 @@ def _vehicle_link_errors(s: Settings) -> list[str]:
             "request over the network is refused there; or use px4.engage: pilot"
         )
     return errors
+
+
+def _perception_errors(pc: PerceptionSection) -> list[str]:
+    """What the schema's types cannot say of the perception section."""
+    errors = []
+    R = np.array(pc.sensor_rotation_body, dtype=float)
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-3) or np.linalg.det(R) < 0.0:
+        errors.append(
+            f"perception.sensor_rotation_body = {R.tolist()}: not a rotation (it must be "
+            "orthonormal with determinant +1; a scaled matrix or a reflection would misplace "
+            "every obstacle)"
+        )
+    if pc.min_range_m >= pc.max_range_m:
+        errors.append(
+            f"perception.min_range_m = {pc.min_range_m!r}: must be < perception.max_range_m "
+            f"({pc.max_range_m!r}): no return would be kept"
+        )
+    for axis, (low, high) in enumerate(zip(pc.self_box_min_m, pc.self_box_max_m, strict=True)):
+        if low >= high:
+            errors.append(
+                f"perception.self_box_min_m[{axis}] = {low!r}: must be < "
+                f"perception.self_box_max_m[{axis}] ({high!r})"
+            )
+    errors += _key_errors("perception.key", pc.key)
+    return errors
+
+
+def _key_errors(name: str, key: str) -> list[str]:
+    """A Zenoh key the app subscribes to: one concrete key, no wildcard (``*``, ``**``,
+    ``$*``) that would take any publisher's data as the LiDAR's."""
+    if not key or "*" in key or "$" in key:
+        return [f"{name} = {key!r}: give one concrete key (e.g. ouster/points), no wildcards"]
+    try:
+        import zenoh
+
+        zenoh.KeyExpr(key)
+    except Exception as exc:  # zenoh's own parser says what is wrong
+        return [f"{name} = {key!r}: not a Zenoh key: {exc}"]
+    return []
+
+
+# Zenoh's locators: <protocol>/<address>; for the IP protocols <host>:<port>.
+_IP_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+_OTHER_PROTOCOLS = ("unixsock-stream", "unixpipe", "serial", "vsock")
+_HOST_PORT = re.compile(r"^(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9.-]+):(\d{1,5})$")
+
+
+def _endpoint_errors(s: Settings) -> list[str]:
+    errors = []
+    for name, endpoints in (
+        ("perception.listen", s.perception.listen),
+        ("perception.connect", s.perception.connect),
+        ("teleop.zenoh.listen", s.teleop.zenoh.listen),
+        ("teleop.zenoh.connect", s.teleop.zenoh.connect),
+    ):
+        for i, endpoint in enumerate(endpoints):
+            why = _endpoint_problem(endpoint, listening=name.endswith("listen"))
+            if why:
+                errors.append(f"{name}[{i}] = {endpoint!r}: {why}")
+    return errors
+
+
+def _endpoint_problem(endpoint: str, listening: bool) -> str | None:
+    locator = endpoint.split("#", 1)[0]  # "#..." carries Zenoh's own options
+    protocol, slash, address = locator.partition("/")
+    if not slash or not address:
+        return "a Zenoh endpoint is <protocol>/<address>, e.g. tcp/192.168.1.10:7447"
+    if protocol in _OTHER_PROTOCOLS:
+        return None
+    if protocol not in _IP_PROTOCOLS:
+        known = ", ".join(_IP_PROTOCOLS + _OTHER_PROTOCOLS)
+        return f"unknown protocol {protocol!r} (one of {known})"
+    match = _HOST_PORT.match(address)
+    if match is None:
+        return "the address must be <host>:<port> (an IPv6 host in brackets)"
+    port = int(match.group(2))
+    if not (0 if listening else 1) <= port <= 65535:
+        return f"port {port} is not a port"
+    return None
+
+
+def _bind_address_errors(address: str) -> list[str]:
+    try:
+        ipaddress.ip_address(address)
+    except ValueError:
+        return [f"operator.bind_address = {address!r}: not an IP address (e.g. 127.0.0.1)"]
+    return []
 
 
 def _zenoh_file_errors(files: list[tuple[str, str]]) -> list[str]:
@@ -485,7 +580,40 @@ def load_settings(path: str | Path | None = None) -> CoreParams:
     except OSError as exc:
         raise ConfigError(f"{file}: cannot read configuration: {exc.strerror}") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=StrictLoader)  # a SafeLoader: no arbitrary objects
     except yaml.YAMLError as exc:
         raise ConfigError(f"{file}: not valid YAML: {exc}") from None
     return parse_settings(data, str(file))
+
+
+class StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, with two of YAML 1.1's traps closed.
+
+    A key given twice in one mapping is an error (PyYAML keeps the last: a second ``cbf:``
+    section silently replaced the first). And numbers are read as YAML 1.2 reads them:
+    ``1.0e9`` and ``1e-3`` are floats (YAML 1.1 wants ``1.0e+9``, and read these as strings,
+    which the schema then refused as "not a valid number").
+    """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: dict[object, yaml.Node] = {}
+        for key_node, _value in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if key in seen:
+                first = seen[key].start_mark
+                raise yaml.constructor.ConstructorError(
+                    "while reading a mapping",
+                    node.start_mark,
+                    f"key {key!r} appears twice (first at line {first.line + 1}); PyYAML would "
+                    "silently keep the last",
+                    key_node.start_mark,
+                )
+            seen[key] = key_node
+        return super().construct_mapping(node, deep)
+
+
+StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)

@@ -31,6 +31,7 @@ def test_check_config_accepts_the_vehicle_file(tmp_path: Path):
     orin = tmp_path / "orin.yaml"
     zenoh_dir = str(DEFAULT_CONFIG_PATH.parent / "zenoh")
     text = (DEFAULT_CONFIG_PATH.parent / "orin.yaml").read_text()
+    text = text.replace("/var/log/companion/flights", str(tmp_path / "flights"))
     orin.write_text(text.replace("/etc/companion/zenoh", zenoh_dir))
     result = run("check-config", str(orin))
     assert result.returncode == 0, result.stderr
@@ -45,6 +46,36 @@ def test_the_vehicle_file_with_auto_engage_refuses_to_start_and_says_why(tmp_pat
     assert result.returncode == 2  # systemd: RestartPreventExitStatus=2
     assert "refusing to start" in result.stderr
     assert "px4.engage = auto arms and takes off by itself" in result.stderr
+
+
+def _configs_the_machine_cannot_run(tmp_path: Path) -> dict[str, tuple[str, str]]:
+    a_file = tmp_path / "not-a-directory"
+    a_file.write_text("")
+    return {
+        "log_is_a_file": (
+            f"flight_log:\n  directory: {a_file}\n",
+            "flight_log.directory",
+        ),
+        "log_under_a_file": (
+            f"flight_log:\n  directory: {a_file}/flights\n",
+            "flight_log.directory",
+        ),
+        "stall_after_systemd": ("loop:\n  stall_timeout_s: 2.5\n", "loop.stall_timeout_s"),
+        "bind_address": ("operator:\n  bind_address: localhost:99\n", "operator.bind_address"),
+    }
+
+
+def test_what_the_machine_cannot_run_is_refused_by_check_config_and_run(tmp_path: Path):
+    """Issue 13, item 9: a log directory that is a file made ``run`` die with a traceback and
+    exit 1 (which systemd restarts); a stall timeout past WatchdogSec was accepted."""
+    for name, (text, key) in _configs_the_machine_cannot_run(tmp_path).items():
+        cfg = tmp_path / f"{name}.yaml"
+        cfg.write_text(text)
+        for command in (["check-config", str(cfg)], ["run", "--config", str(cfg)]):
+            result = run(*command)
+            assert result.returncode == 2, (name, command, result.stderr)
+            assert key in result.stderr, (name, result.stderr)
+            assert "Traceback" not in result.stderr
 
 
 def test_check_config_explains_a_bad_file(tmp_path: Path):

@@ -190,3 +190,79 @@ def test_the_teleop_key_names_one_ground_station():
     for key in ("companion", "companion/teleop/*", "companion/**"):
         with pytest.raises(ConfigError, match="ground station's own key"):
             parse_settings({"teleop": {"zenoh": {"key": key}}})
+
+
+NOT_A_ROTATION = {
+    "scaled": [[2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 2.0]],
+    "reflection": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]],
+    "zeros": [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+}
+
+
+@pytest.mark.parametrize(
+    ("doc", "key"),
+    [
+        ({"controller": {"K_v": [0.0, 0.0, 0.0]}}, "controller.K_v[0]"),
+        ({"controller": {"K_x": [7.0, 0.0, 10.0]}}, "controller.K_x[1]"),
+        ({"obstacles": {"static_points_ned": [[1.0, float("nan"), 0.0]]}}, "static_points_ned"),
+        *[
+            ({"perception": {"sensor_rotation_body": R}}, "perception.sensor_rotation_body")
+            for R in NOT_A_ROTATION.values()
+        ],
+        ({"perception": {"min_range_m": 60.0, "max_range_m": 50.0}}, "perception.min_range_m"),
+        (
+            {
+                "perception": {
+                    "self_box_min_m": [0.3, -0.3, -0.3],
+                    "self_box_max_m": [-0.3, 0.3, 0.1],
+                }
+            },
+            "perception.self_box_min_m[0]",
+        ),
+        ({"perception": {"key": ""}}, "perception.key"),
+        ({"perception": {"key": "**"}}, "perception.key"),
+        ({"perception": {"key": "ouster/*"}}, "perception.key"),
+        ({"perception": {"key": "a//b"}}, "perception.key"),
+        ({"perception": {"listen": ["garbage"]}}, "perception.listen[0]"),
+        ({"perception": {"connect": ["tcp/10.0.0.1"]}}, "perception.connect[0]"),
+        ({"perception": {"connect": ["tcp/10.0.0.1:99999"]}}, "perception.connect[0]"),
+        ({"teleop": {"zenoh": {"connect": ["bogus/1.2.3.4:7447"]}}}, "teleop.zenoh.connect[0]"),
+        ({"cbf": {"eps_m": 100.0}}, "cbf.eps_m"),
+        ({"perception": {"voxel_m": 100.0}}, "perception.voxel_m"),
+        ({"operator": {"bind_address": "not an address"}}, "operator.bind_address"),
+    ],
+)
+def test_configurations_that_should_not_start_are_refused(doc, key):
+    """Issue 13, item 9: each of these was accepted by check-config."""
+    with pytest.raises(ConfigError) as info:
+        parse_settings(doc, "test.yaml")
+    assert key in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "endpoint", ["tcp/192.168.1.10:7447", "tls/[fe80::1]:7447", "udp/localhost:7447"]
+)
+def test_good_endpoints_and_rotations_are_accepted(endpoint):
+    c, s_ = 0.7071, 0.7071  # rounded as a user writes it: a 45 degree yaw
+    rotation = [[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]
+    doc = {"perception": {"connect": [endpoint], "sensor_rotation_body": rotation}}
+    assert parse_settings(doc).settings.perception.connect == [endpoint]
+
+
+def test_a_key_given_twice_is_refused(tmp_path: Path):
+    """PyYAML keeps the last: a second ``cbf:`` silently replaced the first."""
+    path = tmp_path / "twice.yaml"
+    path.write_text("cbf:\n  eps_m: 0.5\nvehicle:\n  mass_kg: 2.0\ncbf:\n  eps_m: 0.1\n")
+    with pytest.raises(ConfigError, match="'cbf' appears twice"):
+        load_settings(path)
+
+
+def test_numbers_in_yaml_1_2_notation_are_numbers(tmp_path: Path):
+    """``1.0e9`` is a string to YAML 1.1, and was refused as "not a valid number"."""
+    path = tmp_path / "numbers.yaml"
+    path.write_text("vehicle:\n  mass_kg: 2.58e0\ncbf:\n  obstacle_speed_margin_m_s: 1e-1\n")
+    params = load_settings(path)
+    assert params.settings.vehicle.mass_kg == 2.58
+    assert params.settings.cbf.obstacle_speed_margin_m_s == pytest.approx(0.1)
+    path.write_text("vehicle:\n  mass_kg: 1.0e9\n")
+    assert load_settings(path).settings.vehicle.mass_kg == 1.0e9

@@ -177,12 +177,9 @@ class ControllerGains:
     min_thrust_direction_n: float = field(default=1e-3)
 
     def __post_init__(self) -> None:
-        _vector("K_x", self.K_x, 3, positive=False)
-        _vector("K_v", self.K_v, 3, positive=False)
-        for name, gains in (("K_x", self.K_x), ("K_v", self.K_v)):
-            for i, gain in enumerate(gains):
-                if gain < 0.0:
-                    raise ParameterError(f"{name}[{i}]", gain, "must be >= 0")
+        # A zero gain leaves an axis unflown: (10a) would not hold position or damp velocity.
+        _vector("K_x", self.K_x, 3, positive=True)
+        _vector("K_v", self.K_v, 3, positive=True)
         _positive("k_R", self.k_R)
         _positive("k_T", self.k_T)
         _positive("min_thrust_direction_n", self.min_thrust_direction_n)
