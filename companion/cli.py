@@ -148,6 +148,14 @@ def build_parser() -> argparse.ArgumentParser:
     mock.add_argument("--thrust-curve-factor", type=float, default=0.3)
     mock.add_argument("--start", type=float, nargs=2, default=(0.0, 0.0), metavar=("NORTH", "EAST"))
     mock.add_argument("--start-yaw-deg", type=float, default=0.0)
+    mock.add_argument(
+        "--usb-ids",
+        type=lambda v: int(v, 0),
+        nargs=2,
+        default=(0, 0),
+        metavar=("VENDOR", "PRODUCT"),
+        help="AUTOPILOT_VERSION's USB ids (PX4 SITL: 0 0; a Pixhawk 6X: 0x3185 0x0035)",
+    )
     mock.add_argument("--nice", type=int, default=0, help="lower the mock's CPU priority")
     mock.add_argument(
         "--realtime-priority",
@@ -628,6 +636,7 @@ def _mock(args: argparse.Namespace) -> int:
         duration_s=args.duration_s,
         start_north_east_m=tuple(args.start),
         start_yaw_rad=math.radians(args.start_yaw_deg),
+        usb_ids=tuple(args.usb_ids),
         estimator_ready_s=args.estimator_ready_s,
         stall_every_s=args.stall_every_s,
         stall_s=args.stall_s,

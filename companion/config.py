@@ -123,12 +123,18 @@ class LoopSection(_Section):
 
 class Px4Section(_Section):
     connection_url: str = "udpin://127.0.0.1:14540"  # PX4 SITL on this machine
+    # This is a simulator (PX4 SITL, SIH, HITL, the mock): allows the simulator-only features
+    # on a loopback UDP link, and the app checks it against what PX4 reports once connected
+    # (app/simulation.py). false: a vehicle, even behind mavlink-router on the loopback.
+    simulation: StrictBool = False
     connect_timeout_s: Annotated[Num, Field(gt=0.0)] = 10.0
     odometry_rate_hz: Annotated[Num, Field(gt=0.0, le=500.0)] = 100.0
     # A gap in PX4's odometry shorter than this is flown through on the model's prediction
     # (counted and logged); a longer one is a fault: brake, Hold. PX4's COM_OF_LOSS_T is 1 s.
     odometry_timeout_s: Annotated[Num, Field(gt=0.0, le=1.0)] = 0.3
-    engage: Literal["auto", "operator", "pilot"] = "operator"
+    # pilot: the vehicle-safe default (the pilot's Offboard switch); config/default.yaml, for
+    # PX4 SITL, engages on the operator's request.
+    engage: Literal["auto", "operator", "pilot"] = "pilot"
     engage_timeout_s: Annotated[Num, Field(gt=0.0, le=600.0)] = 60.0  # the whole sequence
     engage_confirm_timeout_s: Annotated[Num, Field(gt=0.0, le=30.0)] = 3.0  # one request's
     engage_max_backoff_s: Annotated[Num, Field(gt=0.0, le=60.0)] = 8.0
@@ -407,14 +413,30 @@ def core_params(settings: Settings) -> CoreParams:
 
 
 def _vehicle_link_errors(s: Settings) -> list[str]:
-    """What only a simulator may do. On a vehicle link (anything but UDP on the loopback)
-    nothing arms by itself and no network message alone engages: engaging takes the
-    joystick's engage button or the pilot's Offboard switch."""
+    """What only a simulator may do. A simulator is ``px4.simulation: true`` on a UDP link on
+    the loopback (and PX4 must agree once connected: app/simulation.py); anything else is a
+    vehicle, where nothing arms by itself, no network message alone engages or steers
+    (engaging takes the joystick's engage button or the pilot's Offboard switch), and the
+    filter always filters."""
     url = s.px4.connection_url
-    if is_simulator_link(url):
+    if s.px4.simulation and not _is_loopback_udp(url):
+        return [
+            f"px4.simulation = True: a simulator is reached over UDP on the loopback "
+            f"(px4.connection_url is {url!r})"
+        ]
+    if is_simulator(s):
         return []
-    where = f"only allowed against a simulator on the loopback (px4.connection_url is {url!r})"
+    where = (
+        "only allowed with px4.simulation: true against a simulator on the loopback "
+        f"(px4.connection_url is {url!r})"
+    )
     errors = []
+    if s.operator.port and s.teleop.source == "operator":
+        errors.append(
+            "teleop.source = operator with operator.port set: the UDP operator channel has no "
+            "authentication and must not steer a vehicle (it answers status only there); "
+            "use teleop.source joystick or zenoh (with TLS)"
+        )
     if not s.filter.enabled:
         errors.append(f"filter.enabled = False: {where}")
     if s.px4.engage == "auto":
@@ -513,9 +535,14 @@ def _endpoint_problem(endpoint: str, listening: bool) -> str | None:
 
 def _bind_address_errors(address: str) -> list[str]:
     try:
-        ipaddress.ip_address(address)
+        ip = ipaddress.ip_address(address)
     except ValueError:
         return [f"operator.bind_address = {address!r}: not an IP address (e.g. 127.0.0.1)"]
+    if not ip.is_loopback:
+        return [
+            f"operator.bind_address = {address!r}: the operator channel has no authentication: "
+            "it is bound to the loopback only (127.0.0.1 or ::1)"
+        ]
     return []
 
 
@@ -536,9 +563,9 @@ def _zenoh_file_errors(files: list[tuple[str, str]]) -> list[str]:
     return errors
 
 
-def is_simulator_link(url: str) -> bool:
-    """A UDP link on the loopback: a simulator's (PX4 SITL or the mock)."""
-    return _is_loopback_udp(url)
+def is_simulator(s: Settings) -> bool:
+    """The config says simulator, over a link a simulator can be on (PX4 must agree too)."""
+    return s.px4.simulation and _is_loopback_udp(s.px4.connection_url)
 
 
 def _is_loopback_udp(url: str) -> bool:

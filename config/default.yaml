@@ -63,11 +63,13 @@ loop:
 
 px4:
   connection_url: "udpin://127.0.0.1:14540" # PX4 SITL on this machine; the Orin: config/orin.yaml
+  simulation: true                # a simulator (PX4 SITL): checked against what PX4 reports; the
+                                  # code's default, false, is a vehicle (config/orin.yaml)
   connect_timeout_s: 10.0
   odometry_rate_hz: 100.0
   odometry_timeout_s: 0.3         # a longer odometry gap is a fault (Hold); shorter ones are
                                   # flown through on model (9)'s prediction, counted and logged
-  engage: operator                # auto (simulation only) | operator | pilot
+  engage: operator                # auto (simulation only) | operator | pilot (the code's default)
   engage_timeout_s: 60.0          # arm, take off and Offboard must be done by then: engage_failed
   engage_confirm_timeout_s: 3.0   # a request's effect must show in PX4's reports by then, or
   engage_max_backoff_s: 8.0       # it is sent again, after a backoff doubling up to this

@@ -13,6 +13,7 @@ loop:
 
 px4:
   connection_url: "serial:///dev/ttyTHS1:921600"   # TELEM2 on the Orin's UART (PX4: MAV_1_*)
+  simulation: false               # a vehicle: no simulator-only feature (config.py)
   engage: pilot                   # the pilot switches to Offboard on the RC; the app then flies
   hover_throttle: 0.5             # the vehicle's measured hover throttle (MPC_THR_HOVER)
 

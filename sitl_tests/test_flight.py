@@ -37,6 +37,8 @@ def sample(target, seconds: float, period: float = 0.05, app=None, ned=None) -> 
 def test_auto_engage_waits_for_px4_then_hovers_at_the_altitude_asked(flying):
     app, target = flying
     log = app.log()
+    # px4.simulation: true, and PX4 itself says so (AUTOPILOT_VERSION: USB ids 0, 0; SYS_HITL 0)
+    assert "event=simulator_confirmed px4_reports='USB vendor 0x0000, product 0x0000" in log
     assert "wait_ready confirmed by PX4" in log  # it asked to arm only once PX4 was armable
     assert log.count("request start_offboard") <= 2  # no flood of requests
     time.sleep(3.0)

@@ -153,3 +153,23 @@ def test_app_restarted_mid_flight_does_not_take_over(flying, start_app):
     wait_until(lambda: again.status()["state"] == "yielded", 30, "the restarted app to wait")
     time.sleep(2.0)
     assert mock.status()["mode"] == "AUTO.LOITER"
+
+
+def test_a_config_that_says_simulator_refuses_to_fly_a_px4_that_reports_a_vehicle(
+    tmp_path, mavlink_port, start_app
+):
+    """Issue 13, item 6: a loopback UDP URL (mavlink-router in front of a real PX4) and
+    ``px4.simulation: true`` used to allow auto engage. The mock reports a Pixhawk 6X's USB
+    ids in AUTOPILOT_VERSION, as a flight controller does: the app refuses to fly, exit 2."""
+    mock = MockPx4Process(tmp_path, mavlink_port, "--usb-ids", "0x3185", "0x0035")
+    try:
+        app = start_app()  # engage: auto, px4.simulation: true, on the loopback
+        wait_until(lambda: app.proc.poll() is not None, 60, "the app to refuse and exit")
+        assert app.proc.returncode == 2
+        log = app.log_path.read_text()
+        assert "event=refusing_to_fly" in log
+        assert "a flight controller (USB vendor 0x3185, product 0x0035)" in log
+        assert not mock.status()["armed"]
+    finally:
+        mock.stop()
+

@@ -35,7 +35,12 @@ def test_default_file_agrees_with_code_defaults():
         recovery_below_h1=-0.5,
     )
     assert params.controller == ControllerGains()
-    assert parse_settings({}).settings == params.settings
+    # Two keys apart: the file is for PX4 SITL (a simulator, engaged on the operator's
+    # request); the code's defaults are a vehicle's (the pilot's switch).
+    sitl = {"px4": {"simulation": True, "engage": "operator"}}
+    assert parse_settings(sitl).settings == params.settings
+    code = parse_settings({}).settings.px4
+    assert (code.simulation, code.engage) == (False, "pilot")
 
 
 @pytest.mark.parametrize(
@@ -155,7 +160,13 @@ def test_on_a_vehicle_link_nothing_arms_or_engages_by_itself(doc, says):
     [
         {"px4": {"engage": "pilot"}},
         {"px4": {"engage": "operator"}, "teleop": JOYSTICK_ENGAGE},
-        {"px4": {"engage": "auto", "connection_url": "udpin://127.0.0.1:14540"}},
+        {
+            "px4": {
+                "engage": "auto",
+                "connection_url": "udpin://127.0.0.1:14540",
+                "simulation": True,
+            }
+        },
     ],
 )
 def test_explicit_engagement_or_a_simulator_is_accepted(doc):
@@ -266,3 +277,40 @@ def test_numbers_in_yaml_1_2_notation_are_numbers(tmp_path: Path):
     assert params.settings.cbf.obstacle_speed_margin_m_s == pytest.approx(0.1)
     path.write_text("vehicle:\n  mass_kg: 1.0e9\n")
     assert load_settings(path).settings.vehicle.mass_kg == 1.0e9
+
+
+LOOPBACK = "udpin://127.0.0.1:14540"  # mavlink-router in front of a vehicle looks like this
+
+
+@pytest.mark.parametrize(
+    ("doc", "says"),
+    [
+        ({"px4": {"engage": "auto"}}, "only allowed with px4.simulation: true"),
+        ({"filter": {"enabled": False}}, "filter.enabled = False"),
+        ({"operator": {"allow_fault_injection": True}}, "operator.allow_fault_injection"),
+        (
+            {"operator": {"port": 24542}, "teleop": {"source": "operator"}},
+            "the UDP operator channel has no authentication and must not steer a vehicle",
+        ),
+    ],
+)
+def test_the_loopback_alone_is_no_simulator(doc, says):
+    """Issue 13, items 5 and 6: a UDP URL on 127.0.0.1 used to allow all of these."""
+    doc = {**doc, "px4": {"connection_url": LOOPBACK, **doc.get("px4", {})}}
+    with pytest.raises(ConfigError, match=says):
+        parse_settings(doc)
+    simulator = {**doc, "px4": {**doc["px4"], "simulation": True}}
+    assert parse_settings(simulator).settings.px4.simulation
+
+
+def test_a_simulator_is_reached_over_the_loopback():
+    with pytest.raises(ConfigError, match=r"px4\.simulation = True: a simulator is reached"):
+        parse_settings({"px4": {"simulation": True, "connection_url": VEHICLE_URL}})
+
+
+@pytest.mark.parametrize("address", ["0.0.0.0", "192.168.1.5", "::"])
+def test_the_operator_channel_is_bound_to_the_loopback_only(address):
+    """Issue 13, item 5: bound to 0.0.0.0 anyone on the network could steer."""
+    for px4 in ({"simulation": True}, {}):
+        with pytest.raises(ConfigError, match="bound to the loopback only"):
+            parse_settings({"px4": px4, "operator": {"bind_address": address, "port": 24542}})

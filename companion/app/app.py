@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from ..config import CoreParams, is_simulator_link
+from ..config import CoreParams, is_simulator
 from ..core.actuation_delay import CommandsInFlight
 from ..core.controller import reference_control
 from ..core.disturbance import HorizontalDisturbance
@@ -40,9 +40,12 @@ from .faults import EXCEPTION_QUIET_TICKS, FaultKind, FaultLatch, Health
 from .loop import LoopStats, OdometryWake, collect_after_tick, realtime_loop, run_ticks
 from .odometry_timing import OdometryTracker, TrackedState
 from .reference import VelocityReference
+from .simulation import reports_simulation
 from .teleop_input import TeleopInput, stick_mapping
 
 log = logging.getLogger("companion.app")
+
+SIMULATION_CHECK_TIMEOUT_S = 5.0  # for PX4's AUTOPILOT_VERSION, asked at connection
 
 COMMANDING = (
     sm.State.STREAMING,
@@ -112,7 +115,8 @@ class CompanionApp:
             self.status,
             s.operator.allow_fault_injection,
             self.loop_stats,
-            allow_engage=is_simulator_link(s.px4.connection_url),
+            allow_engage=is_simulator(s),
+            allow_steer=is_simulator(s),
         )
         self.teleop = TeleopInput(
             s.teleop.source, s.teleop.timeout_s, self.operator, mapping=stick_mapping(s)
@@ -370,11 +374,32 @@ class CompanionApp:
             log.warning("event=px4_not_found url=%s retrying", px4.connection_url)
         if self.stop_event.is_set():
             return
+        if px4.simulation and not await self._px4_agrees_it_is_a_simulator():
+            return
         await asyncio.to_thread(self.link.request_rates, px4.odometry_rate_hz)
         log.info("event=connected odometry_rate_hz=%g", px4.odometry_rate_hz)
         if px4.hover_throttle_from_px4:
             await self._hover_throttle_from_px4()
         self.state = sm.State.WAITING_ODOMETRY
+
+    async def _px4_agrees_it_is_a_simulator(self) -> bool:
+        """The config says simulator: PX4 must say so too (app/simulation.py), or the app
+        refuses to fly (exit 2: systemd does not restart a refusal)."""
+        identity = await asyncio.to_thread(self.link.autopilot_identity, SIMULATION_CHECK_TIMEOUT_S)
+        simulated, reported = reports_simulation(identity)
+        if simulated:
+            log.info("event=simulator_confirmed px4_reports=%r", reported)
+            return True
+        why = (
+            f"px4.simulation is true but PX4 reports {reported}: refusing the simulator-only "
+            "features (auto engage, the filter bypass, fault drills, engage and steering over "
+            "the operator channel); set px4.simulation: false for a vehicle"
+        )
+        log.error("event=refusing_to_fly reason=%r", why)
+        self.notifier.status(f"refusing to fly: {why}")
+        self.exit_code = 2
+        self.stop_event.set()
+        return False
 
     async def _hover_throttle_from_px4(self) -> None:
         """Start the hover-throttle model from PX4's own MPC_THR_HOVER (what PX4's position

@@ -35,10 +35,13 @@ class OperatorChannel(asyncio.DatagramProtocol):
         allow_fault_injection: bool = False,
         loop_stats: Callable[[bool], dict] | None = None,
         allow_engage: bool = True,
+        allow_steer: bool = True,
     ) -> None:
         self._loop_stats = loop_stats
-        # False on a vehicle link: no network message alone may engage (config.py).
+        # False on a vehicle link: no network message alone may engage (config.py), and
+        # this channel, which has no authentication, does not steer either: status only.
         self.allow_engage = allow_engage
+        self.allow_steer = allow_steer
         self.allow_fault_injection = allow_fault_injection
         self.stall_request_s = 0.0
         self.exception_requested = False
@@ -86,6 +89,11 @@ class OperatorChannel(asyncio.DatagramProtocol):
             log.info("event=engage_requested")
             return {"ok": True}
         if cmd == "velocity":
+            if not self.allow_steer:
+                raise ValueError(
+                    "velocity over the operator channel is refused on a vehicle link (it has "
+                    "no authentication): steer with the joystick or Zenoh teleop"
+                )
             if "ned" not in request:
                 raise ValueError("velocity needs 'ned': [north, east, down] in m/s")
             ned = np.array(request["ned"], dtype=float)

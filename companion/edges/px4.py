@@ -45,6 +45,15 @@ class Odometry:
         return math.isfinite(total)
 
 
+@dataclass(frozen=True)
+class AutopilotIdentity:
+    """What PX4 reported of itself (``app/simulation.py`` reads it); None: no answer."""
+
+    vendor_id: int | None
+    product_id: int | None
+    sys_hitl: int | None
+
+
 def px4_thrust_from_json(fields_json: str, received_s: float) -> tuple[float, float] | None:
     """(received_s, thrust) of an ATTITUDE_TARGET's fields, None unless a finite 0..1."""
     try:
@@ -222,6 +231,27 @@ class Px4Link:
         except Exception as exc:
             log.info("event=param_unavailable name=%s error=%s", name, exc)
             return None
+
+    def autopilot_identity(self, timeout_s: float) -> AutopilotIdentity:
+        """AUTOPILOT_VERSION's USB ids and SYS_HITL (blocking; MAVSDK asks for the version
+        at connection, so it may take a moment to arrive)."""
+        from mavsdk.plugins.info.info import Info
+
+        info = Info(self._system)
+        vendor = product = None
+        deadline = time.monotonic() + timeout_s
+        while vendor is None and time.monotonic() < deadline:
+            try:
+                found = info.get_product()
+                vendor, product = int(found.vendor_id), int(found.product_id)
+            except Exception:  # not received yet
+                time.sleep(0.2)
+        hitl = None
+        try:
+            hitl = int(self.param.get_param_int("SYS_HITL"))
+        except Exception as exc:
+            log.info("event=param_unavailable name=SYS_HITL error=%s", exc)
+        return AutopilotIdentity(vendor, product, hitl)
 
     def arm(self) -> None:
         self.action.arm()

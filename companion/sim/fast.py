@@ -29,7 +29,7 @@ from ..app.state_machine import State
 from ..app.teleop_input import to_ned
 from ..config import parse_settings
 from ..edges.lidar_zenoh import PerceptionWorker, selection_of
-from ..edges.px4 import Odometry, Px4Status
+from ..edges.px4 import AutopilotIdentity, Odometry, Px4Status
 from ..mapping.pointcloud import CloudFilter, encode_pointcloud2
 from ..mapping.transform import Extrinsics, PoseHistory
 from ..mapping.voxel_map import MapConfig
@@ -103,6 +103,9 @@ class SimLink:
 
     def request_rates(self, odometry_hz: float) -> None:
         pass
+
+    def autopilot_identity(self, timeout_s: float) -> AutopilotIdentity:
+        return AutopilotIdentity(0, 0, 0)  # as PX4 SITL reports itself
 
     def status(self) -> Px4Status:
         landed = "ON_GROUND" if self.physics.on_ground else "IN_AIR"

@@ -113,6 +113,9 @@ class MockConfig:
     stall_s: float = 0.1  # a stall's length: nothing is sent, simulated time stands still
     odometry_height_bias_m: float = 0.0  # the estimate's height minus the truth (NED z)
     estimator: str = "none"  # sih: the estimate drifts as PX4's EKF did (estimator_error.py)
+    # AUTOPILOT_VERSION's USB (vendor, product) ids: PX4 SITL reports (0, 0), as measured;
+    # a flight controller its board's (a Pixhawk 6X: 0x3185, 0x0035). app/simulation.py.
+    usb_ids: tuple[int, int] = (0, 0)
 
 
 class MockPX4:
@@ -555,7 +558,17 @@ class MockPX4:
         version = (1 << 24) | (15 << 16) | (0 << 8) | 255  # 1.15.0 release
         self.send(
             self.mav.autopilot_version_encode(
-                caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x4D4F434B, [0] * 18
+                caps,
+                version,
+                0,
+                0,
+                1,
+                [0] * 8,
+                [0] * 8,
+                [0] * 8,
+                *self.config.usb_ids,
+                0x4D4F434B,
+                [0] * 18,
             )
         )
 

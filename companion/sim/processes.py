@@ -155,6 +155,7 @@ class AppProcess(Process):
             "px4": {
                 "connection_url": f"udpin://127.0.0.1:{mavlink_port}",
                 "engage": "auto",
+                "simulation": True,
                 "takeoff_altitude_m": 1.3,
             },
             "operator": {"port": self.operator_port},

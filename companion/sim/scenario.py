@@ -112,7 +112,9 @@ def built_in_names() -> list[str]:
 
 
 # What every simulated run gives the app before a scenario's overrides (a loopback link).
-SIMULATED_APP_BASE = {"px4": {"connection_url": "udpin://127.0.0.1:1", "engage": "auto"}}
+SIMULATED_APP_BASE = {
+    "px4": {"connection_url": "udpin://127.0.0.1:1", "engage": "auto", "simulation": True}
+}
 
 
 def app_config(scenario: Scenario, base: dict) -> dict:

@@ -69,6 +69,19 @@ def test_operator_channel_refuses_bad_requests(payload):
     assert channel.stall_request_s == 0.0
 
 
+def test_on_a_vehicle_link_the_channel_does_not_steer():
+    """Issue 13, item 5: it has no authentication; there it answers status only."""
+    channel = OperatorChannel(lambda: {"state": "flying"}, allow_engage=False, allow_steer=False)
+    transport = FakeTransport()
+    channel.connection_made(transport)
+    channel.datagram_received(b'{"cmd": "velocity", "ned": [1, 0, 0]}', ("127.0.0.1", 1))
+    assert transport.sent[-1]["ok"] is False
+    assert "refused on a vehicle link" in transport.sent[-1]["error"]
+    assert channel.command is None
+    channel.datagram_received(b'{"cmd": "status"}', ("127.0.0.1", 1))
+    assert transport.sent[-1] == {"ok": True, "state": "flying"}
+
+
 def test_a_velocity_without_ned_says_what_is_missing():
     channel = OperatorChannel(lambda: {})
     transport = FakeTransport()
