@@ -173,3 +173,51 @@ def test_a_config_that_says_simulator_refuses_to_fly_a_px4_that_reports_a_vehicl
     finally:
         mock.stop()
 
+
+@pytest.mark.parametrize(
+    "glitch",
+    [
+        {"offset_m": [500.0, 0.0, 0.0]},
+        {"offset_m": [5e5, 0.0, 0.0]},
+        {"velocity_m_s": [900.0, 0.0, 0.0]},
+    ],
+    ids=["500m", "5e5m", "900m_s"],
+)
+def test_a_glitching_estimate_is_not_flown_on(flying, glitch):
+    """Issue 13, item 7: the estimate wrong for 1.5 s, unannounced. It flew the vehicle at
+    full throttle to 0.15 m above the floor, 15 m away; now the samples are refused, the
+    app flies its prediction for the gap limit and then holds, and says why."""
+    app, mock = flying
+    start = np.array(mock.status()["position_ned"])
+    assert mock.request({"cmd": "fault", "name": "estimator_glitch", "seconds": 1.5, **glitch})[
+        "ok"
+    ]
+    truth = [np.array(s["position_ned"]) for s in sample(mock, 3.0)]
+    wait_until(lambda: app.status()["state"] == "holding", 3, "the app to hold")
+    log = app.log()
+    assert "event=odometry_rejected reason='odometry implausible" in log
+    assert "event=fault reason='odometry implausible" in log
+    heights = np.array([-p[2] for p in truth])
+    horizontal = np.array([np.linalg.norm(p[:2] - start[:2]) for p in truth])
+    assert heights.min() > 1.0, heights.min()  # it hovered at 1.3 m
+    assert horizontal.max() < 0.5, horizontal.max()
+
+
+def test_an_estimator_reset_is_followed_not_flown_back(flying):
+    """The EKF moves its estimate 3 m and says so (reset_counter): the hold moves with the
+    estimate, so the vehicle stays where it is instead of flying 3 m back to the old anchor."""
+    app, mock = flying
+    start = np.array(mock.status()["position_ned"])
+    estimate_before = np.array(app.status()["position_ned"])
+    assert mock.request({"cmd": "fault", "name": "estimator_reset", "jump_m": [3.0, -2.0, 0.0]})[
+        "ok"
+    ]
+    truth = [np.array(s["position_ned"]) for s in sample(mock, 3.0)]
+    horizontal = np.array([np.linalg.norm(p[:2] - start[:2]) for p in truth])
+    assert horizontal.max() < 0.3, horizontal.max()
+    status = app.status()
+    assert status["state"] == "flying"
+    assert status["fault"] is None
+    moved = np.array(status["position_ned"]) - estimate_before
+    np.testing.assert_allclose(moved[:2], [3.0, -2.0], atol=0.3)
+    assert "event=estimator_reset jump_ned_m=" in app.log()

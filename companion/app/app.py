@@ -77,6 +77,8 @@ def _odometry_problem(odo, tracked: TrackedState) -> str:
     """Why the odometry is not usable, in the fault's words."""
     if odo is not None and not odo.finite():
         return "odometry not finite (NaN or inf in position, velocity or attitude)"
+    if tracked.implausible is not None:
+        return f"{tracked.implausible} (none plausible for {tracked.sample_age_s:.3f} s)"
     return f"odometry stale ({tracked.sample_age_s:.3f} s old)"
 
 
@@ -572,6 +574,8 @@ class CompanionApp:
         run_tick_drills(self.operator)
         tracked = self.odometry.update(now, self.link.odometry, self.thrust.thrust_estimate_n)
         self.last_tracked = tracked
+        if tracked.reset_jump_ned is not None:
+            self._follow_estimator_reset(now, tracked.reset_jump_ned)
         status = self.link.status()
         if self.state == sm.State.FLYING and not tracked.usable:
             self._raise_fault(FaultKind.ODOMETRY, _odometry_problem(self.link.odometry, tracked))
@@ -618,6 +622,18 @@ class CompanionApp:
                 self.streaming_since = now
         else:
             self.streaming_since = None
+
+    def _follow_estimator_reset(self, now: float, jump_ned: np.ndarray) -> None:
+        """PX4's EKF moved its estimate (estimate_check.py): the hold moves with it, and the
+        map, built in the old frame, is dropped (perception is stale, so the vehicle brakes,
+        until a new scan is mapped)."""
+        self.reference.shift(jump_ned)
+        self._last_pose_stamp = None
+        if self.perception is not None:
+            self.perception.reset_map()
+            self.obstacles.publish(ObstacleSet.from_points(np.empty((0, 3)), stamp_s=-math.inf))
+        if self.flight_log is not None:
+            self.flight_log.event(now, "estimator_reset", jump_ned_m=jump_ned.tolist())
 
     def _change_state(self, now: float, result: sm.Step, tracked: TrackedState) -> None:
         old, new = self.state, result.state

@@ -12,6 +12,11 @@ The velocity is PX4's made consistent with PX4's own position (``core.velocity_e
 
 The loop ticks when a new sample arrives (``loop.py``), so the prediction spans only the
 time from the sample to the tick (nothing, usually) unless PX4 is late.
+
+Each new sample is checked first (``estimate_check.py``): an implausible one (a jump, a
+glitch) is not flown on, as if it had not arrived, so that its age counts from the last
+sample accepted and a glitch that lasts is a fault; an estimator reset is accepted and its
+jump handed on in ``TrackedState.reset_jump_ned``.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import numpy as np
 from ..core.model import VehicleState, propagate
 from ..core.velocity_estimate import ConsistentVelocity
 from ..edges.px4 import Odometry
+from .estimate_check import EstimateCheck
 
 log = logging.getLogger("companion.odometry")
 
@@ -36,8 +42,10 @@ class TrackedState:
     R_body_to_ned: np.ndarray
     sample_age_s: float  # now minus the newest sample's arrival (inf: none yet)
     predicted: bool  # no new sample since the last tick: this is model (9)'s prediction
-    new_sample: bool  # this tick brought a sample not seen before
-    usable: bool  # finite, and the newest sample is no older than the gap limit
+    new_sample: bool  # this tick brought a sample not seen before (and accepted)
+    usable: bool  # finite, and the newest accepted sample is no older than the gap limit
+    implausible: str | None = None  # why the newest sample was not accepted, if it was not
+    reset_jump_ned: np.ndarray | None = None  # this tick's estimator reset: how far it moved
 
 
 @dataclass
@@ -60,20 +68,44 @@ class OdometryTracker:
         self._predicted_in_gap = 0
         self._u_sent = np.zeros(4)
         self.velocity = ConsistentVelocity()
+        self.check = EstimateCheck()
+        self._accepted: Odometry | None = None  # the newest sample flown on
+        self._implausible: str | None = None  # the rejection in force, if any
 
     def update(self, now_s: float, odo: Odometry | None, thrust_n: float) -> TrackedState:
         """The state for the tick at ``now_s`` (call once per tick, before commanding)."""
         if odo is None:
             return TrackedState(np.zeros(3), np.zeros(3), np.eye(3), math.inf, False, False, False)
         new = self._last_sample is None or odo.time_usec != self._last_sample.time_usec
+        jump = None
         if new:
-            self._on_sample(odo)
-            # The velocity flown on agrees with PX4's own position (velocity_estimate.py).
-            velocity = self.velocity.update(
-                odo.time_usec * 1e-6, odo.position_ned, odo.velocity_ned, 0
+            self._last_sample = odo
+            verdict = self.check.check(
+                odo.time_usec * 1e-6, odo.position_ned, odo.velocity_ned, odo.reset_counter
             )
-            self._state = VehicleState(odo.position_ned, velocity, odo.R_body_to_ned, thrust_n)
-            self._state_s = odo.received_s
+            if verdict.kind == "implausible":
+                new = False  # not flown on: predicted from the last accepted sample
+                if self._implausible is None:
+                    log.error("event=odometry_rejected reason=%r", verdict.reason)
+                self._implausible = verdict.reason
+            else:
+                if self._implausible is not None:
+                    log.warning("event=odometry_plausible_again after=%r", self._implausible)
+                self._implausible = None
+                if verdict.kind == "reset":
+                    jump = verdict.jump_ned
+                    log.warning(
+                        "event=estimator_reset jump_ned_m=%s reason=%r",
+                        np.round(jump, 3).tolist(),
+                        verdict.reason,
+                    )
+                self._accept(odo, thrust_n)
+        if self._accepted is None:  # nothing plausible yet
+            return TrackedState(
+                np.zeros(3), np.zeros(3), np.eye(3), math.inf, False, False, False,
+                self._implausible,
+            )  # fmt: skip
+        odo = self._accepted
         age = now_s - odo.received_s
         usable = odo.finite() and age <= self.gap_limit_s
         predicted = not new
@@ -91,16 +123,26 @@ class OdometryTracker:
         state = self._state
         return TrackedState(
             state.position_ned, state.velocity_ned, state.R_body_to_ned, age, predicted, new,
-            usable,
+            usable, self._implausible, jump,
         )  # fmt: skip
+
+    def _accept(self, odo: Odometry, thrust_n: float) -> None:
+        self._on_sample(odo)
+        self._accepted = odo
+        # The velocity flown on agrees with PX4's own position (velocity_estimate.py); a
+        # reset never enters it (a new counter restarts its difference).
+        velocity = self.velocity.update(
+            odo.time_usec * 1e-6, odo.position_ned, odo.velocity_ned, self.check.resets
+        )
+        self._state = VehicleState(odo.position_ned, velocity, odo.R_body_to_ned, thrust_n)
+        self._state_s = odo.received_s
 
     def commanded(self, u_sent: np.ndarray) -> None:
         """What went out this tick: the prediction flies it until the next sample."""
         self._u_sent = np.array(u_sent, dtype=float)
 
     def _on_sample(self, odo: Odometry) -> None:
-        last = self._last_sample
-        self._last_sample = odo
+        last = self._accepted
         if last is None:
             return
         interval = odo.received_s - last.received_s

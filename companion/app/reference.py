@@ -112,6 +112,14 @@ class VelocityReference:
         self.moving = False
         self.smooth.reset()
 
+    def shift(self, delta_ned: np.ndarray) -> None:
+        """The estimate moved by ``delta_ned`` (an estimator reset): so does what is held,
+        so that the vehicle stays where it physically is."""
+        if self.anchor_ned is not None:
+            self.anchor_ned = self.anchor_ned + np.asarray(delta_ned, dtype=float)
+        if self.goal_z_ned is not None:
+            self.goal_z_ned += float(delta_ned[2])
+
     def _toward_goal(self, dt_s: float) -> float:
         """Move the hold altitude toward the goal; the NED climb rate it moved at."""
         z, goal = self.anchor_ned[2], self.goal_z_ned

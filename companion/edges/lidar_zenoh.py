@@ -111,6 +111,7 @@ class PerceptionWorker:
         self.extrinsics = extrinsics
         self.filter = cloud_filter
         self.map = VoxelMap(map_config)
+        self.map_generation = 0  # counts reset_map(): a scan mapped before one is not published
         self.count = obstacle_count
         self.blind_cone_half_fov_rad = blind_cone_half_fov_rad
         self.selection = selection
@@ -133,6 +134,15 @@ class PerceptionWorker:
                 "event=pose_history_reset stamp_s=%.3f reason='odometry clock jumped back'",
                 stamp_s,
             )
+
+    def reset_map(self) -> None:
+        """The estimate's frame moved (an estimator reset): what was mapped in the old one
+        and the poses that placed it are dropped; mapping starts again from the next scan."""
+        with self.poses_lock:
+            self.poses = PoseHistory(self.poses.horizon_s)
+            self.map = VoxelMap(self.map.config)
+            self.map_generation += 1
+        log.warning("event=map_reset reason='estimator reset'")
 
     def _reject(self, reason: str) -> None:
         self.stats.rejected += 1
@@ -164,6 +174,7 @@ class PerceptionWorker:
             return None
         with self.poses_lock:
             pose = self.poses.at(cloud.stamp_s)
+            vmap, generation = self.map, self.map_generation
         if pose is None:
             self.stats.no_pose += 1
             self._reject(f"no pose at the scan's stamp {cloud.stamp_s:.3f} s")
@@ -172,14 +183,14 @@ class PerceptionWorker:
         world = sensor_to_world(cloud.points_sensor, self.extrinsics, position, R)
         R_ws = R @ self.extrinsics.R_body_sensor
         origin = R @ self.extrinsics.t_body_sensor_m + position
-        self.map.integrate(world, origin, R_ws, cloud.ranges_m, cloud.points_image)
+        vmap.integrate(world, origin, R_ws, cloud.ranges_m, cloud.points_image)
         now = self.clock()
         if self.cloud_sink is not None and now - self._last_cloud_s >= self.cloud_period_s:
             self._last_cloud_s = now
             self.cloud_sink(decimate(world, LOG_CLOUD_VOXEL_M), cloud.stamp_s)
         latest = self.vehicle_position()  # newer than the scan's pose, when there is one
         here = position if latest is None else latest
-        occupied = self.map.occupied_surface(toward_ned=here)
+        occupied = vmap.occupied_surface(toward_ned=here)
         if self.blind_cone_half_fov_rad is not None:
             virtual = blind_cone_points(occupied, here, self.blind_cone_half_fov_rad)
             occupied = np.vstack((occupied, virtual))
@@ -188,6 +199,8 @@ class PerceptionWorker:
         else:
             chosen = select_per_direction(occupied, here, self.count, self.selection)
         obstacles = ObstacleSet.from_points(chosen, stamp_s=self.clock())
+        if generation != self.map_generation:
+            return None  # mapped in the frame an estimator reset has just left
         self.publish(obstacles)
         self.stats.clouds += 1
         self.stats.pipeline_s.append(time.perf_counter() - t0)

@@ -26,6 +26,7 @@ import numpy as np
 from ..core.obstacles import ObstacleSet
 
 log = logging.getLogger("companion.perception")
+RESET_MAP = "reset_map"  # on the pose queue: drop the map (an estimator reset)
 
 
 @dataclass(frozen=True)
@@ -126,6 +127,9 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
             if item is None:
                 worker.stop()
                 return
+            if item == RESET_MAP:
+                worker.reset_map()
+                continue
             stamp, position, R = item
             latest_position[0] = position
             worker.add_pose(stamp, position, R)
@@ -159,6 +163,14 @@ class PerceptionProcess:
     def start(self) -> None:
         self._process.start()
         threading.Thread(target=self._receive_results, name="perception-rx", daemon=True).start()
+
+    def reset_map(self) -> None:
+        """An estimator reset: the child drops its map and poses (PerceptionWorker.reset_map).
+        Never blocks the tick; a queue full of poses (the child far behind) loses it, loudly."""
+        try:
+            self._poses.put_nowait(RESET_MAP)
+        except queue.Full:
+            log.error("event=map_reset_lost reason='pose queue full'")
 
     def add_pose(self, stamp_s: float, position_ned: np.ndarray, R: np.ndarray) -> None:
         # Full means the child is behind; it only needs recent poses, so drop this one.

@@ -12,6 +12,7 @@ hops through a thread-pool executor for every call (see ``companion bench loop``
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -38,6 +39,9 @@ class Odometry:
     velocity_ned: np.ndarray
     R_body_to_ned: np.ndarray
     rates_frd_rad_s: np.ndarray
+    # ODOMETRY's estimator reset counter (PX4 counts its EKF's position resets); None where
+    # the link does not carry it.
+    reset_counter: int | None = None
 
     def finite(self) -> bool:
         # One sum: NaN or inf anywhere makes it non-finite (checked every tick).
@@ -63,9 +67,12 @@ def px4_thrust_from_json(fields_json: str, received_s: float) -> tuple[float, fl
     return (received_s, thrust) if 0.0 <= thrust <= 1.0 else None
 
 
-def odometry_from_mavsdk(sample: object, received_s: float) -> Odometry:
+def odometry_from_mavsdk(
+    sample: object, received_s: float, reset_counter: int | None = None
+) -> Odometry:
     p, q, v, w = sample.position_body, sample.q, sample.velocity_body, sample.angular_velocity_body
     return Odometry(
+        reset_counter=reset_counter,
         received_s=received_s,
         time_usec=int(sample.time_usec),
         position_ned=np.array([p.x_m, p.y_m, p.z_m], dtype=float),
@@ -109,6 +116,9 @@ class Px4Link:
         # PX4's own collective thrust setpoint (ATTITUDE_TARGET, ~10 Hz on the API link):
         # (received_s, thrust 0..1), what PX4 commands while it flies the vehicle itself.
         self.px4_thrust: tuple[float, float] | None = None
+        # ODOMETRY's reset_counter, read raw (MAVSDK's telemetry leaves it out); None until
+        # seen. It may lag the telemetry's sample by one message (app/estimate_check.py).
+        self.reset_counter: int | None = None
 
     # -- connection -------------------------------------------------------------------------
     def connect(self, timeout_s: float) -> bool:
@@ -142,7 +152,7 @@ class Px4Link:
         tel = self.telemetry
 
         def on_odometry(sample: object, _ud: object) -> None:
-            odo = odometry_from_mavsdk(sample, time.monotonic())
+            odo = odometry_from_mavsdk(sample, time.monotonic(), self.reset_counter)
             self.odometry = odo  # one reference assignment: atomic for the reader
             self.odometry_count += 1
             wake = self._wake
@@ -199,6 +209,12 @@ class Px4Link:
             self.px4_thrust = px4_thrust_from_json(message.fields_json, time.monotonic())
 
         self._direct.subscribe_message("ATTITUDE_TARGET", on_target)
+
+        def on_odometry_raw(message: object, _ud: object) -> None:
+            with contextlib.suppress(ValueError, KeyError, TypeError):
+                self.reset_counter = int(json.loads(message.fields_json)["reset_counter"])
+
+        self._direct.subscribe_message("ODOMETRY", on_odometry_raw)
 
     def set_wake(self, wake: Callable[[], None]) -> None:
         """``wake()`` is called on MAVSDK's thread right after each odometry sample."""

@@ -152,6 +152,8 @@ class MockPX4:
             "NAV_MC_ALT_RAD": config.takeoff_acceptance_m,
         }
         self.reset_counter = 0
+        # The estimator_glitch drill: (until, position offset, velocity offset), unannounced.
+        self.glitch: tuple[float, np.ndarray, np.ndarray] | None = None
         self.estimate_offset_ned = np.array([0.0, 0.0, config.odometry_height_bias_m])
         self.drift = (
             EstimatorDrift(EstimatorDriftConfig(), config.vehicle.seed)
@@ -257,6 +259,8 @@ class MockPX4:
             pos, vel, R = self.drift.apply(pos, vel, p.R)
             q = rot_to_quat(R)
         pos = pos + self.estimate_offset_ned
+        if self.glitch is not None and self.now() < self.glitch[0]:
+            pos, vel = pos + self.glitch[1], vel + self.glitch[2]
         pos = pos + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
         vel = vel + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
         nan_cov = [math.nan] * 21
@@ -601,6 +605,16 @@ class MockPX4:
                 self.estimate_offset_ned = self.estimate_offset_ned + np.array(request["jump_m"])
                 self.reset_counter += 1
                 self.event("estimator_reset", jump_m=request["jump_m"])
+                return {"ok": True}
+            if name == "estimator_glitch":
+                # The estimate goes wrong for a while and does not say so (reset_counter
+                # unchanged): what a failing sensor or a bad fusion does.
+                self.glitch = (
+                    self.now() + float(request.get("seconds", 1.5)),
+                    np.array(request.get("offset_m", [0.0, 0.0, 0.0]), dtype=float),
+                    np.array(request.get("velocity_m_s", [0.0, 0.0, 0.0]), dtype=float),
+                )
+                self.event("estimator_glitch", **{k: v for k, v in request.items() if k != "cmd"})
                 return {"ok": True}
             if name == "pilot_offboard":
                 # The pilot's RC switch: PX4 applies the same stream check as for a command.
