@@ -40,6 +40,7 @@ from .faults import EXCEPTION_QUIET_TICKS, FaultKind, FaultLatch, Health
 from .loop import LoopStats, OdometryWake, collect_after_tick, realtime_loop, run_ticks
 from .odometry_timing import OdometryTracker, TrackedState
 from .reference import VelocityReference
+from .setpoint_guard import guard_setpoint
 from .simulation import reports_simulation
 from .teleop_input import TeleopInput, stick_mapping
 
@@ -732,7 +733,12 @@ class CompanionApp:
         if thrust.saturated:  # what flies is the thrust rate the throttle could give
             u_sent = u_sent.copy()
             u_sent[3] = (self.thrust.thrust_estimate_n - thrust_before_n) / dt
-        self.link.send_rates_thrust(u_sent[:3], thrust.throttle)
+        rates, throttle, problem = guard_setpoint(
+            u_sent[:3], thrust.throttle, self.thrust.hover_throttle
+        )
+        if problem is not None:
+            self._raise_fault(FaultKind.EXCEPTION, problem)
+        self.link.send_rates_thrust(rates, throttle)
         self.stats.to_send_s.append(time.monotonic() - now)
         self.odometry.commanded(u_sent)
         if in_control:
