@@ -45,6 +45,8 @@ class WireStats:
     setpoint_times_s: list[float] = field(default_factory=list)
     odometry_times_s: list[float] = field(default_factory=list)
     resends: int = 0
+    # Every new setpoint's body rates (rad/s) and thrust, as they crossed the wire.
+    setpoints: list[tuple[float, float, float, float]] = field(default_factory=list)
 
 
 class WireTap:
@@ -105,6 +107,7 @@ class WireTap:
                         self.stats.resends += 1
                         continue
                     self._last_setpoint = rates_thrust
+                    self.stats.setpoints.append(struct.unpack("<4f", rates_thrust))
                     self.stats.setpoint_times_s.append(stamp)
                     if self._last_odometry is not None:
                         self.stats.latencies_s.append(stamp - self._last_odometry)
@@ -122,6 +125,11 @@ class WireTap:
             "odometry_gaps_over_50ms": int(np.sum(odo > 50.0)),
             "mavsdk_resends": s.resends,
         }
+
+    def setpoints(self) -> np.ndarray:
+        """(N, 4): roll, pitch, yaw rate (rad/s) and thrust (0..1) of each new setpoint."""
+        with self._lock:
+            return np.array(self.stats.setpoints, dtype=float).reshape(-1, 4)
 
     def close(self) -> None:
         self._stop = True
