@@ -111,6 +111,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="measurement window per loop case while clouds stream (0: skip the loop)",
     )
     perception.add_argument("--json", type=Path, default=Path("bench-results/perception.json"))
+    soak = bench_targets.add_parser(
+        "soak", help="the app flown for long with garbage thrown at it: memory and handles"
+    )
+    soak.add_argument("--minutes", type=float, default=30.0)
+    soak.add_argument("--sample-s", type=float, default=10.0)
+    soak.add_argument("--garbage-every-s", type=float, default=10.0)
+    soak.add_argument("--max-growth", type=float, default=0.10, help="over the second half")
+    soak.add_argument("--json", type=Path, default=Path("bench-results/soak.json"))
 
     check = commands.add_parser("check-config", help="validate a configuration file")
     check.add_argument("file", type=Path)
@@ -329,6 +337,13 @@ def main(argv: list[str] | None = None) -> int:
             args.json, target_speedup=args.target_speedup,
         )  # fmt: skip
         return 0
+    if args.command == "bench" and args.target == "soak":
+        from .bench import soak_bench
+
+        result = soak_bench.main(
+            args.minutes, args.sample_s, args.garbage_every_s, args.max_growth, args.json
+        )
+        return 0 if result["bounded"] and result["flying_throughout"] else 1
     if args.command == "bench" and args.target == "perception":
         from .bench import perception_bench
 
