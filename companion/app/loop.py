@@ -25,6 +25,7 @@ import logging
 import os
 import sys
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -35,17 +36,22 @@ SPIN_S = 0.0004
 COARSE_MARGIN_S = 0.003  # asyncio may wake up to ~1 ms late (epoll rounds to ms), plus overhead
 
 
+STATS_TICKS = 60_000
+
+
 @dataclass
 class LoopStats:
     ticks: int = 0
     overruns: int = 0
     consecutive_overruns: int = 0
     skipped: int = 0
-    compute_s: list[float] = field(default_factory=list)
-    lateness_s: list[float] = field(default_factory=list)
+    # The last STATS_TICKS ticks' timings (10 min at 100 Hz): memory that cannot grow.
+    compute_s: deque[float] = field(default_factory=lambda: deque(maxlen=STATS_TICKS))
+    lateness_s: deque[float] = field(default_factory=lambda: deque(maxlen=STATS_TICKS))
     filter_active_ticks: int = 0
     late_ticks: list[tuple[float, int]] = field(default_factory=list)
-    to_send_s: list[float] = field(default_factory=list)  # tick start -> the setpoint out
+    # tick start -> the setpoint out
+    to_send_s: deque[float] = field(default_factory=lambda: deque(maxlen=STATS_TICKS))
 
     def record(self, now: float, lateness_s: float, compute_s: float, period_s: float) -> bool:
         """One finished tick; True when it overran."""
@@ -54,9 +60,6 @@ class LoopStats:
         self.lateness_s.append(lateness_s)
         if lateness_s > 0.0003 and len(self.late_ticks) < 500:
             self.late_ticks.append((round(now, 4), round(lateness_s * 1e6)))
-        if len(self.compute_s) > 200_000:
-            del self.compute_s[:100_000], self.lateness_s[:100_000]
-            del self.to_send_s[: len(self.to_send_s) // 2]
         if lateness_s + compute_s > period_s:
             self.overruns += 1
             self.consecutive_overruns += 1
