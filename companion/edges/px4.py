@@ -12,7 +12,6 @@ hops through a thread-pool executor for every call (see ``companion bench loop``
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
 import math
@@ -67,6 +66,32 @@ def px4_thrust_from_json(fields_json: str, received_s: float) -> tuple[float, fl
     return (received_s, thrust) if 0.0 <= thrust <= 1.0 else None
 
 
+def _number(value: object) -> float:
+    """A MAVLink float as mavlink_direct's JSON has it: NaN and inf come as null."""
+    return math.nan if value is None else float(value)
+
+
+def odometry_from_mavlink_json(fields_json: str, received_s: float) -> Odometry | None:
+    """ODOMETRY (331) as MAVSDK's mavlink_direct hands it over: its MAVLink fields in JSON
+    (PX4: position and velocity NED, q body to NED, rates body FRD). None if it is not one."""
+    try:
+        f = json.loads(fields_json)
+        q = [_number(v) for v in f["q"]]
+        return Odometry(
+            received_s=received_s,
+            time_usec=int(f["time_usec"]),
+            position_ned=np.array([_number(f[k]) for k in ("x", "y", "z")]),
+            velocity_ned=np.array([_number(f[k]) for k in ("vx", "vy", "vz")]),
+            R_body_to_ned=rotation_from_quaternion(*q),
+            rates_frd_rad_s=np.array(
+                [_number(f[k]) for k in ("rollspeed", "pitchspeed", "yawspeed")]
+            ),
+            reset_counter=int(f["reset_counter"]),
+        )
+    except (ValueError, KeyError, TypeError, IndexError, OverflowError):
+        return None
+
+
 def odometry_from_mavsdk(
     sample: object, received_s: float, reset_counter: int | None = None
 ) -> Odometry:
@@ -116,9 +141,6 @@ class Px4Link:
         # PX4's own collective thrust setpoint (ATTITUDE_TARGET, ~10 Hz on the API link):
         # (received_s, thrust 0..1), what PX4 commands while it flies the vehicle itself.
         self.px4_thrust: tuple[float, float] | None = None
-        # ODOMETRY's reset_counter, read raw (MAVSDK's telemetry leaves it out); None until
-        # seen. It may lag the telemetry's sample by one message (app/estimate_check.py).
-        self.reset_counter: int | None = None
 
     # -- connection -------------------------------------------------------------------------
     def connect(self, timeout_s: float) -> bool:
@@ -143,21 +165,25 @@ class Px4Link:
         self.action = Action(system)
         self.offboard = Offboard(system)
         self.param = Param(system)
-        self._subscribe()
-        self._subscribe_px4_thrust(system)
+        direct = self._subscribe_direct(system)
+        self._subscribe(odometry_from_telemetry=not direct)
         self._connected = True
         return True
 
-    def _subscribe(self) -> None:
+    def _on_odometry(self, odo: Odometry | None) -> None:
+        if odo is None:
+            return
+        self.odometry = odo  # one reference assignment: atomic for the reader
+        self.odometry_count += 1
+        wake = self._wake
+        if wake is not None:
+            wake()
+
+    def _subscribe(self, odometry_from_telemetry: bool) -> None:
         tel = self.telemetry
 
         def on_odometry(sample: object, _ud: object) -> None:
-            odo = odometry_from_mavsdk(sample, time.monotonic(), self.reset_counter)
-            self.odometry = odo  # one reference assignment: atomic for the reader
-            self.odometry_count += 1
-            wake = self._wake
-            if wake is not None:
-                wake()
+            self._on_odometry(odometry_from_mavsdk(sample, time.monotonic()))
 
         def on_mode(mode: object, _ud: object) -> None:
             self._flight_mode = getattr(mode, "name", str(mode))
@@ -185,7 +211,8 @@ class Px4Link:
             self._connected = bool(connected)
             log.warning("event=px4_link connected=%s", connected)
 
-        tel.subscribe_odometry(on_odometry)
+        if odometry_from_telemetry:
+            tel.subscribe_odometry(on_odometry)
         tel.subscribe_flight_mode(on_mode)
         tel.subscribe_armed(on_armed)
         tel.subscribe_landed_state(on_landed)
@@ -194,27 +221,37 @@ class Px4Link:
         tel.subscribe_status_text(on_status_text)
         self._system.subscribe_is_connected(on_connected)
 
-    def _subscribe_px4_thrust(self, system: object) -> None:
-        """ATTITUDE_TARGET's thrust through MAVSDK's mavlink_direct plugin; without the plugin
-        the app learns the hover throttle after the hand-over only (logged once)."""
+    def _subscribe_direct(self, system: object) -> bool:
+        """ODOMETRY and ATTITUDE_TARGET as PX4 sent them, through MAVSDK's mavlink_direct
+        plugin; False without the plugin (an older MAVSDK), when odometry comes from
+        MAVSDK's telemetry and the hover throttle is learnt after the hand-over only.
+
+        Why not telemetry's odometry: MAVSDK 4.1's subscription leaks 192 bytes of native
+        memory a sample (measured: 0.98 MB a minute at PX4's 85 Hz, 1.4 GB a day; its
+        mavlink_direct ODOMETRY, 2 bytes), which ``companion bench soak`` showed as the
+        app's memory growing without bound. ODOMETRY's raw fields also carry its
+        ``reset_counter``, which telemetry leaves out."""
         try:
             from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkDirect
 
             self._direct = MavlinkDirect(system)
         except Exception as exc:  # an older MAVSDK: the feature is optional
-            log.warning("event=px4_thrust unavailable reason=%r", str(exc))
-            return
+            log.warning(
+                "event=mavlink_direct unavailable reason=%r: odometry from telemetry (it leaks "
+                "memory), hover throttle learnt after the hand-over only",
+                str(exc),
+            )
+            return False
 
         def on_target(message: object, _ud: object) -> None:
             self.px4_thrust = px4_thrust_from_json(message.fields_json, time.monotonic())
 
+        def on_odometry(message: object, _ud: object) -> None:
+            self._on_odometry(odometry_from_mavlink_json(message.fields_json, time.monotonic()))
+
         self._direct.subscribe_message("ATTITUDE_TARGET", on_target)
-
-        def on_odometry_raw(message: object, _ud: object) -> None:
-            with contextlib.suppress(ValueError, KeyError, TypeError):
-                self.reset_counter = int(json.loads(message.fields_json)["reset_counter"])
-
-        self._direct.subscribe_message("ODOMETRY", on_odometry_raw)
+        self._direct.subscribe_message("ODOMETRY", on_odometry)
+        return True
 
     def set_wake(self, wake: Callable[[], None]) -> None:
         """``wake()`` is called on MAVSDK's thread right after each odometry sample."""

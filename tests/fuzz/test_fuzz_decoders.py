@@ -30,7 +30,11 @@ from companion.config import ConfigError, load_settings, parse_settings
 from companion.core.obstacles import ObstacleSet
 from companion.edges.lidar_zenoh import PerceptionWorker
 from companion.edges.operator import OperatorChannel
-from companion.edges.px4 import odometry_from_mavsdk, px4_thrust_from_json
+from companion.edges.px4 import (
+    odometry_from_mavlink_json,
+    odometry_from_mavsdk,
+    px4_thrust_from_json,
+)
 from companion.mapping.pointcloud import CloudDecodeError, CloudFilter, decode_pointcloud2
 from companion.mapping.transform import Extrinsics, PoseHistory
 from companion.mapping.voxel_map import MapConfig
@@ -285,3 +289,32 @@ def test_odometry_of_any_values_is_never_flown_on_unless_finite(samples, counter
 def test_px4_thrust_of_any_json_is_a_throttle_or_nothing(fields_json):
     got = px4_thrust_from_json(fields_json, 1.0)
     assert got is None or 0.0 <= got[1] <= 1.0
+
+
+ODOMETRY_JSON = (
+    '{"message_id":331,"message_name":"ODOMETRY","child_frame_id":12,"estimator_type":3,'
+    '"frame_id":1,"pitchspeed":0.5,"pose_covariance":[null],"q":[1.0,0.0,0.0,0.0],'
+    '"quality":100,"reset_counter":7,"rollspeed":0.25,"time_usec":3999953,'
+    '"velocity_covariance":[null],"vx":1.0,"vy":-2.0,"vz":0.5,"x":3.0,"y":4.0,"yawspeed":0.0,'
+    '"z":-1.3}'
+)  # what MAVSDK's mavlink_direct handed over from the mock (PX4's field names)
+
+
+def test_odometry_as_mavlink_direct_hands_it_over():
+    odo = odometry_from_mavlink_json(ODOMETRY_JSON, 2.0)
+    assert odo.time_usec == 3999953
+    assert odo.position_ned.tolist() == [3.0, 4.0, -1.3]
+    assert odo.velocity_ned.tolist() == [1.0, -2.0, 0.5]
+    assert odo.rates_frd_rad_s.tolist() == [0.25, 0.5, 0.0]
+    assert odo.reset_counter == 7
+    np.testing.assert_allclose(odo.R_body_to_ned, np.eye(3))
+    nan = odometry_from_mavlink_json(ODOMETRY_JSON.replace('"x":3.0', '"x":null'), 2.0)
+    assert not nan.finite()  # NaN comes as null: kept as NaN, which the tracker refuses
+
+
+@FUZZ
+@given(json_values.map(json.dumps) | st.text(max_size=200))
+@example(ODOMETRY_JSON.replace('"q":[1.0,0.0,0.0,0.0]', '"q":[1.0]'))
+def test_odometry_json_of_any_shape_is_an_odometry_or_nothing(fields_json):
+    odo = odometry_from_mavlink_json(fields_json, 1.0)
+    assert odo is None or odo.position_ned.shape == (3,)
