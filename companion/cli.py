@@ -343,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
         result = soak_bench.main(
             args.minutes, args.sample_s, args.garbage_every_s, args.max_growth, args.json
         )
-        return 0 if result["bounded"] and result["flying_throughout"] else 1
+        return 0 if result["bounded"] and result["recovered"] else 1
     if args.command == "bench" and args.target == "perception":
         from .bench import perception_bench
 

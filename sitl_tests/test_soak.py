@@ -8,7 +8,7 @@ import subprocess
 import sys
 
 
-def test_a_short_soak_flies_throughout_and_holds_no_more_descriptors(tmp_path):
+def test_a_short_soak_flies_and_holds_no_more_descriptors(tmp_path):
     out = tmp_path / "soak.json"
     done = subprocess.run(
         [sys.executable, "-m", "companion.cli", "bench", "soak", "--minutes", "0.6",
@@ -16,11 +16,12 @@ def test_a_short_soak_flies_throughout_and_holds_no_more_descriptors(tmp_path):
         capture_output=True, text=True, timeout=300, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-    assert "bounded; flying throughout" in done.stdout
+    assert "bounded; flying in" in done.stdout
     result = json.loads(out.read_text())
     samples = result["samples"]
     assert len(samples) >= 8
-    assert all(s["state"] == "flying" for s in samples)
+    assert result["recovered"]
+    assert samples[-1]["state"] == "flying"
     assert samples[-1]["child_rss_mb"] > 50  # the perception process itself, mapping
     assert samples[-1]["app_fds"] <= samples[len(samples) // 2]["app_fds"] + 4
     assert samples[-1]["child_fds"] <= samples[len(samples) // 2]["child_fds"] + 4

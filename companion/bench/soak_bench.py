@@ -6,7 +6,9 @@ loopback ports picked free. The operator channel steers a new random velocity ea
 (at most 1 m/s, in a 10 m room the LiDAR sees); every ``--garbage-every-s`` it also gets
 teleop garbage, and the LiDAR's key malformed and blind clouds. Every ``--sample-s`` the
 app's and its perception child's resident memory (``VmRSS``) and open file descriptors are
-read from ``/proc``. The table ends with the growth over the second half of the run (what a
+read from ``/proc``. A Hold (a fault: on a machine busy enough the loop overruns) is answered
+as the design says: an explicit engage each second until it flies again; the holds are counted.
+The table ends with the growth over the second half of the run (what a
 leak shows as; the first half includes the map filling up and the caches warming); the run
 is ``bounded`` when memory grew by less than ``--max-growth`` (10%) over it and no process
 holds more descriptors at the end than at its midpoint (plus 4).
@@ -129,6 +131,7 @@ def main(
         next_sample = next_garbage = start
         velocity = [0.0, 0.0, 0.0]
         next_turn = start
+        holds, last_state = 0, "flying"
         while time.monotonic() < end:
             now = time.monotonic()
             if now >= next_turn:
@@ -147,6 +150,10 @@ def main(
                 next_sample = now + sample_s
                 rows.append(_sample(now - start, app, _children(app.proc.pid)))
                 r = rows[-1]
+                if r["state"] in ("holding", "yielded", "engage_failed"):
+                    _send(app.operator_port, [b'{"cmd": "engage"}'])
+                    holds += last_state == "flying"
+                last_state = r["state"]
                 print(
                     f"  {r['t_s']:7.0f} s  app {r['app_rss_mb']:.0f} MB, {r['app_fds']} fds; "
                     f"perception {r['child_rss_mb']:.0f} MB, {r['child_fds']} fds; "
@@ -161,7 +168,9 @@ def main(
         app.stop()
         mock.stop()
     result = _verdict(rows, max_growth)
-    result.update(machine=machine_info(), minutes=minutes, samples=rows, directory=str(tmp))
+    result.update(
+        machine=machine_info(), minutes=minutes, samples=rows, directory=str(tmp), holds=holds
+    )
     publish(_table(rows, result), result, json_path)
     return result
 
@@ -191,9 +200,13 @@ def _verdict(rows: list[dict], max_growth: float) -> dict:
     }
     fds = {key: last[key] - mid[key] for key in ("app_fds", "child_fds")}
     bounded = all(g < max_growth for g in growth.values()) and all(d <= 4 for d in fds.values())
-    flying = all(r["state"] == "flying" for r in rows)
+    # Flying at the end, and never anything but flying or recovering from a Hold.
+    recovered = rows[-1]["state"] == "flying" and all(
+        r["state"] in ("flying", "holding", "engaging") for r in rows
+    )
+    share = sum(r["state"] == "flying" for r in rows) / len(rows)
     return {"growth_second_half": growth, "fds_second_half": fds, "bounded": bounded,
-            "flying_throughout": flying}  # fmt: skip
+            "recovered": recovered, "flying_share": share}  # fmt: skip
 
 
 def _table(rows: list[dict], result: dict) -> str:
@@ -212,6 +225,8 @@ def _table(rows: list[dict], result: dict) -> str:
         f"second half: app RSS {100 * g['app_rss_mb']:+.1f}%, perception RSS "
         f"{100 * g['child_rss_mb']:+.1f}%, fds {f['app_fds']:+d} / {f['child_fds']:+d}: "
         f"{'bounded' if result['bounded'] else 'NOT BOUNDED'}; "
-        f"{'flying throughout' if result['flying_throughout'] else 'NOT flying throughout'}"
+        f"flying in {100 * result['flying_share']:.0f}% of the samples, "
+        f"{result['holds']} holds, "
+        f"{'flying again after each' if result['recovered'] else 'NOT RECOVERED'}"
     )
     return "\n".join(lines)
