@@ -143,12 +143,12 @@ class Chaos:
 
 def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path, request):
     if not isinstance(autopilot, MockPx4Process):
-        # Passed on PX4 SITL on a lightly loaded machine (60 s); in a CI run beside a 2-job
-        # campaign and a soak (load far beyond the 2 cores) SIH's truth went 0.42 m into the
-        # wall during a chatter of overrun Holds, engages and yields (an engage confirmed
-        # by an Offboard that the Hold had not yet left). Issue 13 stays open on it.
+        # OPEN (issue 13): on PX4 SITL this fails, also on a lightly loaded machine: SIH's truth
+        # flew through the wall (x 3.4-9.6 m in three runs; the wall's face at 3.0) after
+        # kick-outs, stalls and floods with immediate re-engages; the mock passes the same.
+        # Passed twice on PX4 earlier in the session. See the README's Known limits.
         request.applymarker(
-            pytest.mark.xfail(reason="PX4 SITL under heavy load: through the wall once (open)")
+            pytest.mark.xfail(reason="PX4 SITL: flew through the wall under chaos (open)")
         )
     try:
         tap = WireTap(autopilot.app_port)
