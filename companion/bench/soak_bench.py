@@ -19,7 +19,9 @@ from __future__ import annotations
 import contextlib
 import json
 import random
+import signal
 import socket
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -107,6 +109,9 @@ def main(
         wait_until,
     )
 
+    # SIGTERM (a kill, systemd, CI's timeout) unwinds through the finally below, which stops
+    # the mock, the app and the LiDAR; by default it would leave them running.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     rng = random.Random(seed)
     tmp = Path(tempfile.mkdtemp(prefix="companion-soak-"))
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
