@@ -192,7 +192,9 @@ class PerceptionWorker:
         here = position if latest is None else latest
         occupied = vmap.occupied_surface(toward_ned=here)
         if self.blind_cone_half_fov_rad is not None:
-            virtual = blind_cone_points(occupied, here, self.blind_cone_half_fov_rad)
+            virtual = blind_cone_points(
+                occupied, here, self.blind_cone_half_fov_rad, spacing_m=vmap.config.voxel_m
+            )
             occupied = np.vstack((occupied, virtual))
         if self.selection is None:
             chosen = nearest_points(occupied, here, self.count)

@@ -105,6 +105,11 @@ def voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
     return (idx[:, 0] << (2 * _BITS)) | (idx[:, 1] << _BITS) | idx[:, 2]
 
 
+def voxel_key_offset(di: int, dj: int, dk: int) -> int:
+    """What to add to a :func:`voxel_keys` key for the voxel (di, dj, dk) cells away."""
+    return (di << (2 * _BITS)) + (dj << _BITS) + dk
+
+
 def _wrap_pi(angle_rad: np.ndarray) -> np.ndarray:
     return (angle_rad + np.pi) % (2 * np.pi) - np.pi
 

@@ -46,10 +46,60 @@ def test_a_pillar_at_the_cone_edge_is_not_a_floor_or_a_ceiling() -> None:
     assert blind_cone_points(pillar, HERE, HALF_FOV).shape == (0, 3)
 
 
-def test_a_surrounding_ceiling_sets_the_height_not_one_lower_voxel_beside_it() -> None:
+def test_a_surrounding_ceiling_sets_the_disc_and_a_lamp_adds_its_own_sector() -> None:
     lamp = np.array([[0.9, 0.0, HERE[2] - 0.9]])  # one low voxel at the edge, on one side
     virtual = blind_cone_points(np.vstack((_ring(1.5, 1.6), lamp)), HERE, HALF_FOV)
-    assert virtual[:, 2] == pytest.approx(HERE[2] - 1.5)
+    ceiling = virtual[np.isclose(virtual[:, 2], HERE[2] - 1.5)]
+    assert ceiling.shape[0] == pytest.approx(np.pi * 1.5**2 / 0.04, rel=0.1)  # the whole disc
+    under_lamp = virtual[np.isclose(virtual[:, 2], HERE[2] - 0.9)]
+    assert under_lamp.shape[0] + ceiling.shape[0] == virtual.shape[0]
+    # the lamp may hang over the vehicle: its sector's wedge, directly above included
+    assert np.hypot(under_lamp[:, 0], under_lamp[:, 1]).min() < 0.1
+    assert (under_lamp[:, 0] >= -0.21).all()  # on the lamp's side only
+    assert under_lamp.shape[0] < ceiling.shape[0] / 4
+
+
+def _slab(
+    height_up_m: float, rho_min_m: float, rho_max_m: float, azimuth_rad: float, width_rad: float
+):
+    """An underside seen from below: voxels at one height, in one direction, nothing beneath."""
+    pts = []
+    for rho in np.arange(rho_min_m, rho_max_m, 0.2):
+        for a in np.arange(azimuth_rad - width_rad / 2, azimuth_rad + width_rad / 2, 0.2 / rho):
+            pts.append((rho * np.cos(a), rho * np.sin(a), HERE[2] - height_up_m))
+    return np.array(pts)
+
+
+def test_an_overhang_on_one_side_is_assumed_over_the_vehicle_in_its_sector() -> None:
+    # worlds 618/999: a canopy box's underside seen on one side only, its near edge 0.6 m
+    # beside the vertical path and hidden in the cone; climbing came to 0.36 m and 0 m
+    seen = _slab(1.8, 1.8, 4.5, 0.3, 0.6)  # only what is in view: rho >= the gap
+    virtual = blind_cone_points(seen, HERE, HALF_FOV)
+    assert virtual.shape[0] > 0
+    assert virtual[:, 2] == pytest.approx(HERE[2] - 1.8, abs=0.11)
+    assert np.hypot(virtual[:, 0], virtual[:, 1]).min() < 0.1  # over the vehicle
+    azimuth = np.arctan2(virtual[:, 1], virtual[:, 0])
+    assert np.all(
+        (azimuth > -0.1) & (azimuth < np.pi / 4 + 0.1)
+        | (np.hypot(virtual[:, 0], virtual[:, 1]) < 0.21)
+    )
+    # a lower cone mirror: a table top seen from above, nothing on top of it
+    top = _slab(-1.0, 1.0, 2.0, 2.0, 0.5)
+    below = blind_cone_points(top, HERE, HALF_FOV)
+    assert below[:, 2] == pytest.approx(HERE[2] + 1.0, abs=0.11)
+
+
+def test_a_wall_or_a_trunk_at_the_cone_edge_is_no_overhang() -> None:
+    # a wall 1.5 m to the north, 2 m wide, from the floor 2 m below to 4 m above: its voxels at the
+    # cone's edge have the wall beneath them
+    # (points at voxel centres: a map's surface points lie inside their voxels)
+    ys, zs = np.meshgrid(np.arange(-0.9, 1.0, 0.2), np.arange(-3.9, 2.0, 0.2))
+    wall = np.column_stack((np.full(ys.size, 1.5), ys.ravel(), HERE[2] + zs.ravel()))
+    assert blind_cone_points(wall, HERE, HALF_FOV).shape == (0, 3)
+    # leaning 15 degrees: a voxel sideways within two
+    up = np.arange(-2.9, 3.0, 0.2)
+    trunk = np.column_stack((0.9 + 0.27 * up, np.full(up.size, 0.5), HERE[2] - up))
+    assert blind_cone_points(trunk, HERE, HALF_FOV).shape == (0, 3)
 
 
 def test_half_a_ring_is_still_a_surface() -> None:
