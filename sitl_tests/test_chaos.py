@@ -35,14 +35,20 @@ from .harness import MockPx4Process, wait_until
 
 EPS_M = 0.5
 WALL_FACE_X = 3.0
-SCENE = {
-    "objects": [
-        {"type": "box", "center": [WALL_FACE_X + 0.2, 0.0, -1.5], "size": [0.4, 8.0, 3.0]},
-        {"type": "plane", "z": 0.0},
-    ]
-}
+WALL = {"type": "box", "center": [WALL_FACE_X + 0.2, 0.0, -1.5], "size": [0.4, 8.0, 3.0]}
+SCENE = {"objects": [WALL, {"type": "plane", "z": 0.0}]}
 CHAOS_S = 40.0
 SEED = 13
+
+
+def distance_to_wall_m(positions_ned: np.ndarray) -> np.ndarray:
+    """Each position's distance to the wall's box. Not to its face's plane: the barrier
+    slides the vehicle along the face, and past the wall's end (y = -4 or 4) flying on north
+    is no collision (PX4 SITL's truth went to x = 5-9.6 m that way, round the end, which
+    an x-only check read as through the wall)."""
+    centre, half = np.array(WALL["center"]), np.array(WALL["size"]) / 2
+    outside = np.maximum(0.0, np.abs(positions_ned - centre) - half)
+    return np.linalg.norm(outside, axis=1)
 
 
 def _send_raw(port: int, datagrams: list[bytes]) -> None:
@@ -141,15 +147,7 @@ class Chaos:
         return self.app.status()["state"]
 
 
-def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path, request):
-    if not isinstance(autopilot, MockPx4Process):
-        # OPEN (issue 13): on PX4 SITL this fails, also on a lightly loaded machine: SIH's truth
-        # flew through the wall (x 3.4-9.6 m in three runs; the wall's face at 3.0) after
-        # kick-outs, stalls and floods with immediate re-engages; the mock passes the same.
-        # Passed twice on PX4 earlier in the session. See the README's Known limits.
-        request.applymarker(
-            pytest.mark.xfail(reason="PX4 SITL: flew through the wall under chaos (open)")
-        )
+def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path):
     try:
         tap = WireTap(autopilot.app_port)
     except PermissionError:
@@ -197,7 +195,11 @@ def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path, request):
     # On the truth: never below eps of the wall or the floor.
     allowance = autopilot.estimator_error_m
     positions = np.array([s["position_ned"] for s in samples])
-    assert WALL_FACE_X - positions[:, 0].max() >= EPS_M - allowance, positions[:, 0].max()
+    closest = int(np.argmin(distance_to_wall_m(positions)))
+    print(
+        f"chaos: truth {distance_to_wall_m(positions)[closest]:.3f} m from the wall at its closest"
+    )
+    assert distance_to_wall_m(positions)[closest] >= EPS_M - allowance, positions[closest]
     assert (-positions[:, 2]).min() >= EPS_M - autopilot.estimator_height_error_m
     assert positions[:, 0].max() > 1.0  # it did fly at the wall
     # Each fault said why; each Hold was the app's answer to one.

@@ -4,40 +4,46 @@ A horizontally mounted OS0-64 sees +-45 degrees about the horizon: directly abov
 the vehicle there are cones it never observes. A ceiling (or a canopy) is then only seen as a
 ring at the cone's edge, the ring shrinks as the vehicle climbs, and each scan reveals points
 nearer than the last, faster than the barrier can brake for: the adversarial forest scenario
-flew through a canopy that way. So an occupied voxel seen near the edge of a blind cone is
-taken as a surface that continues across it: virtual obstacle points fill the cone's
-footprint directly above (below) the vehicle at the height of the nearest such voxel. A few
-points would not do: the composite barrier is a soft minimum, and a handful of points above
-weighs little against hundreds of ground points the vehicle is climbing away from.
+flew through a canopy that way. So a horizontal surface seen near the edge of a blind cone is
+taken as continuing across it: virtual obstacle points fill the cone's footprint directly
+above (below) the vehicle at the surface's height. A few points would not do: the composite
+barrier is a soft minimum, and a handful of points above weighs little against hundreds of
+ground points the vehicle is climbing away from.
 
 Both cones: below is the same problem mirrored. In the forest the adversary held the
 vehicle over one spot and then drove it down into ground it only saw as a shrinking ring
-(a collision with the filter on, upper cone only). Filling the lower cone too had made the
-hallway climb away from its own floor at the paper's kappa of 20; at the default 50 it does
-not. Conservative on purpose: a branch seen at the cone's edge also stops a climb beneath it.
-Elevation is measured in the world frame (the sensor is assumed mounted level, as the
-default extrinsics are).
+(a collision with the filter on, upper cone only). Elevation is measured in the world frame
+(the sensor is assumed mounted level, as the default extrinsics are).
 
-A surface, not an obstacle beside the vehicle: the edge voxels must surround the cone, in at
-least ``min_sectors`` of eight azimuth sectors, and the fill goes at the height by which that
-many sectors have a voxel. A pillar or a box passed at the cone's edge (one sector) made a
-virtual floor or ceiling at its own height in the hallway; a ceiling, a canopy or the ground
-surround it.
+Which voxels are such a surface: what sets an underside (a ceiling, a canopy, a slab, a
+lintel) apart from a wall or a trunk at the cone's edge is what lies beneath it (above it,
+for the lower cone's floors and table tops): a vertical surface continues in the voxels
+directly below its edge voxel, which are in view; an underside has nothing there. So only an
+edge voxel with no occupied voxel in the ``support_voxels`` layers beneath it (its own column
+and the eight around it: a leaning trunk or a sloped wall steps a voxel sideways within two)
+counts. Before, any voxel at the cone's edge counted once four of the eight sectors had one:
+a wall the vehicle stood at eps from spans five, so every wall made a virtual ceiling and
+floor about eps above and below the vehicle; squeezed between them and the wall, the QP went
+infeasible and gave up collision sectors, the wall's among them, in 18% of the flying ticks
+of the chaos flight at a wall on PX4 SITL (21 ticks of 3,557 since).
 
-An overhang, in one sector: a slab, a crown or a lintel whose edge is seen at the cone's edge
-on one side only is no surface around the cone, yet it may reach over the vehicle, and an
-edge just beside the vertical path is seen only once the vehicle is level with it. Climbing
-at 1.5-2.3 m/s past the edge of a 4 m canopy box 0.6 m to the side came to 0.36 m, and into
-one above, to 0 m (campaign worlds 618 and 999). No speed bound can help: a point a distance
-rho beside the vertical path is first seen at a gap of rho tan(90 deg - half FOV), rho sqrt(2)
-away at 45 degrees, so for rho near (eps + hull) / sqrt(2) there is no braking distance left
-at any speed. What sets an overhang apart from a wall or a trunk at the cone's edge is what
-lies beneath it (above it, for the lower cone): a vertical surface continues in the voxels
-directly below its edge voxel, which are in view; an underside has nothing there. So an edge
-voxel with no occupied voxel in the ``support_voxels`` directly beneath it (on the side of
-the vehicle) is taken as a surface that continues across the cone in its own sector: a
-wedge of the footprint disc, that sector's, at its height. Conservative on purpose: a lamp
-or a beam beside the vehicle stops a climb beneath it until the vehicle moves aside.
+Per sector, at its own height: each of the eight azimuth sectors whose edge voxels hold such
+a surface fills its wedge of the footprint disc (radius height / tan(half FOV), at most
+``max_radius_m``) at the height of its nearest one, and the footprint's centre, directly
+above the vehicle, at the nearest of all. A surface seen on one side only may still reach
+over the vehicle, and an edge just beside the vertical path is seen only once the vehicle is
+level with it: climbing at 1.5 m/s past the edge of a 4 m canopy box 0.6 m to the side came
+to 0.36 m (campaign world 618) when a fill needed four sectors. No climb-rate bound can do
+the same: a point a distance rho beside the vertical path is first seen at a gap of
+rho tan(90 deg - half FOV), rho sqrt(2) away at 45 degrees, so for rho near
+(eps + hull) / sqrt(2) no braking distance is left at any speed. Conservative on purpose: a
+lamp or a beam beside the vehicle stops a climb beneath it until the vehicle moves aside.
+
+Once ``min_sectors`` sectors hold one, the surface is taken to surround the cone and the
+sectors that see none are filled too, at the height by which that many do: under a 1.8 m
+canopy box, 0.3 m off its centre, the sectors towards the near edge see nothing (the
+underside there is inside the cone) and, left open, the barrier steered a 2.4 m/s climb
+round that edge at 0.45 m (world 999; with any edge voxel counted, as before, it collided).
 """
 
 from __future__ import annotations
@@ -62,14 +68,9 @@ def _sector_of(north_m: np.ndarray, east_m: np.ndarray, sectors: int) -> np.ndar
     return ((azimuth + np.pi) / (2 * np.pi) * sectors).astype(int) % sectors
 
 
-def _footprint_radius(
-    height_m: float, half_fov_rad: float, spacing_m: float, max_m: float
-) -> float:
-    """The radius of the disc the blind cone cuts from a surface ``height_m`` away."""
-    return min(max(height_m / math.tan(half_fov_rad), spacing_m), max_m)
-
-
 def _beneath_offsets(side: int, depth_voxels: int) -> np.ndarray:
+    """Key offsets of the 3 x 3 columns ``depth_voxels`` deep towards the vehicle's level:
+    down (NED +z) beneath an underside (``side`` +1), up above a floor (-1)."""
     return np.array(
         [
             voxel_key_offset(di, dj, side * dk)
@@ -78,18 +79,6 @@ def _beneath_offsets(side: int, depth_voxels: int) -> np.ndarray:
             for dk in range(1, depth_voxels + 1)
         ],
         dtype=np.int64,
-    )
-
-
-def _at_height(
-    offsets: np.ndarray, position_ned: np.ndarray, side: float, height_m: float
-) -> np.ndarray:
-    return np.column_stack(
-        (
-            position_ned[0] + offsets[:, 0],
-            position_ned[1] + offsets[:, 1],
-            np.full(len(offsets), position_ned[2] - side * height_m),
-        )
     )
 
 
@@ -108,10 +97,13 @@ def blind_cone_points(
 ) -> np.ndarray:
     """(K, 3) virtual points filling the blind cones' footprints, above and/or below.
 
-    The surface is put at the height of the nearest occupied voxel seen within
-    ``margin_rad`` of a cone's edge, and filled at voxel spacing across the disc the cone
-    cuts from it (radius height / tan(half FOV), at most ``max_radius_m``), so that it
-    weighs in the composite barrier as a ceiling the sensor had seen would.
+    A surface is an occupied voxel within ``margin_rad`` of a cone's edge with nothing in
+    the ``support_voxels`` layers beneath it (``spacing_m``: the map's voxel); each sector
+    holding one is filled at voxel spacing across its wedge of the disc the cone cuts at the
+    nearest one's height, so that it weighs in the composite barrier as a ceiling the sensor
+    had seen would; once ``min_sectors`` sectors hold one, the sectors holding none are
+    filled too, at the height by which that many do. ``support_voxels`` 0 takes every edge
+    voxel as a surface.
     """
     if occupied_ned.shape[0] == 0:
         return np.empty((0, 3))
@@ -121,41 +113,40 @@ def blind_cone_points(
     elevation = np.arctan2(np.abs(up), rho)
     at_edge = (elevation >= half_fov_rad - margin_rad) & (np.abs(up) <= max_height_m)
     sector = _sector_of(d[:, 0], d[:, 1], sectors)
-    keys = voxel_keys(occupied_ned, spacing_m) if support_voxels > 0 else None
+    keys = voxel_keys(occupied_ned, spacing_m)
     patches = []
-    for name, side in (("above", 1.0), ("below", -1.0)):
+    for name, side in (("above", 1), ("below", -1)):
         if name not in sides:
             continue
-        mask = at_edge & (side * up > 0)
-        if not np.any(mask):
+        edge = np.flatnonzero(at_edge & (side * up > 0))
+        if edge.size and support_voxels > 0:
+            beneath = keys[edge][:, None] + _beneath_offsets(side, support_voxels)[None, :]
+            edge = edge[~np.isin(beneath, keys).any(axis=1)]
+        if edge.size == 0:
             continue
-        nearest_per_sector = np.full(sectors, np.inf)
-        np.minimum.at(nearest_per_sector, sector[mask], np.abs(up[mask]))
-        seen = np.sort(nearest_per_sector[np.isfinite(nearest_per_sector)])
-        disc_height = np.inf
-        if seen.size >= min_sectors:  # around the cone: a ceiling, a canopy or the ground
-            height = disc_height = float(seen[min_sectors - 1])
-            offsets = _disc_offsets(
-                _footprint_radius(height, half_fov_rad, spacing_m, max_radius_m), spacing_m
+        height_per_sector = np.full(sectors, np.inf)
+        np.minimum.at(height_per_sector, sector[edge], np.abs(up[edge]))
+        seen = np.sort(height_per_sector[np.isfinite(height_per_sector)])
+        if seen.size >= min_sectors:  # around the cone: the sectors that see none too
+            height_per_sector = np.minimum(height_per_sector, seen[min_sectors - 1])
+        height_per_sector[~np.isfinite(height_per_sector)] = np.nan
+        radius_per_sector = np.clip(
+            height_per_sector / math.tan(half_fov_rad), spacing_m, max_radius_m
+        )
+        offsets = _disc_offsets(float(np.nanmax(radius_per_sector)), spacing_m)
+        r = np.hypot(offsets[:, 0], offsets[:, 1])
+        of = _sector_of(offsets[:, 0], offsets[:, 1], sectors)
+        height = height_per_sector[of]
+        centre = r <= spacing_m + 1e-9  # directly above: whichever sector is nearest
+        height[centre] = np.nanmin(height_per_sector)
+        keep = ((r <= radius_per_sector[of] + 1e-9) | centre) & np.isfinite(height)
+        patches.append(
+            np.column_stack(
+                (
+                    position_ned[0] + offsets[keep, 0],
+                    position_ned[1] + offsets[keep, 1],
+                    position_ned[2] - side * height[keep],
+                )
             )
-            patches.append(_at_height(offsets, position_ned, side, height))
-        if keys is None:
-            continue
-        edge = np.flatnonzero(mask)
-        # NED: beneath an underside (side +1) is down, +z. The 3 x 3 columns, not one: a
-        # leaning trunk or a sloped wall steps sideways a voxel within two.
-        beneath = keys[edge][:, None] + _beneath_offsets(int(side), support_voxels)[None, :]
-        overhang = edge[~np.isin(beneath, keys).any(axis=1)]
-        if overhang.size == 0:
-            continue
-        lowest = np.full(sectors, np.inf)
-        np.minimum.at(lowest, sector[overhang], np.abs(up[overhang]))
-        for s in np.flatnonzero(lowest < disc_height):  # not behind the disc
-            height = float(lowest[s])
-            offsets = _disc_offsets(
-                _footprint_radius(height, half_fov_rad, spacing_m, max_radius_m), spacing_m
-            )
-            in_sector = _sector_of(offsets[:, 0], offsets[:, 1], sectors) == s
-            in_sector |= np.hypot(offsets[:, 0], offsets[:, 1]) <= spacing_m + 1e-9
-            patches.append(_at_height(offsets[in_sector], position_ned, side, height))
+        )
     return np.vstack(patches) if patches else np.empty((0, 3))

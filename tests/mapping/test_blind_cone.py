@@ -46,17 +46,20 @@ def test_a_pillar_at_the_cone_edge_is_not_a_floor_or_a_ceiling() -> None:
     assert blind_cone_points(pillar, HERE, HALF_FOV).shape == (0, 3)
 
 
-def test_a_surrounding_ceiling_sets_the_disc_and_a_lamp_adds_its_own_sector() -> None:
-    lamp = np.array([[0.9, 0.0, HERE[2] - 0.9]])  # one low voxel at the edge, on one side
+def test_each_sector_at_its_own_height_a_lamp_lowers_only_its_own() -> None:
+    lamp = np.array([[0.9, 0.1, HERE[2] - 0.9]])  # one low voxel at the edge, on one side
     virtual = blind_cone_points(np.vstack((_ring(1.5, 1.6), lamp)), HERE, HALF_FOV)
     ceiling = virtual[np.isclose(virtual[:, 2], HERE[2] - 1.5)]
-    assert ceiling.shape[0] == pytest.approx(np.pi * 1.5**2 / 0.04, rel=0.1)  # the whole disc
     under_lamp = virtual[np.isclose(virtual[:, 2], HERE[2] - 0.9)]
     assert under_lamp.shape[0] + ceiling.shape[0] == virtual.shape[0]
-    # the lamp may hang over the vehicle: its sector's wedge, directly above included
-    assert np.hypot(under_lamp[:, 0], under_lamp[:, 1]).min() < 0.1
-    assert (under_lamp[:, 0] >= -0.21).all()  # on the lamp's side only
-    assert under_lamp.shape[0] < ceiling.shape[0] / 4
+    # the lamp may hang over the vehicle: its sector's wedge and the centre, directly above
+    assert np.hypot(under_lamp[:, 0], under_lamp[:, 1]).min() < 1e-9
+    lamp_side = np.hypot(under_lamp[:, 0], under_lamp[:, 1]) > 0.21
+    assert (np.arctan2(under_lamp[lamp_side, 1], under_lamp[lamp_side, 0]) >= 0).all()
+    assert (np.arctan2(under_lamp[lamp_side, 1], under_lamp[lamp_side, 0]) <= np.pi / 4).all()
+    # the seven other sectors keep the ceiling, out to the cone's footprint there
+    assert ceiling.shape[0] == pytest.approx(7 / 8 * np.pi * 1.5**2 / 0.04, rel=0.15)
+    assert np.hypot(ceiling[:, 0], ceiling[:, 1]).max() == pytest.approx(1.5, abs=0.2)
 
 
 def _slab(
@@ -107,3 +110,22 @@ def test_half_a_ring_is_still_a_surface() -> None:
     half = ring[ring[:, 0] > 0]  # a canopy's edge seen on one half only
     virtual = blind_cone_points(half, HERE, HALF_FOV)
     assert virtual.shape[0] > 100
+    # ... surrounding the cone: the half that sees none is filled too (world 999: left open,
+    # the barrier steered a climb round the canopy's near edge at 0.45 m)
+    assert np.count_nonzero(virtual[:, 0] < -0.5) > 30
+    assert virtual[:, 2] == pytest.approx(HERE[2] - 1.5)
+
+
+def test_a_wall_at_eps_makes_no_ceiling_and_no_floor_above_the_floor() -> None:
+    # the chaos flight at a wall: standing 0.5 m from a wall 8 m wide and 3 m tall, every
+    # sector but the back ones has wall voxels at the cone's edge; they made a virtual
+    # ceiling and floor about 0.5 m above and below the vehicle, and the QP, squeezed,
+    # gave up collision sectors
+    here = np.array([0.1, 0.1, -1.3])
+    ys, zs = np.meshgrid(np.arange(-3.9, 4.0, 0.2), np.arange(-2.9, 0.0, 0.2))
+    wall = np.column_stack((np.full(ys.size, 0.7), ys.ravel(), zs.ravel()))
+    xs, ys = np.meshgrid(np.arange(-3.9, 0.6, 0.2), np.arange(-3.9, 4.0, 0.2))
+    floor = np.column_stack((xs.ravel(), ys.ravel(), np.full(xs.size, -0.1)))
+    virtual = blind_cone_points(np.vstack((wall, floor)), here, HALF_FOV)
+    assert virtual.shape[0] > 0  # the floor, below
+    assert virtual[:, 2] == pytest.approx(-0.1)
