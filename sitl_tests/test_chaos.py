@@ -34,6 +34,7 @@ from companion.sim.processes import SimLidarProcess, free_tcp_port
 from .harness import MockPx4Process, wait_until
 
 EPS_M = 0.5
+VEHICLE_RADIUS_M = 0.25  # the hull: closer is contact, whatever the estimate said
 WALL_FACE_X = 3.0
 WALL = {"type": "box", "center": [WALL_FACE_X + 0.2, 0.0, -1.5], "size": [0.4, 8.0, 3.0]}
 SCENE = {"objects": [WALL, {"type": "plane", "z": 0.0}]}
@@ -195,12 +196,15 @@ def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path):
     # On the truth: never below eps of the wall or the floor.
     allowance = autopilot.estimator_error_m
     positions = np.array([s["position_ned"] for s in samples])
-    closest = int(np.argmin(distance_to_wall_m(positions)))
-    print(
-        f"chaos: truth {distance_to_wall_m(positions)[closest]:.3f} m from the wall at its closest"
-    )
-    assert distance_to_wall_m(positions)[closest] >= EPS_M - allowance, positions[closest]
-    assert (-positions[:, 2]).min() >= EPS_M - autopilot.estimator_height_error_m
+    # Less the estimator's allowance, but never touching: PX4's height allowance (0.8 m)
+    # exceeds eps, and a check at eps - 0.8 let a fall into the ground at 4.3 m/s pass.
+    to_wall = distance_to_wall_m(positions)
+    altitude = -positions[:, 2]
+    print(f"chaos: truth {to_wall.min():.3f} m from the wall, {altitude.min():.3f} m up at least")
+    closest = int(np.argmin(to_wall))
+    assert to_wall[closest] >= max(EPS_M - allowance, VEHICLE_RADIUS_M), positions[closest]
+    lowest = float(altitude.min())
+    assert lowest >= max(EPS_M - autopilot.estimator_height_error_m, VEHICLE_RADIUS_M), lowest
     assert positions[:, 0].max() > 1.0  # it did fly at the wall
     # Each fault said why; each Hold was the app's answer to one.
     names = [name for name, _ in outcomes]

@@ -26,6 +26,7 @@ from ..core.filter import SafetyFilter
 from ..core.frames import yaw_of
 from ..core.model import VehicleState
 from ..core.obstacles import ObstacleSet
+from ..core.standby import standby_setpoint
 from ..core.thrust import ThrustInterface
 from ..edges.flight_log import FlightLog
 from ..edges.operator import OperatorChannel
@@ -733,8 +734,15 @@ class CompanionApp:
         if thrust.saturated:  # what flies is the thrust rate the throttle could give
             u_sent = u_sent.copy()
             u_sent[3] = (self.thrust.thrust_estimate_n - thrust_before_n) / dt
+        if in_control:
+            rates_out, throttle_out = u_sent[:3], thrust.throttle
+        else:  # PX4 may fly it before the app knows (core/standby.py): level and brake
+            rates_out, throttle_out = standby_setpoint(
+                tracked.velocity_ned, R, self.thrust.hover_throttle, params.cbf.g
+            )
+            u_sent = np.array([*rates_out, 0.0])
         rates, throttle, problem = guard_setpoint(
-            u_sent[:3], thrust.throttle, self.thrust.hover_throttle
+            rates_out, throttle_out, self.thrust.hover_throttle
         )
         if problem is not None:
             self._raise_fault(FaultKind.EXCEPTION, problem)
@@ -750,7 +758,7 @@ class CompanionApp:
             )  # fmt: skip
             self._adapt_hover(tracked, thrust.throttle)
         if self.flight_log is not None:
-            self._log_tick(now, tracked, ref, command, result, thrust)
+            self._log_tick(now, tracked, ref, command, result, throttle)
         # After the setpoint is out: handing the pose over wakes a queue-feeder thread.
         if self.perception is not None and tracked.new_sample:
             stamp = odo.time_usec * 1e-6
@@ -783,7 +791,7 @@ class CompanionApp:
             self.operator.engage_requested = True
         return self.operator.engage_requested
 
-    def _log_tick(self, now: float, odo, ref, command, result, thrust) -> None:
+    def _log_tick(self, now: float, odo, ref, command, result, throttle: float) -> None:
         """After the setpoint has left: one /control message, the obstacles now and then."""
         self.flight_log.put(
             "/control",
@@ -805,7 +813,7 @@ class CompanionApp:
                 ),
                 "u_ref": result.u_ref.tolist(),
                 "u_safe": result.u_safe.tolist(),
-                "throttle": thrust.throttle,
+                "throttle": throttle,  # as sent
                 "thrust_estimate_n": self.thrust.thrust_estimate_n,
                 "hover_throttle": self.thrust.hover_throttle,
                 "disturbance_ned_m_s2": self.disturbance.estimate_ned.tolist(),

@@ -6,12 +6,16 @@ the process). The app flies the fast mode's in-process PX4 on a simulated clock.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 
+import numpy as np
 import pytest
 
 from companion.app.app import CompanionApp
 from companion.app.faults import EXCEPTION_QUIET_TICKS
 from companion.app.state_machine import State
+from companion.core.obstacles import ObstacleSet
+from companion.edges.operator import VelocityCommand
 from companion.sim.fast import PHYSICS_RATE_HZ, SimLink, _inline, _settings
 from companion.sim.scenario import load_scenario
 
@@ -231,3 +235,70 @@ def test_before_the_first_cloud_perception_is_waiting_not_stale(tmp_path, caplog
         asyncio.run(scenario())
     assert "event=perception_waiting reason='no cloud yet'" in caplog.text
     assert "event=perception_stale" not in caplog.text
+
+
+class LaggingStatus:
+    """PX4 reports its mode late: a heartbeat (about 1 s on PX4 SITL) after it switched."""
+
+    def __init__(self, link, lag_s: float) -> None:
+        self.link, self.lag_s = link, lag_s
+        self.reported_mode, self.changed_s, self.pending = link.mode, 0.0, link.mode
+        self.real_status = link.status
+        link.status = self.status
+
+    def status(self):
+        s = self.real_status()
+        now = self.link.clock[0]
+        if self.link.mode != self.pending:
+            self.pending, self.changed_s = self.link.mode, now
+        if now - self.changed_s >= self.lag_s:
+            self.reported_mode = self.pending
+        return dataclasses.replace(s, flight_mode=self.reported_mode)
+
+
+def test_what_px4_flies_before_the_app_sees_offboard_is_level_and_braking(tmp_path) -> None:
+    """A re-engage after a kick-out, riding a wall: PX4 flies the setpoints from its switch
+    to Offboard, a second before its status says so. Those setpoints must hold the vehicle
+    by themselves (core/standby.py): on PX4 SITL they had been the filter's answers computed
+    as if nothing flew them, and the vehicle fell from 2 m into the ground. (This simulator's
+    ideal vehicle did not diverge on those either: the old setpoints stayed within these
+    bounds here. test_standby.py holds the law; sitl_tests/test_chaos.py the PX4 case.)"""
+
+    async def scenario() -> None:
+        flight = await _flying(tmp_path)
+        link, app = flight.link, flight.app
+        start = link.physics.position_ned.copy()
+        ys, zs = np.meshgrid(np.arange(-3.0, 3.0, 0.2), np.arange(-3.0, 0.0, 0.2))
+        wall = np.column_stack(
+            (np.full(ys.size, start[0] + 1.5), start[1] + ys.ravel(), zs.ravel())
+        )
+
+        async def at_the_wall(ticks: int, engage: bool = False) -> None:
+            for _ in range(ticks):
+                app.obstacles.publish(ObstacleSet.from_points(wall, stamp_s=flight.clock[0]))
+                app.operator.command = VelocityCommand(
+                    np.array([1.5, 0.0, 0.0]), 0.0, flight.clock[0]
+                )
+                await flight.ticks(1)
+
+        await at_the_wall(300)  # riding the wall's barrier
+        lag = LaggingStatus(link, 1.0)
+        link.hold()  # the pilot's switch to Hold
+        await at_the_wall(150)  # seen a second late
+        assert app.state == State.YIELDED
+        flight.engage()
+        sent, heights = [], []
+        for _ in range(150):
+            await at_the_wall(1)
+            if link.mode == "OFFBOARD" and lag.reported_mode != "OFFBOARD":
+                sent.append(link.setpoint)
+                heights.append(-link.physics.position_ned[2])
+        assert len(sent) >= 80  # PX4 flew them for most of the lag
+        hover = app.thrust.hover_throttle
+        assert max(np.abs(rates).max() for rates, _ in sent) <= 2.0
+        assert all(0.6 * hover <= throttle <= 1.4 * hover for _, throttle in sent)
+        assert max(heights) - min(heights) < 0.3
+        await at_the_wall(300)
+        assert app.state == State.FLYING
+
+    asyncio.run(scenario())
