@@ -20,7 +20,10 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
                          # (README, "One kappa" and "Sectors")
   # Beyond the paper (README, "Obstacles that appear to move"): every obstacle taken as
   # approaching at this speed and acceleration (estimate drift, model error). 0: static.
-  obstacle_speed_margin_m_s: 0.0
+  # 0.3 for PX4 SITL's SIH, whose EKF drifts 0.3-0.5 m/s from the truth on a busy machine
+  # (the chaos test's hull touched its wall once in four runs without); on a vehicle, set
+  # it from the estimator's velocity error.
+  obstacle_speed_margin_m_s: 0.3
   obstacle_accel_margin_m_s2: 0.0
   sectors: 6             # one composite per face of the cube around the vehicle, each a row
                          # of the QP (README, "Sectors"); 1: the paper's single h1

@@ -159,6 +159,10 @@ def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path):
             "perception": {"enabled": True, "listen": [endpoint]},
             "operator": {"allow_fault_injection": True},
             "flight_log": {"directory": str(tmp_path / "log"), "min_free_mb": 20},
+            # PX4 SITL's EKF drifts up to 0.4 m/s from SIH's truth on a busy machine: the
+            # wall then approaches in the estimate's frame (README, "Obstacles that appear to
+            # move"); without the margin the hull touched it once in four runs.
+            "cbf": {"obstacle_speed_margin_m_s": autopilot.obstacle_speed_margin_m_s},
         },
         port=autopilot.app_port,
     )
@@ -167,7 +171,10 @@ def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path):
     samples: list[dict] = []
     outcomes: list[tuple[str, str]] = []
     try:
-        wait_until(lambda: app.status()["state"] == "flying", 90, "the app to fly")
+        # On a machine this busy the loop may overrun during PX4's takeoff: a fault and a
+        # Hold, from which an explicit engage flies on, as an operator's would.
+        wait_until(lambda: app.status()["state"] != "connecting", 60, "the app to answer")
+        assert chaos.recover([], limit_s=90.0) == "flying", app.log()[-3000:]
         wait_until(lambda: (app.status()["clouds"] or 0) > 5, 20, "clouds to arrive")
         wait_until(lambda: not app.status()["climbing"], 20, "the climb")
         end = time.monotonic() + CHAOS_S

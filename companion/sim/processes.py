@@ -107,6 +107,7 @@ class MockPx4Process(Process):
     # the mock's estimator is exact but for the noise it is asked to add.
     estimator_error_m = 0.05
     estimator_height_error_m = 0.05
+    obstacle_speed_margin_m_s = 0.0  # the mock's estimate is its truth
     estimator_velocity_error_m_s = 0.05
 
     def __init__(self, tmp: Path, mavlink_port: int, *extra: str) -> None:

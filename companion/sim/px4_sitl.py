@@ -161,6 +161,11 @@ class Px4Sitl:
     estimator_height_error_m = 0.8
     # Its velocity: 0.25 m/s rms from the truth in PX4's own Hold, 0.48 while flying steps.
     estimator_velocity_error_m_s = 0.7
+    # The app's cbf.obstacle_speed_margin_m_s for this PX4: flying at a wall beside a
+    # campaign (chaos test), the LiDAR saw the wall approach at about 0.4 m/s for a second
+    # while the EKF said the vehicle stood still, and without a margin the hull touched it
+    # (one run in four); with 0.3 three of three kept 0.47-0.90 m.
+    obstacle_speed_margin_m_s = 0.3
 
     LOG_TOPICS = (
         "vehicle_local_position_groundtruth", "vehicle_local_position", "vehicle_odometry",
