@@ -117,11 +117,12 @@ def test_hovers_despite_model_mismatch_wind_and_sensor_noise(tmp_path, mavlink_p
 def test_refused_arming_never_reaches_offboard(mock_px4, start_app):
     mock_px4.fault("refuse_arming")
     app = start_app({"px4": {"engage_timeout_s": 10.0}})
-    time.sleep(6.0)
+    # the first refusal, however long a busy machine takes to get there
+    wait_until(lambda: "name=arm result=failed" in app.log(), 60, "a refused arm")
     assert not mock_px4.status()["armed"]
     assert mock_px4.status()["mode"] != "OFFBOARD"
+    wait_until(lambda: "retrying in" in app.log(), 20, "a retry")
     log = app.log()
-    assert "name=arm result=failed" in log
     assert "retrying in" in log  # retried with backoff, not once and forever
     wait_until(lambda: app.status()["state"] == "engage_failed", 20, "engage_failed")
     assert "arm" in app.status()["engage_failed"]

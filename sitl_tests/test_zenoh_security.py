@@ -130,6 +130,8 @@ def test_only_the_lidar_bridge_can_inject_clouds(tmp_path, mock_px4, start_app, 
         tmp_path / "rogue-lidar", wall, mock_px4.control_port, connect, str(pki["rogue"])
     )
     try:
+        # perception up first (on a busy machine the app takes seconds to start it)
+        wait_until(lambda: app.status()["clouds"] is not None, 60, "perception to start")
         time.sleep(6.0)
         assert app.status()["clouds"] == 0  # a CA-signed stranger's clouds never arrive
     finally:

@@ -53,20 +53,33 @@ def standby_setpoint(
     p: StandbyParams = StandbyParams(),
 ) -> tuple[np.ndarray, float]:
     """(body rates FRD rad/s, throttle 0..1) that level the vehicle and brake it."""
-    e3 = np.array([0.0, 0.0, 1.0])
-    a = np.clip(
-        -p.k_v_per_s * np.asarray(velocity_ned_m_s, dtype=float), -p.a_max_m_s2, p.a_max_m_s2
+    # Scalars, not numpy: it runs on every tick out of control, and numpy's small-array
+    # calls cost 0.25 ms here against 10 us.
+    v = [float(x) for x in velocity_ned_m_s]
+    a = [min(max(-p.k_v_per_s * x, -p.a_max_m_s2), p.a_max_m_s2) for x in v]
+    f = (a[0], a[1], a[2] - g_m_s2)  # the specific force the thrust must give (NED)
+    norm = math.sqrt(f[0] ** 2 + f[1] ** 2 + f[2] ** 2)
+    want = [-f[0] / norm, -f[1] / norm, -f[2] / norm]  # the body z axis wanted (FRD: down)
+    horizontal = math.hypot(want[0], want[1])
+    if math.atan2(horizontal, want[2]) > p.tilt_max_rad:  # keep its heading, not its size
+        scale = math.sin(p.tilt_max_rad) / horizontal
+        want = [want[0] * scale, want[1] * scale, math.cos(p.tilt_max_rad)]
+    R = R_body_to_ned
+    b3 = (float(R[0][2]), float(R[1][2]), float(R[2][2]))
+    cross = (
+        b3[1] * want[2] - b3[2] * want[1],
+        b3[2] * want[0] - b3[0] * want[2],
+        b3[0] * want[1] - b3[1] * want[0],
     )
-    f = a - g_m_s2 * e3
-    b3_wanted = -f / np.linalg.norm(f)
-    tilt = math.acos(min(1.0, max(-1.0, float(b3_wanted @ e3))))
-    if tilt > p.tilt_max_rad:  # keep the heading of the tilt, not its size
-        horizontal = b3_wanted[:2] / np.linalg.norm(b3_wanted[:2])
-        b3_wanted = np.array([*(math.sin(p.tilt_max_rad) * horizontal), math.cos(p.tilt_max_rad)])
-    b3 = R_body_to_ned @ e3
-    rates = p.k_att_per_s * (R_body_to_ned.T @ np.cross(b3, b3_wanted))
-    rates[2] = 0.0
-    rates = np.clip(rates, -p.rate_max_rad_s, p.rate_max_rad_s)
-    along_b3 = abs(float(f @ b3)) / g_m_s2
+    # R^T cross, roll and pitch only (the yaw rate stays 0)
+    rates = np.array(
+        [
+            sum(float(R[i][0]) * cross[i] for i in range(3)),
+            sum(float(R[i][1]) * cross[i] for i in range(3)),
+            0.0,
+        ]
+    )
+    rates = np.clip(p.k_att_per_s * rates, -p.rate_max_rad_s, p.rate_max_rad_s)
+    along_b3 = abs(f[0] * b3[0] + f[1] * b3[1] + f[2] * b3[2]) / g_m_s2
     throttle = hover_throttle * min(max(along_b3, 1.0 - p.throttle_band), 1.0 + p.throttle_band)
     return rates, min(max(throttle, 0.0), 1.0)

@@ -82,6 +82,12 @@ def _beneath_offsets(side: int, depth_voxels: int) -> np.ndarray:
     )
 
 
+def _contains(sorted_keys: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """Which ``queries`` are in ``sorted_keys`` (np.isin, without sorting both each call)."""
+    at = np.minimum(np.searchsorted(sorted_keys, queries), sorted_keys.size - 1)
+    return sorted_keys[at] == queries
+
+
 def blind_cone_points(
     occupied_ned: np.ndarray,
     position_ned: np.ndarray,
@@ -113,7 +119,8 @@ def blind_cone_points(
     elevation = np.arctan2(np.abs(up), rho)
     at_edge = (elevation >= half_fov_rad - margin_rad) & (np.abs(up) <= max_height_m)
     sector = _sector_of(d[:, 0], d[:, 1], sectors)
-    keys = voxel_keys(occupied_ned, spacing_m)
+    keys = voxel_keys(occupied_ned, spacing_m) if support_voxels > 0 else None
+    sorted_keys = np.sort(keys) if keys is not None else None
     patches = []
     for name, side in (("above", 1), ("below", -1)):
         if name not in sides:
@@ -121,7 +128,7 @@ def blind_cone_points(
         edge = np.flatnonzero(at_edge & (side * up > 0))
         if edge.size and support_voxels > 0:
             beneath = keys[edge][:, None] + _beneath_offsets(side, support_voxels)[None, :]
-            edge = edge[~np.isin(beneath, keys).any(axis=1)]
+            edge = edge[~_contains(sorted_keys, beneath).any(axis=1)]
         if edge.size == 0:
             continue
         height_per_sector = np.full(sectors, np.inf)
