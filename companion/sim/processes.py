@@ -102,6 +102,25 @@ class Process:
         self._log.close()
 
 
+# Below the kernel's threaded interrupts (50), the app above its autopilot's stand-in, as in
+# companion bench loop.
+APP_RT_PRIORITY = 20
+MOCK_RT_PRIORITY = 19
+
+
+def _may_realtime() -> bool:
+    """Root, or CAP_SYS_NICE in the effective set: SCHED_FIFO will be granted."""
+    if os.geteuid() == 0:
+        return True
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("CapEff:"):
+                return bool(int(line.split()[1], 16) & (1 << 23))  # CAP_SYS_NICE
+    except (OSError, ValueError):
+        pass
+    return False
+
+
 class MockPx4Process(Process):
     # How far its odometry may be from its truth (the tests' allowance on truth judgements):
     # the mock's estimator is exact but for the noise it is asked to add.
@@ -120,6 +139,9 @@ class MockPx4Process(Process):
                 str(mavlink_port),
                 "--control-port",
                 str(self.control_port),
+                # PX4 has a processor and an RTOS of its own: on shared cores its stand-in
+                # must not be starved by what else runs (unprivileged: normal scheduling)
+                *(["--realtime-priority", str(MOCK_RT_PRIORITY)] if _may_realtime() else []),
                 *extra,
             ],
             tmp / "mock.log",
@@ -160,6 +182,10 @@ class AppProcess(Process):
                 "takeoff_altitude_m": 1.3,
             },
             "operator": {"port": self.operator_port},
+            # As on the vehicle (config/orin.yaml): the loop under SCHED_FIFO, so that a
+            # busy machine (a campaign beside the tests) delays it less than 5 ticks in a
+            # row; where that is not allowed the app logs realtime_unavailable and goes on.
+            "loop": {"realtime_priority": APP_RT_PRIORITY},
         }
         for section, values in (overrides or {}).items():
             config.setdefault(section, {}).update(values)
