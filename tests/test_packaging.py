@@ -4,7 +4,6 @@ The table form ``license = {text = ...}`` is deprecated (PEP 639): setuptools wa
 install and refuses it from 2027-02-18. The SPDX expression string is what it wants.
 """
 
-import tomllib
 import warnings
 from pathlib import Path
 
@@ -14,7 +13,9 @@ PYPROJECT = Path(__file__).resolve().parents[1] / "pyproject.toml"
 
 
 def test_license_is_an_spdx_expression_string():
-    project = tomllib.loads(PYPROJECT.read_text())["project"]
+    from setuptools.config.pyprojecttoml import load_file
+
+    project = load_file(PYPROJECT)["project"]
     assert isinstance(project["license"], str), "use the SPDX string form, not a table"
     licenses = pytest.importorskip("packaging.licenses")
     assert licenses.canonicalize_license_expression(project["license"]) == project["license"]
