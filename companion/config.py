@@ -264,6 +264,16 @@ class FlightLogSection(_Section):
     min_free_mb: Annotated[Num, Field(ge=0.0)] = 500.0  # below this logging stops, and says so
 
 
+class FoxgloveLiveSection(_Section):
+    """The flight log's channels served live over Foxglove's WebSocket protocol
+    (``edges/foxglove_live.py``): subscribe only, never a way to command the vehicle."""
+
+    enabled: bool = False
+    # The loopback unless told: whoever can connect sees the flight (an SSH tunnel reaches it).
+    host: str = "127.0.0.1"
+    port: Annotated[StrictInt, Field(ge=0, le=65535)] = 8765  # Foxglove's default; 0: any free
+
+
 class Settings(_Section):
     vehicle: VehicleSection = VehicleSection()
     cbf: CBFSection = CBFSection()
@@ -277,6 +287,7 @@ class Settings(_Section):
     perception: PerceptionSection = PerceptionSection()
     teleop: TeleopSection = TeleopSection()
     flight_log: FlightLogSection = FlightLogSection()
+    foxglove_live: FoxgloveLiveSection = FoxgloveLiveSection()
 
 
 class CoreParams(BaseModel):

@@ -160,3 +160,8 @@ flight_log:
   obstacle_rate_hz: 2.0
   max_file_mb: 512                # a file this big is finished and the next one begun
   min_free_mb: 500                # below this much free disk, logging stops (and says so)
+
+foxglove_live:                    # the flight log's channels live in Foxglove (subscribe only)
+  enabled: false
+  host: 127.0.0.1                 # the loopback unless told (whoever connects sees the flight)
+  port: 8765                      # Foxglove's default; 0: any free port (the journal says which)

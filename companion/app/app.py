@@ -28,7 +28,7 @@ from ..core.model import VehicleState
 from ..core.obstacles import ObstacleSet
 from ..core.standby import standby_setpoint
 from ..core.thrust import ThrustInterface
-from ..edges.flight_log import FlightLog
+from ..edges.flight_log import FlightLog, open_flight_log
 from ..edges.operator import OperatorChannel
 from ..edges.px4 import Px4Link
 from ..edges.service import ServiceNotifier
@@ -346,13 +346,8 @@ class CompanionApp:
 
             self.teleop.joystick = Joystick(s.teleop.joystick.device)
             log.info("event=teleop_source source=joystick device=%r", s.teleop.joystick.device)
-        if s.flight_log.directory:
-            fl = s.flight_log
-            self.flight_log = FlightLog(
-                fl.directory,
-                max_file_bytes=int(fl.max_file_mb * 1e6),
-                min_free_bytes=int(fl.min_free_mb * 1e6),
-            )
+        if s.flight_log.directory or s.foxglove_live.enabled:
+            self.flight_log = open_flight_log(s)
             self.flight_log.event(time.monotonic(), "start", config_mode=self.mode.value)
 
     def _on_signal(self, sig: signal.Signals) -> None:
@@ -758,7 +753,7 @@ class CompanionApp:
             )  # fmt: skip
             self._adapt_hover(tracked, thrust.throttle)
         if self.flight_log is not None:
-            self._log_tick(now, tracked, ref, command, result, throttle)
+            self._log_tick(now, tracked, ref, command, result, throttle, dt)
         # After the setpoint is out: handing the pose over wakes a queue-feeder thread.
         if self.perception is not None and tracked.new_sample:
             stamp = odo.time_usec * 1e-6
@@ -791,8 +786,14 @@ class CompanionApp:
             self.operator.engage_requested = True
         return self.operator.engage_requested
 
-    def _log_tick(self, now: float, odo, ref, command, result, throttle: float) -> None:
+    def _log_tick(self, now: float, odo, ref, command, result, throttle: float, dt: float) -> None:
         """After the setpoint has left: one /control message, the obstacles now and then."""
+        tracking_error = (
+            0.0 if ref.velocity_ned is None
+            else float(np.linalg.norm(odo.velocity_ned - ref.velocity_ned))
+        )  # fmt: skip
+        virtual = result.virtual_obstacle_ned
+        virtual = None if virtual is None else virtual.tolist()
         self.flight_log.put(
             "/control",
             now,
@@ -826,14 +827,21 @@ class CompanionApp:
                 "relaxed": list(result.relaxed),
                 "solver_status": result.solver_status,
                 "compute_us": result.compute_time_s * 1e6,
+                "tick_dt_s": dt,
+                "intervention_norm": float(np.linalg.norm(result.intervention)),
+                "tracking_error_m_s": tracking_error,
+                "virtual_obstacle_ned_m": virtual,
                 "n_obstacles": result.n_obstacles,
             },
         )
         rate = self.settings.flight_log.obstacle_rate_hz
         if now - self._last_obstacle_log >= 1.0 / rate:
             self._last_obstacle_log = now
-            points = self.obstacles.latest().points_ned
-            self.flight_log.put("/obstacles", now, {"t_s": now, "points_ned_m": points.tolist()})
+            obstacles, weights, rows = self.filter.last_obstacle_weights()
+            self.flight_log.put("/obstacles", now, {
+                "t_s": now, "points_ned_m": obstacles.points_ned.tolist(),
+                "weights": weights.tolist(), "rows": rows.tolist(),
+            })  # fmt: skip
 
     def _vertical_acceleration(self, tracked: TrackedState) -> tuple[float, float] | None:
         """(a_z low-passed, dt) from consecutive odometry samples; None after a gap."""

@@ -217,6 +217,41 @@ def sector_cbfs(
     return tuple(_compose_sectors(chain, obs, sector_labels(obs, x)))
 
 
+def obstacle_weights(
+    x: np.ndarray,
+    v: np.ndarray,
+    R: np.ndarray,
+    T: float,
+    obstacles: ObstacleSet,
+    params: CBFParams,
+    disturbance_ned_m_s2: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(lambda (N,), labels (N,))``: each obstacle's weight in its row's h1 and its row.
+
+    ``lambda_i = w_i / W`` with ``w_i = softmax(-kappa s)_i sech^2(nu2_i / gamma)`` and W the
+    sum over the obstacles of the same row (one row, or one per sector with ``params.sectors``
+    6): the weights of the virtual obstacle (17), ``x_hat = sum lambda_i x_i``, and the share
+    each obstacle has of Lf h1 and Lg h1 (16). For the flight log, not the loop: it prepares
+    the chain again.
+    """
+    n = obstacles.count
+    labels = np.zeros(n, dtype=np.intp)
+    if n == 0:
+        return np.zeros(0), labels
+    x, v, R = (np.asarray(a, dtype=np.float64) for a in (x, v, R))
+    chain = _prepare(x, v, R, T, obstacles, params, CBFWorkspace(), disturbance_ned_m_s2)
+    if params.sectors != 1:
+        labels = sector_labels(obstacles, x)
+    s = np.tanh(chain.chains[2])
+    s_min = np.full(len(SECTOR_NAMES), np.inf)
+    np.minimum.at(s_min, labels, s)
+    c = np.empty(n)
+    _sech_squared(chain.chains[2], c)
+    w = np.exp(params.kappa * (s_min[labels] - s)) / c
+    totals = np.bincount(labels, weights=w, minlength=len(SECTOR_NAMES))
+    return w / np.where(totals[labels] > 0.0, totals[labels], 1.0), labels
+
+
 def _prepare(
     x: np.ndarray,
     v: np.ndarray,

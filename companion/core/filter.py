@@ -50,7 +50,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .cbf import SECTOR_NAMES, CBFWorkspace, composite_cbf, sector_cbfs
+from .cbf import SECTOR_NAMES, CBFWorkspace, composite_cbf, obstacle_weights, sector_cbfs
 from .model import InvalidStateError, VehicleState, validate_state
 from .obstacles import ObstacleSet
 from .osqp_handle import OSQPHandle
@@ -142,6 +142,7 @@ class SafetyFilter:
         self._timer = timer
         self._workspace = CBFWorkspace()
         self._last_u: np.ndarray | None = None
+        self._last_barrier_inputs: tuple | None = None  # for last_obstacle_weights
         self._weights = np.array(filter_params.weights, dtype=np.float64)
         self._inv_weights = 1.0 / self._weights
         self._inv_sqrt_weights = 1.0 / np.sqrt(self._weights)
@@ -246,6 +247,7 @@ class SafetyFilter:
         cbf_params = self.cbf_params
         if accel_margin_m_s2 > cbf_params.delta_a:
             cbf_params = dataclasses.replace(cbf_params, delta_a=float(accel_margin_m_s2))
+        self._last_barrier_inputs = (x, v, R, T, obstacles, cbf_params, disturbance_ned_m_s2)
         if cbf_params.sectors == 1:
             value = composite_cbf(
                 x, v, R, T, obstacles, cbf_params, self._workspace, disturbance_ned_m_s2
@@ -355,6 +357,16 @@ class SafetyFilter:
             dropped_obstacles=cbf.dropped_non_finite + cbf.dropped_out_of_range,
             compute_time_s=self._timer() - t_start,
         )
+
+    def last_obstacle_weights(self) -> tuple[ObstacleSet, np.ndarray, np.ndarray]:
+        """The last step's obstacles, each one's weight in its row's h1 and its row
+        (``core/cbf.py``, ``obstacle_weights``): for the flight log, off the loop's budget."""
+        if self._last_barrier_inputs is None:
+            empty = ObstacleSet.from_points(np.zeros((0, 3)))
+            return empty, np.zeros(0), np.zeros(0, dtype=np.intp)
+        x, v, R, T, obstacles, params, disturbance = self._last_barrier_inputs
+        weights, rows = obstacle_weights(x, v, R, T, obstacles, params, disturbance)
+        return obstacles, weights, rows
 
     def _solve_with_relaxation(
         self,

@@ -1,11 +1,20 @@
-"""The flight log: MCAP with JSON messages and JSON schemas, which Foxglove opens as it is.
+"""The flight log: MCAP with the app's JSON records and Foxglove's own messages beside them.
 
-Topics:
+JSON topics (JSON schemas; Foxglove's plot panel reads them, so do ``read_log`` and
+``companion plot``):
   /control    every tick: state, odometry, reference, u_ref, u_safe, throttle, h1, h2, nu0-2,
-              active and relaxed constraints, solver status, compute time
-  /obstacles  the filter's obstacle set, at ``flight_log.obstacle_rate_hz``
+              the intervention |u_safe - u_ref|, the velocity tracking error, the virtual
+              obstacle, active and relaxed constraints, solver status, compute time, tick dt
+  /obstacles  the filter's obstacle set with each point's weight in h1 and its row (sector),
+              at ``flight_log.obstacle_rate_hz``
   /cloud      about once a second, the LiDAR scan in the world frame, decimated to 0.4 m
   /events     state changes, faults, teleop and perception changes (text)
+
+With a ``FoxgloveScene`` (the app always gives one) the same records are also written as
+Foxglove's schemas, protobuf-encoded by foxglove-sdk, for the 3D panel: frames, pose, path,
+scan, obstacles with weights, eps sphere and virtual obstacle (``foxglove_scene.py`` lists
+them). With a ``LiveServer`` every message written is also served live
+(``foxglove_live.py``); with ``directory=None`` only served.
 
 The loop only puts a tuple on a bounded queue (after the setpoint has left); a writer thread
 serialises, writes, and ends the chunk in progress and fsyncs at least once a second, so that
@@ -38,6 +47,12 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..config import Settings
+    from .foxglove_live import LiveServer
+    from .foxglove_scene import FoxgloveScene
 
 log = logging.getLogger("companion.flight_log")
 
@@ -76,13 +91,22 @@ SCHEMAS: dict[str, dict] = {
             "relaxed": {"type": "array", "items": {"type": "string"}},
             "solver_status": {"type": "string"},
             "compute_us": _NUM,
+            "tick_dt_s": _NUM,  # since the last tick: the loop's timing as flown
+            "intervention_norm": _NUM,  # |u_safe - u_ref|
+            "tracking_error_m_s": _NUM,  # |v - v_ref|
+            "virtual_obstacle_ned_m": {"type": ["array", "null"], "items": _NUM},  # (17)
             "n_obstacles": {"type": "integer"},
         },
     },
     "/obstacles": {
         "title": "companion.Obstacles",
         "type": "object",
-        "properties": {"t_s": _NUM, "points_ned_m": {"type": "array", "items": _VEC3}},
+        "properties": {
+            "t_s": _NUM,
+            "points_ned_m": {"type": "array", "items": _VEC3},
+            "weights": {"type": "array", "items": _NUM},  # lambda_i in its row's h1
+            "rows": {"type": "array", "items": {"type": "integer"}},  # its sector
+        },
     },
     "/cloud": {
         "title": "companion.Cloud",
@@ -115,15 +139,24 @@ def _finite_or_none(obj):
 class FlightLog:
     def __init__(
         self,
-        directory: str | Path,
+        directory: str | Path | None,
         prefix: str = "flight",
         max_queue: int = 4096,
         max_file_bytes: int = 512 * 1024 * 1024,
         min_free_bytes: int = 500 * 1024 * 1024,
         free_bytes: Callable[[Path], int] | None = None,
+        scene: FoxgloveScene | None = None,
+        live: LiveServer | None = None,
     ):
-        self.directory = Path(directory)
-        self.directory.mkdir(parents=True, exist_ok=True)
+        self.scene = scene
+        self.live = live
+        self._specs = self._channel_specs()
+        if live is not None:
+            for spec in self._specs:
+                live.add_channel(*spec)
+        self.directory = None if directory is None else Path(directory)
+        if self.directory is not None:
+            self.directory.mkdir(parents=True, exist_ok=True)
         stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
         self._base = f"{prefix}-{stamp}-{os.getpid()}"
         self.max_file_bytes = max_file_bytes
@@ -137,8 +170,9 @@ class FlightLog:
         self._queue: queue.Queue = queue.Queue(maxsize=max_queue)
         self.dropped = 0
         self.written = 0
+        self._scene_failed = False
         self._closed = False
-        if self._enough_space():
+        if self.directory is not None and self._enough_space():
             self._open_file()
         self._thread = threading.Thread(target=self._run, name="flight-log", daemon=True)
         self._thread.start()
@@ -157,16 +191,29 @@ class FlightLog:
         self._writer = Writer(self._file, chunk_size=256 * 1024)
         self._writer.start(profile="", library="companion")
         self._channels = {}
-        for topic, schema in SCHEMAS.items():
-            schema_id = self._writer.register_schema(
-                name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
-            )
+        for topic, name, encoding, data, message_encoding in self._specs:
+            schema_id = self._writer.register_schema(name=name, encoding=encoding, data=data)
             self._channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding="json", schema_id=schema_id
+                topic=topic, message_encoding=message_encoding, schema_id=schema_id
             )
         self._writer.flush()
         self.paths.append(path)
         log.info("event=flight_log_open path=%s", path)
+
+    def _channel_specs(self) -> list[tuple[str, str, str, bytes, str]]:
+        """(topic, schema name, schema encoding, schema, message encoding) of every channel:
+        the JSON topics, then Foxglove's (their schemas as foxglove-sdk gives them)."""
+        specs = [
+            (topic, schema["title"], "jsonschema", json.dumps(schema).encode(), "json")
+            for topic, schema in SCHEMAS.items()
+        ]
+        if self.scene is not None:
+            from .foxglove_scene import TOPICS
+
+            for topic, message_type in TOPICS.items():
+                schema = message_type.get_schema()
+                specs.append((topic, schema.name, schema.encoding, schema.data, "protobuf"))
+        return specs
 
     def _finish_file(self) -> None:
         if self._writer is None:
@@ -224,14 +271,17 @@ class FlightLog:
             self._stop_on_error(exc)
 
     def _write(self, item, last_flush: float) -> float:
-        if item is not None and self._writer is None:
-            self.dropped += 1  # logging has stopped (disk space, a write error)
-        elif item is not None:
+        if item is not None:
             topic, t_s, message = item
-            data = json.dumps(_finite_or_none(message), separators=(",", ":")).encode()
             ns = int(t_s * 1e9)
-            self._writer.add_message(self._channels[topic], ns, data, ns)
-            self.written += 1
+            data = json.dumps(_finite_or_none(message), separators=(",", ":")).encode()
+            self._emit(topic, ns, data)
+            for fox_topic, fox_data in self._foxglove(topic, t_s, message):
+                self._emit(fox_topic, ns, fox_data)
+            if self._writer is not None:
+                self.written += 1
+            elif self.directory is not None:
+                self.dropped += 1  # logging has stopped (disk space, a write error)
         now = time.monotonic()
         if now - last_flush >= FLUSH_PERIOD_S and self._writer is not None:
             last_flush = now
@@ -242,6 +292,29 @@ class FlightLog:
                 self._finish_file()
                 self._open_file()
         return last_flush
+
+    def _emit(self, topic: str, ns: int, data: bytes) -> None:
+        if self._writer is not None:
+            self._writer.add_message(self._channels[topic], ns, data, ns)
+        if self.live is not None:
+            try:
+                self.live.log(topic, data, ns)
+            except Exception as exc:  # the live view is never worth the file
+                self.live = None
+                log.error("event=foxglove_live_stopped reason=%r", f"{type(exc).__name__}: {exc}")
+
+    def _foxglove(self, topic: str, t_s: float, message: dict) -> list[tuple[str, bytes]]:
+        """Foxglove's messages for one record, encoded; a converter error costs only those
+        (it is logged once and the JSON record is still written)."""
+        if self.scene is None:
+            return []
+        try:
+            return [(name, m.encode()) for name, m in self.scene.messages(topic, t_s, message)]
+        except Exception as exc:
+            if not self._scene_failed:
+                self._scene_failed = True
+                log.error("event=foxglove_scene_error topic=%s error=%r", topic, exc)
+            return []
 
     def _stop_on_error(self, exc: Exception) -> None:
         """Stop logging after a failed write: say why, let go of the file, keep draining."""
@@ -272,6 +345,9 @@ class FlightLog:
         if self._thread.is_alive():
             log.error("event=flight_log_close_timeout timeout_s=%g", timeout_s)
         self.dropped += self._queue.qsize()  # never written
+        if self.live is not None:
+            with contextlib.suppress(Exception):
+                self.live.close()
         log.info(
             "event=flight_log_closed path=%s messages=%d dropped=%d",
             self.path,
@@ -283,8 +359,28 @@ class FlightLog:
 _STOP = object()
 
 
+def open_flight_log(settings: Settings) -> FlightLog:
+    """The flight log with Foxglove's messages, and the live server when configured."""
+    from .foxglove_scene import FoxgloveScene
+
+    fl, live_settings = settings.flight_log, settings.foxglove_live
+    live = None
+    if live_settings.enabled:
+        from .foxglove_live import LiveServer
+
+        live = LiveServer(live_settings.host, live_settings.port)
+    return FlightLog(
+        fl.directory or None,
+        max_file_bytes=int(fl.max_file_mb * 1e6),
+        min_free_bytes=int(fl.min_free_mb * 1e6),
+        scene=FoxgloveScene(settings.cbf.eps_m),
+        live=live,
+    )
+
+
 def read_log(path: str | Path) -> dict[str, list[dict]]:
-    """Every message of a flight log, by topic, in the order written.
+    """Every JSON message of a flight log, by topic, in the order written (Foxglove's
+    protobuf topics beside them are for Foxglove; ``read_foxglove`` decodes those).
 
     Read as a stream from the start rather than through the summary at the end, so that a
     log cut short (SIGKILL, power loss) reads up to its last complete chunk.
@@ -297,7 +393,7 @@ def read_log(path: str | Path) -> dict[str, list[dict]]:
     with open(path, "rb") as f:
         try:
             for record in StreamReader(f).records:
-                if isinstance(record, Channel):
+                if isinstance(record, Channel) and record.message_encoding == "json":
                     topics[record.id] = record.topic
                 elif isinstance(record, Message) and record.channel_id in topics:
                     out.setdefault(topics[record.channel_id], []).append(json.loads(record.data))
