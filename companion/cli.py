@@ -126,6 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
     run = commands.add_parser("run", help="run the safety filter against PX4 (the service)")
     run.add_argument("--config", type=Path, default=None, help="YAML configuration file")
     run.add_argument("--log-level", default="INFO")
+    _add_foxglove_argument(run)
 
     mock = commands.add_parser("mock-px4", help="run the mocked PX4 autopilot (simulation)")
     mock.add_argument("--mavlink-port", type=int, required=True, help="the app's udpin port")
@@ -211,6 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--fast", action="store_true", help="one process on a simulated clock (no sockets)"
     )
     _add_lidar_argument(sim)
+    _add_foxglove_argument(sim)
 
     campaign = commands.add_parser(
         "campaign", help="randomised runs of scenarios, with the filter and without it"
@@ -414,6 +416,26 @@ def main(argv: list[str] | None = None) -> int:
     raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
 
 
+def _add_foxglove_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--foxglove-live",
+        metavar="[HOST:]PORT",
+        default=None,
+        help="serve the flight log's channels live to Foxglove (ws://HOST:PORT; HOST defaults "
+        "to 127.0.0.1; subscribe only); the config's foxglove_live section does the same",
+    )
+
+
+def _foxglove_live(value: str | None) -> dict | None:
+    """``[HOST:]PORT`` as the config's ``foxglove_live`` section (ValueError if malformed)."""
+    if value is None:
+        return None
+    host, _, port = value.rpartition(":")
+    if not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"--foxglove-live {value!r}: expected [HOST:]PORT")
+    return {"enabled": True, "host": host.strip("[]") or "127.0.0.1", "port": int(port)}
+
+
 def _sim(args: argparse.Namespace) -> int:
     import time
 
@@ -436,6 +458,13 @@ def _sim(args: argparse.Namespace) -> int:
         return 2
     if args.duration_s is not None:
         scenario = scenario.with_changes(duration_s=args.duration_s)
+    try:
+        live = _foxglove_live(args.foxglove_live)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if live is not None:
+        scenario = scenario.with_changes(app={**scenario.app, "foxglove_live": live})
     if lidar is not None:
         scenario = scenario.with_changes(lidar=lidar)
     out = args.out or Path("sim-results") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -614,8 +643,16 @@ def _run(args: argparse.Namespace) -> int:
 
     try:
         params = load_settings(args.config)
+        live = _foxglove_live(args.foxglove_live)
+        if live is not None:
+            from .config import FoxgloveLiveSection
+
+            settings = params.settings.model_copy(
+                update={"foxglove_live": FoxgloveLiveSection(**live)}
+            )
+            params = params.model_copy(update={"settings": settings})
         _refuse_host_errors(args.config, host_errors(params.settings))
-    except ConfigError as exc:
+    except (ConfigError, ValueError) as exc:
         print(f"error: refusing to start: {exc}", file=sys.stderr)
         first = str(exc).splitlines()[0] if str(exc) else "invalid config"
         ServiceNotifier().status(f"refusing to start: invalid config: {first}")

@@ -788,10 +788,8 @@ class CompanionApp:
 
     def _log_tick(self, now: float, odo, ref, command, result, throttle: float, dt: float) -> None:
         """After the setpoint has left: one /control message, the obstacles now and then."""
-        tracking_error = (
-            0.0 if ref.velocity_ned is None
-            else float(np.linalg.norm(odo.velocity_ned - ref.velocity_ned))
-        )  # fmt: skip
+        v_ref = np.zeros(3) if ref.velocity_ned is None else ref.velocity_ned
+        velocity_error = odo.velocity_ned - v_ref
         virtual = result.virtual_obstacle_ned
         virtual = None if virtual is None else virtual.tolist()
         self.flight_log.put(
@@ -828,8 +826,10 @@ class CompanionApp:
                 "solver_status": result.solver_status,
                 "compute_us": result.compute_time_s * 1e6,
                 "tick_dt_s": dt,
+                "intervention": result.intervention.tolist(),
                 "intervention_norm": float(np.linalg.norm(result.intervention)),
-                "tracking_error_m_s": tracking_error,
+                "velocity_error_ned_m_s": velocity_error.tolist(),
+                "tracking_error_m_s": float(np.linalg.norm(velocity_error)),
                 "virtual_obstacle_ned_m": virtual,
                 "n_obstacles": result.n_obstacles,
             },

@@ -92,7 +92,9 @@ SCHEMAS: dict[str, dict] = {
             "solver_status": {"type": "string"},
             "compute_us": _NUM,
             "tick_dt_s": _NUM,  # since the last tick: the loop's timing as flown
+            "intervention": _VEC4,  # u_safe - u_ref (Fig. 3, bottom)
             "intervention_norm": _NUM,  # |u_safe - u_ref|
+            "velocity_error_ned_m_s": _VEC3,  # v - v_ref (Fig. 3, centre)
             "tracking_error_m_s": _NUM,  # |v - v_ref|
             "virtual_obstacle_ned_m": {"type": ["array", "null"], "items": _NUM},  # (17)
             "n_obstacles": {"type": "integer"},

@@ -59,10 +59,10 @@ TOPICS: dict[str, type] = {
 
 _F32 = fm.PackedElementFieldNumericType.Float32
 _XYZ = [fm.PackedElementField(name=n, offset=4 * k, type=_F32) for k, n in enumerate("xyz")]
+OBSTACLE_FIELD_NAMES = ("x", "y", "z", "weight", "sector")  # float32 each, in this order
 _OBSTACLE_FIELDS = [
-    *_XYZ,
-    fm.PackedElementField(name="weight", offset=12, type=_F32),
-    fm.PackedElementField(name="sector", offset=16, type=_F32),
+    fm.PackedElementField(name=n, offset=4 * k, type=_F32)
+    for k, n in enumerate(OBSTACLE_FIELD_NAMES)
 ]
 _WARNING_EVENTS = ("fault", "hold", "yield", "refused", "stale", "lost", "stopped", "error")
 

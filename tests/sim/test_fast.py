@@ -56,6 +56,22 @@ def test_the_wall_stops_it_with_the_filter_and_not_without(tmp_path) -> None:
     assert on["min_distance_m"] >= EPS_M
     assert on["hover_at_end"]["hovering"]
     assert off["collision"]
+    # What the flight log shows of it (Foxglove's 3D panel draws these): each obstacle set
+    # weighted row by row, and at the wall the virtual obstacle (17) ahead, near its face.
+    log = read_log(on["flight_log"])
+    sets = [o for o in log["/obstacles"] if o["points_ned_m"]]
+    assert sets
+    for obstacles in sets:
+        assert len(obstacles["weights"]) == len(obstacles["points_ned_m"])
+        for row in set(obstacles["rows"]):
+            pairs = zip(obstacles["weights"], obstacles["rows"], strict=True)
+            total = sum(w for w, r in pairs if r == row)
+            assert total == pytest.approx(1.0)
+    near = [m for m in log["/control"] if m["position_ned_m"][0] > 3.0 and m["h1"] is not None]
+    assert near
+    virtual = near[-1]["virtual_obstacle_ned_m"]
+    assert virtual is not None
+    assert 3.9 <= virtual[0] <= 4.5  # the wall's face is at north 4.0
 
 
 def test_a_fast_campaign_from_the_command_line(tmp_path) -> None:
