@@ -86,6 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="also stream simulated OS0-64 clouds at 10 Hz into the app's perception",
     )
     loop.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="fly each rate three ways, side by side: no flight log, the flight log (with "
+        "Foxglove's messages), and the log served live to a subscribed Foxglove client",
+    )
+    loop.add_argument(
         "--realtime-priority",
         type=lambda text: None if text == "none" else int(text),
         default=None,
@@ -329,6 +335,7 @@ def main(argv: list[str] | None = None) -> int:
             args.phase_lock_offset_s,
             args.realtime_priority,
             args.with_clouds,
+            args.foxglove,
         )
         return 0
     if args.command == "bench" and args.target == "sim":

@@ -22,7 +22,7 @@ from ..config import CoreParams, is_simulator
 from ..core.actuation_delay import CommandsInFlight
 from ..core.controller import reference_control
 from ..core.disturbance import HorizontalDisturbance
-from ..core.filter import SafetyFilter
+from ..core.filter import COLLISION, SafetyFilter
 from ..core.frames import yaw_of
 from ..core.model import VehicleState
 from ..core.obstacles import ObstacleSet
@@ -38,6 +38,7 @@ from .drills import run_tick_drills
 from .engage import EngageSettings
 from .engage_runner import EngageRunner
 from .faults import EXCEPTION_QUIET_TICKS, FaultKind, FaultLatch, Health
+from .ground_notices import GroundNotices
 from .loop import LoopStats, OdometryWake, collect_after_tick, realtime_loop, run_ticks
 from .odometry_timing import OdometryTracker, TrackedState
 from .reference import VelocityReference
@@ -126,6 +127,7 @@ class CompanionApp:
             s.teleop.source, s.teleop.timeout_s, self.operator, mapping=stick_mapping(s)
         )
         self.flight_log: FlightLog | None = None
+        self.notices = GroundNotices(self._send_status_text)
         # How blocking PX4 commands run: in a worker thread; the fast simulation, whose link
         # answers at once, runs them inline so that simulated time stays deterministic.
         self.blocking = asyncio.to_thread
@@ -211,6 +213,7 @@ class CompanionApp:
             "teleop_received": None if sub is None else sub.received,
             "teleop_rejected": None if sub is None else sub.rejected,
             "teleop_foreign": None if sub is None else sub.foreign,
+            "statustexts": [text for _, _, text in self.notices.sent],
             "flight_log": None if self.flight_log is None else str(self.flight_log.path),
             "flight_log_problem": None if self.flight_log is None else self.flight_log.problem,
         }
@@ -498,6 +501,8 @@ class CompanionApp:
                 log.warning("event=perception_waiting reason='no cloud yet' action=brake_to_hover")
             else:
                 log.warning("event=perception_stale age_s=%.2f action=brake_to_hover", age)
+            if self.state == sm.State.FLYING or fresh:
+                self.notices.perception(now, not fresh, age if self.perception.clouds else None)
         return fresh
 
     # -- watchdog (a thread: it must work when the event loop itself is stuck) --------------
@@ -576,6 +581,8 @@ class CompanionApp:
         status = self.link.status()
         if self.state == sm.State.FLYING and not tracked.usable:
             self._raise_fault(FaultKind.ODOMETRY, _odometry_problem(self.link.odometry, tracked))
+        elif self.state == sm.State.FLYING and tracked.sample_age_s > ODOMETRY_GAP_NOTICE_S:
+            self.notices.odometry_gap(now, tracked.sample_age_s)
         if self.watchdog_tripped.is_set():
             self._raise_fault(FaultKind.STALL, "control loop stalled (watchdog)")
         if self.state == sm.State.ENGAGING:
@@ -662,11 +669,13 @@ class CompanionApp:
             )
         if self.flight_log is not None:
             self.flight_log.event(now, "state", old=old.value, new=new.value, reason=result.reason)
+        self.notices.state_changed(now, new.value, result.reason, self.link.status().flight_mode)
         self.state = new
 
     def _act(self, now: float, action: sm.Action, status, tracked: TrackedState) -> None:
         if action == sm.Action.COMMAND_HOLD:
             log.warning("event=hold reason=%r", self.fault)
+            self.notices.hold(now, self.fault)
             asyncio.get_running_loop().create_task(self._hold())
         elif action == sm.Action.BEGIN_ENGAGE:
             from_ground = self.mode == sm.EngageMode.AUTO
@@ -723,6 +732,12 @@ class CompanionApp:
         self.last_result = result
         if result.active:
             self.stats.filter_active_ticks += 1
+        if in_control:
+            self.notices.filter_step(
+                now, any(name.startswith(COLLISION) for name in result.active),
+                float(np.linalg.norm(result.intervention)),
+                lambda: self._braking_obstacle_offset(tracked.position_ned, result), yaw_of(R),
+            )  # fmt: skip
         u_sent = result.u_safe if self.filter_enabled else result.u_ref
         thrust_before_n = self.thrust.thrust_estimate_n
         thrust = self.thrust.command(float(u_sent[3]), dt)
@@ -761,6 +776,31 @@ class CompanionApp:
             if stamp_order(self._last_pose_stamp, stamp) != "stale":
                 self._last_pose_stamp = stamp
                 self.perception.add_pose(stamp, odo.position_ned, odo.R_body_to_ned)
+
+    def _braking_obstacle_offset(self, position_ned: np.ndarray, result) -> np.ndarray | None:
+        """The obstacle the filter brakes for, from the vehicle: the nearest point within
+        45 deg of the most critical row's virtual obstacle (17) (the floor below is often
+        nearer than the wall braked for)."""
+        virtual = result.virtual_obstacle_ned
+        points = self.obstacles.latest().points_ned
+        if virtual is None or len(points) == 0:
+            return None
+        towards = virtual - position_ned
+        norm = float(np.linalg.norm(towards))
+        if norm < 1e-6:
+            return None
+        offsets = points - position_ned
+        distances = np.sqrt(np.einsum("ij,ij->i", offsets, offsets))
+        ahead = offsets @ (towards / norm) >= math.cos(math.radians(45.0)) * distances
+        if not ahead.any():
+            return towards
+        candidates = np.flatnonzero(ahead)
+        return offsets[candidates[int(np.argmin(distances[candidates]))]]
+
+    def _send_status_text(self, severity: int, text: str) -> None:
+        send = getattr(self.link, "send_status_text", None)
+        if send is not None:
+            send(severity, text)
 
     def _tick_dt(self, now: float) -> float:
         """The time this tick's command is held: since the last tick, within [0.5, 3] periods."""
@@ -871,6 +911,11 @@ class CompanionApp:
         if status.armed and status.landed_state == "IN_AIR":
             r33 = float(tracked.R_body_to_ned[2, 2])
             self.thrust.observe_px4(px4[1], sample[0], r33, sample[1])
+
+
+# An odometry sample older than this while flying is told to the ground station (the app
+# predicts through it; PX4 SITL under load was seen to pause its stream ~105 ms).
+ODOMETRY_GAP_NOTICE_S = 0.15
 
 
 async def run_app(params: CoreParams) -> int:

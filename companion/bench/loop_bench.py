@@ -51,7 +51,10 @@ def measure_rate(
     phase_lock_offset_s: float | None = 0.0003,
     realtime_priority: int | None = None,
     with_clouds: bool = False,
+    logging: str = "none",
 ) -> dict:
+    """``logging``: "none", "log" (the flight log, Foxglove's messages in it) or "live" (the
+    log also served to a Foxglove client subscribed to every channel)."""
     port = free_udp_port()
     # A real estimator's output is never bit-identical twice; without noise the hovering mock
     # settles to an exact equilibrium and real ticks would look like MAVSDK resends.
@@ -76,6 +79,12 @@ def measure_rate(
     }
     if with_clouds:
         overrides["perception"] = {"enabled": True, "listen": [endpoint]}
+    live_port = free_tcp_port()
+    if logging in ("log", "live"):
+        overrides["flight_log"] = {"directory": str(tmp / "log"), "min_free_mb": 20}
+    if logging == "live":
+        overrides["foxglove_live"] = {"enabled": True, "port": live_port}
+    viewer = None
     try:
         app = AppProcess(tmp, port, overrides)
         if with_clouds:
@@ -83,14 +92,23 @@ def measure_rate(
         wait_until(lambda: app.status()["state"] == "flying", 60, "the app to fly")
         if with_clouds:
             wait_until(lambda: (app.status()["clouds"] or 0) > 5, 30, "clouds to arrive")
+        if logging == "live":
+            from .foxglove_client import FoxgloveSubscriber
+
+            viewer = FoxgloveSubscriber(f"ws://127.0.0.1:{live_port}", keep=0)
+            wait_until(lambda: viewer.received.counts.get("/tf", 0) > 10, 20, "live messages")
         time.sleep(1.0)
+        live_before = 0 if viewer is None else sum(viewer.received.counts.values())
         mock.request({"cmd": "latency", "reset": True})
         app.request({"cmd": "loop_stats", "reset": True})
         time.sleep(seconds)
         wire = mock.request({"cmd": "latency", "period_s": 1.0 / rate_hz})
         loop = app.request({"cmd": "loop_stats"})
         status = app.status()
+        live_messages = 0 if viewer is None else sum(viewer.received.counts.values()) - live_before
         return {
+            "logging": logging,
+            "live_messages_per_s": live_messages / seconds,
             "rate_hz": rate_hz,
             "seconds": seconds,
             "latency_ms": wire["latency_ms"],
@@ -108,6 +126,8 @@ def measure_rate(
             "clouds": status.get("clouds"),
         }
     finally:
+        if viewer is not None:
+            viewer.close()
         if lidar is not None:
             lidar.stop()
         if app is not None:
@@ -164,11 +184,21 @@ def measure_call_paths(calls: int, tmp: Path) -> dict:
         mock.stop()
 
 
+def _logging_column(r: dict, foxglove: bool) -> str:
+    logging = r.get("logging", "none")
+    if not foxglove:
+        return ""
+    if logging == "live":
+        return f" | live ({r['live_messages_per_s']:.0f} msg/s to the viewer)"
+    return f" | {logging}"
+
+
 def format_report(result: dict) -> str:
     lines = [
         "Control loop against the mocked PX4 (real MAVLink over UDP):",
         f"{'rate':>6} | {'latency ms p50/p99':>19} | {'period err ms p50/p99':>22} | "
-        f"{'lateness us p50/p99':>20} | {'compute us p50/p99':>19} | {'CPU':>6} | overruns",
+        f"{'lateness us p50/p99':>20} | {'compute us p50/p99':>19} | {'CPU':>6} | overruns"
+        + (" | flight log" if result.get("foxglove") else ""),
     ]
     for r in result["rates"]:
         lat, per = r["latency_ms"], r["period_error_ms"]
@@ -178,7 +208,7 @@ def format_report(result: dict) -> str:
             f"{r['rate_hz']:>4.0f}Hz{tag} | {lat['p50']:>8.2f} /{lat['p99']:>8.2f} | "
             f"{per['p50']:>10.2f} /{per['p99']:>9.2f} | {late['p50']:>8.0f} /{late['p99']:>9.0f} | "
             f"{comp['p50']:>8.0f} /{comp['p99']:>8.0f} | {100 * r['cpu_share']:>5.1f}% | "
-            f"{r['overruns']}"
+            f"{r['overruns']}" + _logging_column(r, bool(result.get("foxglove")))
         )
     cp = result.get("call_paths")
     if cp:
@@ -214,8 +244,10 @@ def main(
     phase_lock_offset_s: float | None = 0.0003,
     realtime_priority: int | None = None,
     with_clouds: bool = False,
+    foxglove: bool = False,
 ) -> dict:
     print(f"companion bench loop: rates {rates} Hz, {seconds:g} s each")
+    ways = ("none", "log", "live") if foxglove else ("none",)
     with tempfile.TemporaryDirectory() as tmp_dir:
         tmp = Path(tmp_dir)
         result = {
@@ -223,16 +255,15 @@ def main(
             "call_paths": None,
             "phase_lock_offset_s": phase_lock_offset_s,
             "realtime_priority": realtime_priority,
+            "foxglove": foxglove,
         }
         for rate in rates:
-            sub = tmp / f"rate{rate:g}"
-            sub.mkdir()
-            print(f"  flying at {rate:g} Hz ...", flush=True)
-            result["rates"].append(
-                measure_rate(
-                    rate, seconds, sub, phase_lock_offset_s, realtime_priority, with_clouds
-                )
-            )
+            for way in ways:
+                sub = tmp / f"rate{rate:g}-{way}"
+                sub.mkdir()
+                print(f"  flying at {rate:g} Hz (flight log: {way}) ...", flush=True)
+                args = (phase_lock_offset_s, realtime_priority, with_clouds, way)
+                result["rates"].append(measure_rate(rate, seconds, sub, *args))
         sub = tmp / "calls"
         sub.mkdir()
         result["call_paths"] = measure_call_paths(2000, sub)

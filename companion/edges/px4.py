@@ -12,9 +12,11 @@ hops through a thread-pool executor for every call (see ``companion bench loop``
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
+import queue
 import threading
 import time
 from collections import deque
@@ -141,6 +143,10 @@ class Px4Link:
         # PX4's own collective thrust setpoint (ATTITUDE_TARGET, ~10 Hz on the API link):
         # (received_s, thrust 0..1), what PX4 commands while it flies the vehicle itself.
         self.px4_thrust: tuple[float, float] | None = None
+        # STATUSTEXT for the ground station (app/ground_notices.py), sent from a thread of
+        # its own: MAVSDK's call blocks, the loop must not.
+        self._status_out: queue.Queue[tuple[int, str] | None] = queue.Queue(maxsize=32)
+        self._status_thread: threading.Thread | None = None
 
     # -- connection -------------------------------------------------------------------------
     def connect(self, timeout_s: float) -> bool:
@@ -167,8 +173,35 @@ class Px4Link:
         self.param = Param(system)
         direct = self._subscribe_direct(system)
         self._subscribe(odometry_from_telemetry=not direct)
+        self._start_status_sender(system)
         self._connected = True
         return True
+
+    def _start_status_sender(self, system: object) -> None:
+        from mavsdk.plugins.server_utility.server_utility import ServerUtility, StatusTextType
+
+        utility = ServerUtility(system)
+
+        def run() -> None:
+            while (item := self._status_out.get()) is not None:
+                severity, text = item
+                try:
+                    # MAVSDK numbers its StatusTextType from DEBUG = 0 up; MAV_SEVERITY from
+                    # EMERGENCY = 0 down.
+                    utility.send_status_text(StatusTextType(7 - severity), text)
+                except Exception as exc:
+                    log.warning("event=statustext_failed text=%r error=%s", text, exc)
+
+        self._status_thread = threading.Thread(target=run, name="statustext", daemon=True)
+        self._status_thread.start()
+
+    def send_status_text(self, severity: int, text: str) -> None:
+        """A STATUSTEXT (MAV_SEVERITY ``severity``) to the ground station via PX4; never
+        blocks (a full queue drops it: the notices are rate-limited, so it is stuck)."""
+        if self._status_thread is None:
+            return
+        with contextlib.suppress(queue.Full):
+            self._status_out.put_nowait((severity, text))
 
     def _on_odometry(self, odo: Odometry | None) -> None:
         if odo is None:
@@ -330,6 +363,11 @@ class Px4Link:
         self.offboard.set_attitude_rate(self._AttitudeRate(r * deg, p * deg, y * deg, throttle))
 
     def close(self) -> None:
+        if self._status_thread is not None:
+            with contextlib.suppress(queue.Full):
+                self._status_out.put_nowait(None)
+            self._status_thread.join(1.0)
+            self._status_thread = None
         if self._mavsdk is not None:
             self._mavsdk.destroy()
             self._mavsdk = None

@@ -96,10 +96,14 @@ class SimLink:
         self.px4_thrust: tuple[float, float] | None = None  # ATTITUDE_TARGET's, as PX4's
         self.status_texts: list[tuple[float, str, str]] = []  # PX4's STATUSTEXT: none here
         self.status_text_count = 0
+        self.sent_status_texts: list[tuple[float, int, str]] = []  # the app's, to the GCS
 
     # -- Px4Link ----------------------------------------------------------------------------
     def connect(self, timeout_s: float) -> bool:
         return True
+
+    def send_status_text(self, severity: int, text: str) -> None:
+        self.sent_status_texts.append((self.clock[0], severity, text))
 
     def request_rates(self, odometry_hz: float) -> None:
         pass
@@ -312,6 +316,8 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
     )
     summary["mode"] = "fast"
     summary["simulated_s"] = clock[0]
+    # What the pilot's ground station was told (STATUSTEXT, app/ground_notices.py).
+    summary["statustexts"] = [[round(t, 2), sev, text] for t, sev, text in link.sent_status_texts]
     # The rest: the 500 Hz physics, the operator, the truth's distance queries, the loop.
     rest = time.process_time() - cpu_start - sum(cpu.seconds.values())
     summary["cpu_s_by_stage"] = {**cpu.seconds, "physics and the rest": rest}

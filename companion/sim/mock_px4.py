@@ -29,7 +29,9 @@ Not copied: PX4's EKF itself (the mock's estimate is the truth plus what is aske
 attitude and position controllers (Hold and
 takeoff use a simple position controller, ``autopilot_control.py``), RC and its failsafes
 other than the offboard-loss one, geofence, battery, missions, and PX4's own STATUSTEXT
-beyond the arming denial.
+beyond the arming denial. STATUSTEXT from the companion is recorded (``status``'s
+``statustexts_received``), not forwarded: PX4 forwards it to its GCS link, which the mock has
+not (``sitl_tests/test_ground_station.py`` shows PX4 doing it).
 
 Faults for tests arrive on a JSON control socket (UDP, loopback): drop the link, freeze
 odometry, kick out of offboard, refuse arming, jump the estimate. The same socket answers
@@ -177,6 +179,7 @@ class MockPX4:
         self.setpoint_resends = 0
         self._last_setpoint_values: tuple | None = None
         self.events: list[dict] = []
+        self.received_status_texts: list[dict] = []  # STATUSTEXT from the companion
         self.odometry_queue: deque[tuple[float, bytes]] = deque()
         self.frozen_odometry: dict | None = None
         self.last_odometry_sent: float | None = None
@@ -360,6 +363,14 @@ class MockPX4:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             self.gcs_heartbeat_time = self.now()
+        elif kind == "STATUSTEXT":
+            # What a companion tells the pilot; PX4 forwards it to the GCS link (MAV_x_FORWARD).
+            self.received_status_texts.append({
+                "t_s": self.now(), "severity": int(msg.severity),
+                "text": msg.text.rstrip("\x00") if isinstance(msg.text, str) else str(msg.text),
+                "source": [msg.get_srcSystem(), msg.get_srcComponent()],
+            })  # fmt: skip
+            del self.received_status_texts[:-100]
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             if getattr(msg, "target_system", 1) in (0, 1):
                 self._after_ack: list = []
@@ -682,6 +693,7 @@ class MockPX4:
             "stalls": self.stalls,
             "estimator_ready": self.estimator_ready,
             "intervals_s": {str(k): v for k, v in self.intervals.items()},
+            "statustexts_received": self.received_status_texts[-20:],
         }
 
     # -- the loop ---------------------------------------------------------------------------
