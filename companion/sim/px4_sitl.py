@@ -92,6 +92,45 @@ def _px4_alive(i: int) -> bool:
     return False
 
 
+class GroundStation:
+    """What QGroundControl would hear on PX4's GCS link (PX4 listens on 18570 + i): this
+    socket, on a free port, sends a GCS HEARTBEAT each second (PX4 then sends to it, as to
+    the first peer it hears) and keeps every STATUSTEXT, with its sender's ids."""
+
+    def __init__(self, px4_gcs_port: int) -> None:
+        self.conn = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{px4_gcs_port}", source_system=255, source_component=190,
+            dialect="common",
+        )  # fmt: skip
+        self.texts: list[dict] = []
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, name="px4-gcs", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        last_heartbeat = 0.0
+        while not self._stop:
+            now = time.monotonic()
+            if now - last_heartbeat >= 1.0:
+                last_heartbeat = now
+                with contextlib.suppress(OSError):
+                    self.conn.mav.heartbeat_send(
+                        mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID,
+                        0, 0, 0,
+                    )  # fmt: skip
+            msg = self.conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
+            if msg is not None:
+                self.texts.append({
+                    "severity": int(msg.severity), "text": str(msg.text).rstrip("\x00"),
+                    "source": [msg.get_srcSystem(), msg.get_srcComponent()],
+                })  # fmt: skip
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(1.0)
+        self.conn.close()
+
+
 class Truth:
     """SIH's true state from HIL_STATE_QUATERNION, and PX4's mode from its HEARTBEAT."""
 
@@ -273,6 +312,10 @@ class Px4Sitl:
             self.stop()
         else:
             raise ValueError(f"PX4 SITL cannot drill {name!r}")
+
+    def ground_station(self) -> GroundStation:
+        """A listener on this PX4's GCS link, as QGroundControl (close it when done)."""
+        return GroundStation(18570 + self.instance)
 
     def param(self, name: str) -> float:
         for line in self.shell("param", "show", name).splitlines():
