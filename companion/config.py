@@ -184,7 +184,12 @@ class PerceptionSection(_Section):
     listen: list[str] = []
     connect: list[str] = []
     zenoh_config_file: str = ""  # Zenoh JSON5: TLS (mutual) and access control; config/zenoh/
-    key: str = "ouster/points"
+    # zenoh-bridge-ros2dds: the ROS 2 topic's name as the key; null: not subscribed.
+    key: str | None = "ouster/points"
+    # ROS 2 over rmw_zenoh: the fully qualified topic and ROS_DOMAIN_ID, subscribed as
+    # <domain>/<topic>/sensor_msgs::msg::dds_::PointCloud2_/<any type hash>; null: not.
+    ros2_topic: str | None = None
+    ros2_domain: Annotated[StrictInt, Field(ge=0, le=232)] = 0
     sensor_rotation_body: tuple[Vec3, Vec3, Vec3] = (
         (1.0, 0.0, 0.0),
         (0.0, 1.0, 0.0),
@@ -486,8 +491,24 @@ def _perception_errors(pc: PerceptionSection) -> list[str]:
                 f"perception.self_box_min_m[{axis}] = {low!r}: must be < "
                 f"perception.self_box_max_m[{axis}] ({high!r})"
             )
-    errors += _key_errors("perception.key", pc.key)
+    if pc.key is not None:
+        errors += _key_errors("perception.key", pc.key)
+    if pc.ros2_topic is not None and not _ROS2_TOPIC.match(pc.ros2_topic):
+        errors.append(
+            f"perception.ros2_topic = {pc.ros2_topic!r}: give a fully qualified ROS 2 topic "
+            "name (e.g. /ouster/points: '/'-separated tokens of letters, digits and '_', "
+            "none starting with a digit)"
+        )
+    if pc.enabled and pc.key is None and pc.ros2_topic is None:
+        errors.append(
+            "perception.key and perception.ros2_topic are both null: perception would "
+            "subscribe to nothing (give the bridge's key, the rmw_zenoh topic, or both)"
+        )
     return errors
+
+
+# A fully qualified ROS 2 topic name (design article 140): /token[/token...].
+_ROS2_TOPIC = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
 
 
 def _key_errors(name: str, key: str) -> list[str]:

@@ -108,7 +108,9 @@ perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel
   zenoh_mode: peer                # or client (to a router)
   listen: []                      # e.g. ["tcp/0.0.0.0:7447"]
   connect: []                     # e.g. ["tcp/192.168.1.10:7447"]
-  key: ouster/points
+  key: ouster/points              # zenoh-bridge-ros2dds: the topic's name (null: not used)
+  ros2_topic: null                # rmw_zenoh: e.g. /ouster/points, subscribed as
+  ros2_domain: 0                  #   <domain>/<topic>/sensor_msgs::msg::dds_::PointCloud2_/*
   zenoh_config_file: ""           # Zenoh JSON5 with TLS and access control (config/zenoh/)
   sensor_rotation_body: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # sensor -> FRD
   sensor_translation_body_m: [0.0, 0.0, 0.0]

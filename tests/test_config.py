@@ -239,6 +239,12 @@ NOT_A_ROTATION = {
         ({"perception": {"key": "**"}}, "perception.key"),
         ({"perception": {"key": "ouster/*"}}, "perception.key"),
         ({"perception": {"key": "a//b"}}, "perception.key"),
+        ({"perception": {"ros2_topic": "ouster/points"}}, "perception.ros2_topic"),
+        ({"perception": {"ros2_topic": "/ouster//points"}}, "perception.ros2_topic"),
+        ({"perception": {"ros2_topic": "/ouster/points/*"}}, "perception.ros2_topic"),
+        ({"perception": {"ros2_topic": "/2d/points"}}, "perception.ros2_topic"),
+        ({"perception": {"ros2_domain": 233}}, "perception.ros2_domain"),
+        ({"perception": {"enabled": True, "key": None}}, "perception.key and perception.ros2"),
         ({"perception": {"listen": ["garbage"]}}, "perception.listen[0]"),
         ({"perception": {"connect": ["tcp/10.0.0.1"]}}, "perception.connect[0]"),
         ({"perception": {"connect": ["tcp/10.0.0.1:99999"]}}, "perception.connect[0]"),
@@ -319,3 +325,21 @@ def test_the_operator_channel_is_bound_to_the_loopback_only(address):
     for px4 in ({"simulation": True}, {}):
         with pytest.raises(ConfigError, match="bound to the loopback only"):
             parse_settings({"px4": px4, "operator": {"bind_address": address, "port": 24542}})
+
+
+def test_the_rmw_zenoh_topic_and_the_bridge_key_subscribe_side_by_side():
+    from companion.edges.cloud_keys import cloud_keys
+
+    pc = parse_settings(
+        {"perception": {"ros2_topic": "/ouster/points", "ros2_domain": 7}}, "t.yaml"
+    ).settings.perception
+    assert cloud_keys(pc.key, pc.ros2_topic, pc.ros2_domain) == [
+        "ouster/points",
+        "7/ouster/points/sensor_msgs::msg::dds_::PointCloud2_/*",
+    ]
+    only = parse_settings(
+        {"perception": {"key": None, "ros2_topic": "/drone1/ouster/points"}}, "t.yaml"
+    ).settings.perception
+    assert cloud_keys(only.key, only.ros2_topic, only.ros2_domain) == [
+        "0/drone1/ouster/points/sensor_msgs::msg::dds_::PointCloud2_/*"
+    ]

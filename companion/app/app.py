@@ -454,6 +454,7 @@ class CompanionApp:
 
     def _start_perception(self) -> None:
         """The Zenoh/map child process (see edges/perception_process.py for why a process)."""
+        from ..edges.cloud_keys import cloud_keys
         from ..edges.perception_process import PerceptionProcess, PerceptionSettings
 
         pc = self.settings.perception
@@ -462,7 +463,7 @@ class CompanionApp:
                 zenoh_mode=pc.zenoh_mode,
                 listen=list(pc.listen),
                 connect=list(pc.connect),
-                key=pc.key,
+                keys=cloud_keys(pc.key, pc.ros2_topic, pc.ros2_domain),
                 R_body_sensor=[list(row) for row in pc.sensor_rotation_body],
                 t_body_sensor_m=list(pc.sensor_translation_body_m),
                 min_range_m=pc.min_range_m,
@@ -485,8 +486,9 @@ class CompanionApp:
         )
         self.perception.start()
         log.info(
-            "event=perception_started key=%s listen=%s connect=%s", pc.key, pc.listen, pc.connect
-        )
+            "event=perception_started keys=%s listen=%s connect=%s",
+            cloud_keys(pc.key, pc.ros2_topic, pc.ros2_domain), pc.listen, pc.connect,
+        )  # fmt: skip
 
     def _perception_fresh(self, now: float) -> bool:
         if self.perception is None:

@@ -1,10 +1,18 @@
 """LiDAR in over Zenoh: the newest PointCloud2 only, decoded, mapped, handed to the filter.
 
-A Zenoh subscriber with a ring channel of one keeps only the newest cloud, so a slow consumer
-never builds a queue. A worker thread decodes it, places it in the world with the pose at the
-scan's stamp, integrates it into the voxel map and publishes the nearest occupied voxels as an
-immutable ObstacleSet; the control loop never waits for any of it. Bad clouds are rejected,
-counted, and logged at most once a second.
+Two ways a ROS 2 system puts ouster-ros's clouds on Zenoh, both CDR with its encapsulation
+header (the same bytes), and either or both may be subscribed (``cloud_keys``):
+  - zenoh-bridge-ros2dds (DDS middleware, the bridge beside it): the key is the topic's name
+    without its leading slash, ``ouster/points`` (``perception.key``);
+  - rmw_zenoh (ROS 2's own Zenoh middleware): ``<domain>/<topic>/<DDS type>/<type hash>``,
+    here ``0/ouster/points/sensor_msgs::msg::dds_::PointCloud2_/RIHS01_...``
+    (``perception.ros2_topic``, ``perception.ros2_domain``; ``cloud_keys.py``).
+
+Each subscriber's callback keeps only the newest cloud (one slot, replaced), so a slow
+consumer never builds a queue. A worker thread decodes it, places it in the world with the
+pose at the scan's stamp, integrates it into the voxel map and publishes the nearest occupied
+voxels as an immutable ObstacleSet; the control loop never waits for any of it. Bad clouds
+are rejected, counted, and logged at most once a second.
 """
 
 from __future__ import annotations
@@ -34,6 +42,35 @@ from ..mapping.voxel_map import (
 )
 
 log = logging.getLogger("companion.lidar")
+
+
+class NewestSample:
+    """One slot: the newest payload from any of the subscribers; ``take`` waits for one."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._payload = None
+        self._closed = False
+        self.replaced = 0  # payloads dropped unread for a newer one
+
+    def put(self, sample: zenoh.Sample) -> None:
+        with self._cond:
+            if self._payload is not None:
+                self.replaced += 1
+            self._payload = sample.payload
+            self._cond.notify()
+
+    def take(self, timeout_s: float = 0.5):
+        with self._cond:
+            if self._payload is None and not self._closed:
+                self._cond.wait(timeout_s)
+            payload, self._payload = self._payload, None
+            return payload
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
 
 
 def zenoh_config(
@@ -79,7 +116,7 @@ class PerceptionWorker:
     def __init__(
         self,
         session: zenoh.Session | None,
-        key: str,
+        keys: str | list[str],
         poses: PoseHistory,
         publish: Callable[[ObstacleSet], None],
         vehicle_position: Callable[[], np.ndarray | None],
@@ -94,10 +131,12 @@ class PerceptionWorker:
         cloud_period_s: float = 1.0,
     ) -> None:
         # No session: clouds are handed to process() directly (the fast simulation).
-        self.subscriber = (
-            None
+        self.newest = NewestSample()
+        self.keys = [keys] if isinstance(keys, str) else list(keys)
+        self.subscribers = (
+            []
             if session is None
-            else session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+            else [session.declare_subscriber(k, self.newest.put) for k in self.keys]
         )
         self.clock = clock
         # For the flight log: now and then, the scan in the world frame, decimated.
@@ -125,6 +164,7 @@ class PerceptionWorker:
 
     def stop(self) -> None:
         self._stop = True
+        self.newest.close()
 
     def add_pose(self, stamp_s: float, position_ned: np.ndarray, R: np.ndarray) -> None:
         with self.poses_lock:
@@ -156,12 +196,11 @@ class PerceptionWorker:
 
     def _run(self) -> None:
         while not self._stop:
+            payload = self.newest.take()
+            if payload is None:
+                continue
             try:
-                sample = self.subscriber.recv()
-            except Exception:  # the session closed
-                return
-            try:
-                self.process(sample.payload.to_bytes())
+                self.process(payload.to_bytes())
             except Exception as exc:  # never let one cloud kill perception
                 self._reject(f"unexpected {type(exc).__name__}: {exc}")
 

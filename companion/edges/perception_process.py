@@ -34,7 +34,7 @@ class PerceptionSettings:
     zenoh_mode: str
     listen: list[str]
     connect: list[str]
-    key: str
+    keys: list[str]  # the bridge's key and/or rmw_zenoh's (lidar_zenoh.cloud_keys)
     R_body_sensor: list
     t_body_sensor_m: list
     min_range_m: float
@@ -106,7 +106,7 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
 
     worker = PerceptionWorker(
         session,
-        s.key,
+        s.keys,
         PoseHistory(),
         publish,
         lambda: latest_position[0],
