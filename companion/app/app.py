@@ -184,6 +184,7 @@ class CompanionApp:
         r = self.last_result
         sub = self.teleop.subscriber
         px4 = self.link.status() if self.state != sm.State.CONNECTING else None
+        log_path = None if self.flight_log is None else self.flight_log.path
         return {
             "state": self.state.value,
             "mode": self.mode.value,
@@ -214,7 +215,7 @@ class CompanionApp:
             "teleop_rejected": None if sub is None else sub.rejected,
             "teleop_foreign": None if sub is None else sub.foreign,
             "statustexts": [text for _, _, text in self.notices.sent],
-            "flight_log": None if self.flight_log is None else str(self.flight_log.path),
+            "flight_log": None if log_path is None else str(log_path),
             "flight_log_problem": None if self.flight_log is None else self.flight_log.problem,
         }
 
