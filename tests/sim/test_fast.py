@@ -251,3 +251,41 @@ def test_a_wall_off_the_grid_is_kept_at_eps_whatever_its_offset(tmp_path) -> Non
         kept[offset_cm] = s["min_distance_m"]
     assert min(kept.values()) >= EPS_M - 0.02, kept
     assert max(kept.values()) - min(kept.values()) <= 0.05, kept
+
+
+def test_the_flight_is_served_live_to_a_foxglove_client(tmp_path) -> None:
+    """``foxglove_live`` from the configuration, as ``companion sim --foxglove-live`` sets it:
+    a client that connects during the flight receives its frames and its control records."""
+    import threading
+    import time
+
+    from companion.bench.foxglove_client import FoxgloveSubscriber
+    from companion.sim.processes import free_tcp_port
+
+    port = free_tcp_port()
+    scenario = _wall(duration_s=8.0)
+    scenario = scenario.with_changes(
+        app={**scenario.app, "foxglove_live": {"enabled": True, "port": port}}
+    )
+    clients: list[FoxgloveSubscriber] = []
+
+    def connect() -> None:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                clients.append(FoxgloveSubscriber(f"ws://127.0.0.1:{port}", {"/tf", "/control"}))
+                return
+            except ConnectionError:
+                time.sleep(0.05)
+
+    thread = threading.Thread(target=connect, daemon=True)
+    thread.start()
+    summary = run_fast(scenario, tmp_path)
+    thread.join(5)
+    assert clients, "no client could connect to the live server"
+    client = clients[0]
+    client.close()
+    assert summary["verdict"] == "pass"
+    assert client.received.server_info["capabilities"] == []
+    assert client.received.counts.get("/tf", 0) > 50
+    assert client.received.counts.get("/control", 0) > 50
