@@ -39,6 +39,7 @@ WALL_FACE_X = 3.0
 WALL = {"type": "box", "center": [WALL_FACE_X + 0.2, 0.0, -1.5], "size": [0.4, 8.0, 3.0]}
 SCENE = {"objects": [WALL, {"type": "plane", "z": 0.0}]}
 CHAOS_S = 40.0
+MIN_EVENTS = 8  # on a busy machine the 40 s hold fewer: it goes on until 8 (at most 120 s)
 SEED = 13
 
 
@@ -92,8 +93,13 @@ class Chaos:
     def cloud_garbage(self) -> None:
         blind = encode_pointcloud2(np.full((64 * 32, 3), np.nan), 1.0, "os_sensor", 64)
         origin = encode_pointcloud2(np.zeros((64 * 32, 3)), 1.0, "os_sensor", 64)
-        for payload in (b"\x00\x01garbage", blind, origin, bytes(self.rng.randbytes(5000))):
-            self.clouds.put(payload)
+        # Perception keeps only the newest cloud: a payload the sensor's next scan replaces
+        # before the (busy) map takes it is never looked at, as designed. Thrown three times
+        # over 0.4 s, 30 ms apart (the sensor scans every 100 ms), some of it is taken.
+        for _ in range(3):
+            for payload in (b"\x00\x01garbage", blind, origin, bytes(self.rng.randbytes(5000))):
+                self.clouds.put(payload)
+                time.sleep(0.03)
 
     def cloud_flood(self) -> None:
         stale = encode_pointcloud2(np.ones((64 * 32, 3)), 0.5, "os_sensor", 64)  # no pose then
@@ -177,8 +183,10 @@ def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path):
         assert chaos.recover([], limit_s=90.0) == "flying", app.log()[-3000:]
         wait_until(lambda: (app.status()["clouds"] or 0) > 5, 20, "clouds to arrive")
         wait_until(lambda: not app.status()["climbing"], 20, "the climb")
-        end = time.monotonic() + CHAOS_S
-        while time.monotonic() < end:
+        start = time.monotonic()
+        while time.monotonic() < start + CHAOS_S or (
+            len(outcomes) < MIN_EVENTS and time.monotonic() < start + 3 * CHAOS_S
+        ):
             chaos.fly_toward_the_wall(chaos.rng.uniform(1.5, 3.0), samples)
             event = chaos.rng.choice(chaos.menu)
             event()
@@ -191,7 +199,7 @@ def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path):
         lidar.stop()
         tap.close()
     print(f"chaos: {len(outcomes)} events: {[name for name, _ in outcomes]}")
-    assert len(outcomes) >= 8, outcomes
+    assert len(outcomes) >= MIN_EVENTS, outcomes
     assert all(state == "flying" for _name, state in outcomes), outcomes
     # On the wire: every new setpoint finite and within PX4's limits.
     setpoints = tap.setpoints()
