@@ -735,12 +735,6 @@ class CompanionApp:
         self.last_result = result
         if result.active:
             self.stats.filter_active_ticks += 1
-        if in_control:
-            self.notices.filter_step(
-                now, any(name.startswith(COLLISION) for name in result.active),
-                float(np.linalg.norm(result.intervention)),
-                lambda: self._braking_obstacle_offset(tracked.position_ned, result), yaw_of(R),
-            )  # fmt: skip
         u_sent = result.u_safe if self.filter_enabled else result.u_ref
         thrust_before_n = self.thrust.thrust_estimate_n
         thrust = self.thrust.command(float(u_sent[3]), dt)
@@ -761,6 +755,12 @@ class CompanionApp:
             self._raise_fault(FaultKind.EXCEPTION, problem)
         self.link.send_rates_thrust(rates, throttle)
         self.stats.to_send_s.append(time.monotonic() - now)
+        if in_control and self.filter_enabled:  # after the setpoint: a notice may search
+            self.notices.filter_step(
+                now, any(name.startswith(COLLISION) for name in result.active),
+                float(np.linalg.norm(result.intervention)),
+                lambda: self._braking_obstacle_offset(tracked.position_ned, result), yaw_of(R),
+            )  # fmt: skip
         self.odometry.commanded(u_sent)
         if in_control:
             self.in_flight.sent(u_sent, now)
