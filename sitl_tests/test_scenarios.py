@@ -11,7 +11,7 @@ import pytest
 from companion.analysis.plots import plot_log
 from companion.edges.flight_log import read_log
 from companion.sim.run_sim import run_scenario
-from companion.sim.scenario import load_scenario
+from companion.sim.scenario import Scenario, load_scenario
 
 EPS_M = 0.5
 
@@ -94,3 +94,40 @@ def test_a_campaign_compares_the_same_draws_with_and_without_the_filter(tmp_path
     assert filtered["min_distance_m"] >= EPS_M
     truth = np.loadtxt(Path(unfiltered["run"]) / "truth.csv", delimiter=",")
     assert truth.shape[1] == 8
+
+
+def test_a_scenario_that_starts_elsewhere_flies_on_px4_sitl(tmp_path) -> None:
+    """PX4 SITL starts at its origin facing north; a scenario's start (every generated
+    world's) is elsewhere. It is flown in the start's frame (``seen_from_start``), by SIH's
+    truth: here a wall 4.2 m east of a start at (3, -2) facing east, the operator flying east."""
+    from companion.sim.px4_sitl import Px4Sitl, find_px4_sitl
+
+    from .conftest import NO_PX4
+
+    if find_px4_sitl() is None:
+        pytest.skip(NO_PX4)
+    scenario = Scenario.model_validate({
+        **load_scenario("hallway").model_dump(mode="json"),
+        "name": "wall-east",
+        "scene": [
+            {"type": "plane", "z": 0.0, "size": 40},
+            {"type": "box", "center": [3.0, 2.2, -1.5], "size": [6.0, 0.4, 3.0]},
+        ],
+        "start": {"north_east_m": [3.0, -2.0], "yaw_deg": 90.0},
+        "operator": {"type": "constant", "velocity_ned_m_s": [0.0, 1.0, 0.0]},
+        "duration_s": 10.0,
+        "expect_hover_at_end": False,
+        "lidar": {"beams": 32, "columns": 512},
+    })  # fmt: skip
+    s = run_scenario(scenario, tmp_path, progress=None, figures=False, autopilot="px4")
+    assert not s["void_reasons"], s["void_reasons"]
+    assert not s["collision"], s["min_distance_m"]
+    # SIH's truth in the start's frame: the wall is 4.2 m north of the origin, its face at
+    # 4.0 m. The vehicle flew at it (north), and kept the estimator's allowance of eps.
+    truth = np.loadtxt(tmp_path / "truth.csv", delimiter=",")
+    ahead = truth[np.argmax(truth[:, 1]), 1:3]
+    assert ahead[0] > 1.5, ahead
+    # North, not east or west (a start's heading not turned would be 90 deg off); PX4's
+    # heading on SIH is up to 24 deg off the truth's (README, "Flying PX4").
+    assert abs(ahead[1]) < ahead[0], ahead
+    assert s["min_distance_m"] >= EPS_M - Px4Sitl.estimator_error_m

@@ -32,7 +32,7 @@ from .processes import (
     free_udp_port,
     wait_until,
 )
-from .scenario import Scenario, app_config
+from .scenario import Scenario, app_config, seen_from_start
 from .scene import Scene
 
 TELEOP_KEY = "companion/teleop/ground"
@@ -71,8 +71,6 @@ def _start_autopilot(kind: str, scenario: Scenario, out: Path, say):
         return MockPx4Process(out, free_udp_port(), *_mock_args(scenario))
     from .px4_sitl import Px4Sitl
 
-    if tuple(scenario.start.north_east_m) != (0.0, 0.0) or scenario.start.yaw_deg != 0.0:
-        raise ValueError(f"{scenario.name}: PX4 SITL starts at the origin facing north")
     say(f"{scenario.name}: starting PX4 SITL (SIH; the scenario's wind and mass do not apply)")
     px4 = Px4Sitl(out / "px4")
     try:
@@ -94,6 +92,9 @@ def run_scenario(
     out = Path(out_dir).resolve()  # the processes run in the repository, not here
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda _msg: None)
+    if autopilot == "px4" and (any(scenario.start.north_east_m) or scenario.start.yaw_deg):
+        scenario = seen_from_start(scenario)
+        say(f"{scenario.name}: flown in the start's frame (PX4 SITL starts at its origin, north)")
     scene = Scene(scenario.scene, threads=1)
     operator = ScriptedOperator(scenario.operator, scene)
     mock = _start_autopilot(autopilot, scenario, out, say)

@@ -18,7 +18,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..config import ConfigError, parse_settings
-from .scene import Mesh, Scene, SceneError, parse_objects
+from .scene import Mesh, Scene, SceneError, parse_objects, yaw_matrix
 
 BUILT_IN = Path(__file__).resolve().parent / "scenarios"
 
@@ -178,8 +178,33 @@ def _resolved_objects(objects: object, base: Path) -> list[dict]:
             if not file.is_file():
                 raise SceneError(f"scene object {i} (mesh): file {obj.file!r} not found at {file}")
             obj = obj.model_copy(update={"file": str(file)})
-        resolved.append(obj.model_dump(mode="json"))
+        # The keys the file gave (defaults are not written out): a draw re-read from a
+        # campaign.json is then the very draw it was.
+        resolved.append(obj.model_dump(mode="json", exclude_unset=True))
     return resolved
+
+
+def seen_from_start(scenario: Scenario) -> Scenario:
+    """The same flight in the frame of its start: origin on the ground below the start, north
+    along the start's heading. PX4 SITL always begins at its origin facing north, so a
+    scenario whose start is elsewhere (every generated world's) is flown there in this frame:
+    the scene, the constant operator's velocity and the wind turned with it; distances, and
+    so every verdict, are the same in both frames."""
+    north, east = scenario.start.north_east_m
+    origin = np.array([north, east, 0.0])
+    yaw_rad = float(np.radians(scenario.start.yaw_deg))
+    turn = yaw_matrix(-yaw_rad)
+    objects = [obj.seen_from(origin, yaw_rad) for obj in parse_objects(scenario.scene)]
+    velocity = turn @ np.asarray(scenario.operator.velocity_ned_m_s, dtype=float)
+    wind = turn @ np.asarray(scenario.wind_ned_m_s, dtype=float)
+    return scenario.with_changes(
+        scene=[obj.model_dump(mode="json", exclude_unset=True) for obj in objects],
+        start=StartSpec(),
+        operator=scenario.operator.model_copy(
+            update={"velocity_ned_m_s": tuple(float(v) for v in velocity)}
+        ),
+        wind_ned_m_s=tuple(float(v) for v in wind),
+    )
 
 
 def start_point_ned(scenario: Scenario) -> np.ndarray:

@@ -8,6 +8,11 @@ objects:
   - {type: plane, z: 0.0, size: 40}                                    # the ground (NED z)
   - {type: mesh, file: tree.ply, offset: [1, 2, 0]}                    # beside the scenario
 
+A plane is centred on ``center_ne`` (the origin unless told) and a plane or a mesh can be
+turned by ``yaw_deg`` (a mesh about its file's origin, before its ``offset``), so that every
+object can be seen from any frame (``seen_from``: the scene as PX4 SITL, which starts at its
+origin facing north, must see a scenario whose start is elsewhere).
+
 Each object is checked like the app's configuration (``extra`` keys, missing sizes, wrong
 types: one line naming the object and the key). ``center`` is the middle of a box, cylinder or
 capsule; ``height``/``length`` run along ``axis`` (the capsule's ``length`` is between its
@@ -33,12 +38,33 @@ class SceneError(ValueError):
     pass
 
 
+def yaw_matrix(yaw_rad: float) -> np.ndarray:
+    """The rotation by ``yaw_rad`` about NED z (north towards east)."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 class _Object(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     def contains(self, points_ned: np.ndarray) -> np.ndarray:
         """Which of the (N, 3) points lie inside the object (a surface only: none)."""
         return np.zeros(len(points_ned), dtype=bool)
+
+    def seen_from(self, origin_ned: np.ndarray, yaw_rad: float) -> _Object:
+        """The same object in the frame whose origin is ``origin_ned`` and whose north is
+        turned ``yaw_rad`` from this one's: a point ``p`` there is ``R(-yaw) (p - origin)``."""
+        raise NotImplementedError
+
+
+def _point_seen_from(point: Vec3, origin_ned: np.ndarray, yaw_rad: float) -> Vec3:
+    p = yaw_matrix(-yaw_rad) @ (np.asarray(point, dtype=float) - origin_ned)
+    return (float(p[0]), float(p[1]), float(p[2]))
+
+
+def _axis_seen_from(axis: Vec3, yaw_rad: float) -> Vec3:
+    a = yaw_matrix(-yaw_rad) @ np.asarray(axis, dtype=float)
+    return (float(a[0]), float(a[1]), float(a[2]))
 
 
 def _rotation_z_to(axis: Vec3) -> np.ndarray:
@@ -76,8 +102,15 @@ class Box(_Object):
         return mesh.translate(np.asarray(self.center))
 
     def _R(self) -> np.ndarray:
-        c, s = math.cos(math.radians(self.yaw_deg)), math.sin(math.radians(self.yaw_deg))
-        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return yaw_matrix(math.radians(self.yaw_deg))
+
+    def seen_from(self, origin_ned: np.ndarray, yaw_rad: float) -> Box:
+        return self.model_copy(
+            update={
+                "center": _point_seen_from(self.center, origin_ned, yaw_rad),
+                "yaw_deg": self.yaw_deg - math.degrees(yaw_rad),
+            }
+        )
 
     def contains(self, points_ned: np.ndarray) -> np.ndarray:
         local = (points_ned - np.asarray(self.center)) @ self._R()
@@ -99,6 +132,14 @@ class Cylinder(_Object):
     def contains(self, points_ned: np.ndarray) -> np.ndarray:
         along, across = _axial(points_ned, self.center, self.axis)
         return (np.abs(along) < self.height / 2) & (across < self.radius)
+
+    def seen_from(self, origin_ned: np.ndarray, yaw_rad: float) -> Cylinder:
+        return self.model_copy(
+            update={
+                "center": _point_seen_from(self.center, origin_ned, yaw_rad),
+                "axis": _axis_seen_from(self.axis, yaw_rad),
+            }
+        )
 
 
 class Capsule(_Object):
@@ -129,6 +170,14 @@ class Capsule(_Object):
         beyond = np.maximum(np.abs(along) - self.length / 2, 0.0)
         return np.hypot(beyond, across) < self.radius
 
+    def seen_from(self, origin_ned: np.ndarray, yaw_rad: float) -> Capsule:
+        return self.model_copy(
+            update={
+                "center": _point_seen_from(self.center, origin_ned, yaw_rad),
+                "axis": _axis_seen_from(self.axis, yaw_rad),
+            }
+        )
+
 
 class Plane(_Object):
     """A horizontal square slab 1 cm thick, its top at ``z``: the ground or a ceiling."""
@@ -136,16 +185,32 @@ class Plane(_Object):
     type: Literal["plane"]
     z: float
     size: Positive = 40.0
+    center_ne: tuple[float, float] = (0.0, 0.0)
+    yaw_deg: float = 0.0  # about the vertical through center_ne
 
     def mesh(self, base: Path) -> o3d.geometry.TriangleMesh:
         mesh = o3d.geometry.TriangleMesh.create_box(self.size, self.size, 0.01)
-        return mesh.translate([-self.size / 2, -self.size / 2, self.z])
+        mesh.translate([-self.size / 2, -self.size / 2, 0.0])
+        if self.yaw_deg:
+            mesh.rotate(yaw_matrix(math.radians(self.yaw_deg)), center=np.zeros(3))
+        return mesh.translate([*self.center_ne, self.z])
+
+    def seen_from(self, origin_ned: np.ndarray, yaw_rad: float) -> Plane:
+        north, east, down = _point_seen_from((*self.center_ne, self.z), origin_ned, yaw_rad)
+        return self.model_copy(
+            update={
+                "center_ne": (north, east),
+                "z": down,
+                "yaw_deg": self.yaw_deg - math.degrees(yaw_rad),
+            }
+        )
 
 
 class Mesh(_Object):
     type: Literal["mesh"]
     file: str
     offset: Vec3 = (0.0, 0.0, 0.0)
+    yaw_deg: float = 0.0  # about the file's own vertical axis, before the offset
 
     def path(self, base: Path) -> Path:
         return (base / self.file).resolve()
@@ -157,7 +222,18 @@ class Mesh(_Object):
         mesh = o3d.io.read_triangle_mesh(str(path))
         if not mesh.has_triangles():
             raise SceneError(f"mesh {path} has no triangles (not a mesh Open3D can read?)")
+        if self.yaw_deg:
+            mesh.rotate(yaw_matrix(math.radians(self.yaw_deg)), center=np.zeros(3))
         return mesh.translate(np.asarray(self.offset))
+
+    def seen_from(self, origin_ned: np.ndarray, yaw_rad: float) -> Mesh:
+        # R(-yaw) (R(yaw_deg) p + offset - origin): turned by yaw_deg - yaw, then offset
+        return self.model_copy(
+            update={
+                "offset": _point_seen_from(self.offset, origin_ned, yaw_rad),
+                "yaw_deg": self.yaw_deg - math.degrees(yaw_rad),
+            }
+        )
 
 
 SceneObject = Annotated[Box | Cylinder | Capsule | Plane | Mesh, Field(discriminator="type")]

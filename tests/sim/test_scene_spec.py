@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from companion.sim.campaign import Randomisation, randomise
-from companion.sim.scenario import ScenarioError, load_scenario
+from companion.sim.scenario import ScenarioError, load_scenario, seen_from_start
 from companion.sim.scene import Scene, SceneError
 
 GROUND = {"type": "plane", "z": 0.0, "size": 20}
@@ -158,3 +158,50 @@ def test_the_command_line_says_one_line_and_exits_2(tmp_path) -> None:
         assert "scene object 1 (box): size: Field required" in proc.stderr
         assert "sise: Extra inputs are not permitted" in proc.stderr
         assert "Traceback" not in proc.stderr
+
+
+def test_a_scenario_seen_from_its_start_keeps_every_distance(tmp_path) -> None:
+    """PX4 SITL starts at its origin facing north: a scenario starting elsewhere is flown in
+    its start's frame, and every object (a turned plane and mesh included) must stay where it
+    was relative to the vehicle, or the truth's distances would be another scene's."""
+    crate = o3d.geometry.TriangleMesh.create_box(1.0, 0.5, 2.0).translate([0.2, 0.1, -2.0])
+    o3d.io.write_triangle_mesh(str(tmp_path / "crate.ply"), crate)
+    scene = [
+        {"type": "plane", "z": 0.0, "size": 12, "center_ne": [1.0, -2.0], "yaw_deg": 10},
+        {"type": "plane", "z": -3.0, "size": 8},
+        {"type": "box", "center": [6, 3, -1], "size": [0.3, 4, 2], "yaw_deg": 25},
+        {"type": "cylinder", "center": [2, 6, -1.5], "radius": 0.05, "height": 3},
+        {"type": "capsule", "center": [3, 1, -1.5], "radius": 0.005, "length": 4,
+         "axis": [1, 2, 0.3]},
+        {"type": "mesh", "file": "crate.ply", "offset": [-2, 3, 0], "yaw_deg": 40},
+    ]  # fmt: skip
+    path = _scenario(
+        tmp_path, scene, start={"north_east_m": [1.5, -1.0], "yaw_deg": 120},
+        operator={"type": "constant", "velocity_ned_m_s": [1.0, 0.5, -0.2]},
+        wind_ned_m_s=[0.0, 2.0, 0.0],
+    )  # fmt: skip
+    original = load_scenario(path)
+    turned = seen_from_start(original)
+    assert turned.start.north_east_m == (0.0, 0.0)
+    assert turned.start.yaw_deg == 0.0
+    yaw = np.radians(120.0)
+    to_start = np.array(
+        [[np.cos(yaw), np.sin(yaw), 0.0], [-np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]]
+    )  # R(-yaw): world -> the start's frame
+    points = np.random.default_rng(1).uniform([-5, -5, -3.5], [8, 8, 0.5], (400, 3))
+    seen = (points - [1.5, -1.0, 0.0]) @ to_start.T
+    before = Scene(original.scene, tmp_path, threads=1)
+    after = Scene(turned.scene, tmp_path, threads=1)
+    # A vertical cylinder is a 32-gon whose facets do not turn with the frame: up to
+    # r (1 - cos(pi / 32)) = 0.24 mm apart at r = 5 cm. Everything else agrees to float32.
+    np.testing.assert_allclose(after.distance(seen), before.distance(points), atol=3e-4)
+    np.testing.assert_array_equal(after.clearance(seen) < 0, before.clearance(points) < 0)
+    np.testing.assert_allclose(
+        turned.operator.velocity_ned_m_s, to_start @ [1.0, 0.5, -0.2], atol=1e-12
+    )
+    np.testing.assert_allclose(turned.wind_ned_m_s, to_start @ [0.0, 2.0, 0.0], atol=1e-12)
+    # The start's heading is the new north: what was ahead of the vehicle is now north of it.
+    ahead = np.array([1.5, -1.0, -1.3]) + 2.0 * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    assert after.distance(np.array([[2.0, 0.0, -1.3]]))[0] == pytest.approx(
+        before.distance(ahead[None])[0], abs=2e-5
+    )
