@@ -819,7 +819,7 @@ class CompanionApp:
             self.flight_log.put(
                 "/cloud",
                 t,
-                {"t_s": t, "scan_stamp_s": stamp_s, "points_ned_m": points_ned.tolist()},
+                {"t_s": t, "scan_stamp_s": stamp_s, "points_ned_m": np.array(points_ned)},
             )
 
     def _joystick_engage(self) -> bool:
@@ -868,6 +868,7 @@ class CompanionApp:
                 "relaxed": list(result.relaxed),
                 "solver_status": result.solver_status,
                 "compute_us": result.compute_time_s * 1e6,
+                "qp_iterations": result.qp_iterations,
                 "tick_dt_s": dt,
                 "intervention": result.intervention.tolist(),
                 "intervention_norm": float(np.linalg.norm(result.intervention)),
@@ -881,9 +882,10 @@ class CompanionApp:
         if now - self._last_obstacle_log >= 1.0 / rate:
             self._last_obstacle_log = now
             obstacles, weights, rows = self.filter.last_obstacle_weights()
+            # ndarrays (copies): the writer thread encodes them a slice at a time
             self.flight_log.put("/obstacles", now, {
-                "t_s": now, "points_ned_m": obstacles.points_ned.tolist(),
-                "weights": weights.tolist(), "rows": rows.tolist(),
+                "t_s": now, "points_ned_m": np.array(obstacles.points_ned),
+                "weights": np.array(weights), "rows": np.array(rows),
             })  # fmt: skip
 
     def _vertical_acceleration(self, tracked: TrackedState) -> tuple[float, float] | None:

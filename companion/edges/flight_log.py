@@ -49,6 +49,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 if TYPE_CHECKING:
     from ..config import Settings
     from .foxglove_live import LiveServer
@@ -91,6 +93,7 @@ SCHEMAS: dict[str, dict] = {
             "relaxed": {"type": "array", "items": {"type": "string"}},
             "solver_status": {"type": "string"},
             "compute_us": _NUM,
+            "qp_iterations": {"type": "integer"},  # OSQP's, summed over the relaxation's solves
             "tick_dt_s": _NUM,  # since the last tick: the loop's timing as flown
             "intervention": _VEC4,  # u_safe - u_ref (Fig. 3, bottom)
             "intervention_norm": _NUM,  # |u_safe - u_ref|
@@ -133,9 +136,47 @@ def _finite_or_none(obj):
         return obj if obj == obj and abs(obj) != float("inf") else None
     if isinstance(obj, dict):
         return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, np.ndarray):
+        return _finite_or_none(obj.tolist())
     if isinstance(obj, list | tuple):
         return [_finite_or_none(v) for v in obj]
     return obj
+
+
+# Rows of a long array encoded per json.dumps call. json's C encoder holds the GIL for the
+# whole call: one /cloud scan of 4,161 points took 15 ms in one call (and checking it for
+# NaN element by element 11 ms more), and on PX4 SITL the control thread's ticks then took
+# 5-23 ms instead of 1.2, five in a row, a fault and a Hold. Between calls the GIL goes to
+# whoever waits for it (the loop sets a 0.1 ms switch interval).
+_ROWS_PER_CALL = 128
+
+
+def _json_value(value) -> str:
+    if (
+        isinstance(value, np.ndarray)
+        and value.ndim >= 1
+        and value.dtype.kind in "fiu"
+        and len(value) > _ROWS_PER_CALL
+        and np.isfinite(value).all()
+    ):
+        return (
+            "["
+            + ",".join(
+                json.dumps(value[i : i + _ROWS_PER_CALL].tolist(), separators=(",", ":"))[1:-1]
+                for i in range(0, len(value), _ROWS_PER_CALL)
+            )
+            + "]"
+        )
+    return json.dumps(_finite_or_none(value), separators=(",", ":"))
+
+
+def json_record(message: dict) -> bytes:
+    """``message`` as compact JSON (non-finite numbers as null), each long numeric ndarray in
+    it encoded a slice of rows at a time (``_ROWS_PER_CALL``): the same bytes as one
+    ``json.dumps`` of its ``tolist()``, without holding the GIL through a whole scan. (So the
+    loop hands the log its big arrays as ndarrays, not lists.)"""
+    items = (f"{json.dumps(str(k))}:{_json_value(v)}" for k, v in message.items())
+    return ("{" + ",".join(items) + "}").encode()
 
 
 class FlightLog:
@@ -276,7 +317,7 @@ class FlightLog:
         if item is not None:
             topic, t_s, message = item
             ns = int(t_s * 1e9)
-            data = json.dumps(_finite_or_none(message), separators=(",", ":")).encode()
+            data = json_record(message)
             self._emit(topic, ns, data)
             for fox_topic, fox_data in self._foxglove(topic, t_s, message):
                 self._emit(fox_topic, ns, fox_data)

@@ -93,6 +93,14 @@ def _color(r: float, g: float, b: float, a: float = 1.0) -> fm.Color:
     return fm.Color(r=r, g=g, b=b, a=a)
 
 
+def _points(record: dict) -> np.ndarray:
+    """A record's ``points_ned_m`` as (N, 3): an ndarray from the loop, lists from a file."""
+    points = record.get("points_ned_m")
+    if points is None:
+        return np.zeros((0, 3))
+    return np.asarray(points, dtype=np.float64).reshape(-1, 3)
+
+
 def _finite(values) -> bool:
     return values is not None and all(v is not None and math.isfinite(v) for v in values)
 
@@ -134,8 +142,7 @@ class FoxgloveScene:
         elif topic == "/obstacles":
             yield from self._obstacles(t_s, record)
         elif topic == "/cloud":
-            points = np.asarray(record.get("points_ned_m") or np.zeros((0, 3)))
-            yield "/lidar/points", point_cloud(t_s, points)
+            yield "/lidar/points", point_cloud(t_s, _points(record))
         elif topic == "/events":
             yield "/log", self._log(t_s, record)
 
@@ -235,14 +242,14 @@ class FoxgloveScene:
         return fm.SceneUpdate(entities=[entity])
 
     def _obstacles(self, t_s: float, record: dict) -> Iterator[tuple[str, object]]:
-        points = np.asarray(record.get("points_ned_m") or np.zeros((0, 3)), dtype=np.float64)
-        points = points.reshape(-1, 3)
+        points = _points(record)
         n = len(points)
-        weights = record.get("weights") or [math.nan] * n
-        rows = record.get("rows") or [0] * n
-        if len(weights) != n or len(rows) != n:  # an older log's record: points only
-            weights, rows = [math.nan] * n, [0] * n
-        weights = [math.nan if w is None else w for w in weights]
+        weights = record.get("weights")
+        rows = record.get("rows")
+        if weights is None or rows is None or len(weights) != n or len(rows) != n:
+            weights, rows = [math.nan] * n, [0] * n  # an older log's record: points only
+        # None: a weight the JSON round trip made null (NaN)
+        weights = np.array([math.nan if w is None else w for w in weights], dtype=np.float64)
         yield "/filter/obstacles", point_cloud(t_s, points, [weights, rows], _OBSTACLE_FIELDS)
 
     def _log(self, t_s: float, record: dict) -> fm.Log:

@@ -247,7 +247,7 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
         cloud_sink=lambda points, stamp: app.flight_log.put(
             "/cloud",
             clock[0],
-            {"t_s": clock[0], "scan_stamp_s": stamp, "points_ned_m": points.tolist()},
+            {"t_s": clock[0], "scan_stamp_s": stamp, "points_ned_m": np.array(points)},
         ),
     )
     operator = ScriptedOperator(scenario.operator, scene)

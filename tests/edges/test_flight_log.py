@@ -185,3 +185,44 @@ def test_a_write_that_fails_stops_the_log_whatever_the_filesystem(tmp_path, capl
     flight_log = FlightLog(tmp_path, max_queue=256, min_free_bytes=0)
     _fill_until_stopped(flight_log, 20_000)
     _assert_stopped_and_closed(flight_log, caplog, 20_000)
+
+
+def test_long_arrays_are_written_a_slice_at_a_time_and_read_back_the_same(tmp_path, monkeypatch):
+    """json's C encoder holds the GIL for a whole call: a 4,161-point scan in one call held
+    the control thread up for 15 ms (on PX4 SITL: five slow ticks in a row, a Hold). Long
+    ndarrays go out 128 rows a call, as the same bytes one call would have made."""
+    import json
+
+    import numpy as np
+
+    from companion.edges import flight_log
+
+    rng = np.random.default_rng(3)
+    cloud = rng.normal(size=(4161, 3))
+    with_nan = rng.normal(size=300)
+    with_nan[7] = np.nan
+    messages = [
+        {"t_s": 1.5, "scan_stamp_s": 1.4, "points_ned_m": cloud},
+        {"t_s": 2.0, "points_ned_m": cloud[:500].astype(np.float32),
+         "weights": with_nan, "rows": rng.integers(0, 6, 500)},
+        {"t_s": 3.0, "h1": float("inf"), "nested": {"a": [1, 2.5, None]}, "short": cloud[:3]},
+    ]  # fmt: skip
+    for m in messages:
+        one_call = json.dumps(
+            flight_log._finite_or_none({k: v.tolist() if hasattr(v, "tolist") else v
+                                        for k, v in m.items()}),
+            separators=(",", ":"),
+        ).encode()  # fmt: skip
+        assert flight_log.json_record(m) == one_call
+    largest = []
+    real_dumps = json.dumps
+    monkeypatch.setattr(
+        flight_log.json, "dumps", lambda obj, **kw: largest.append(len(obj) if isinstance(
+            obj, list) else 0) or real_dumps(obj, **kw),
+    )  # fmt: skip
+    log = FlightLog(tmp_path)
+    log.put("/cloud", 1.5, messages[0])
+    log.close()
+    monkeypatch.setattr(flight_log.json, "dumps", real_dumps)
+    assert 0 < max(largest) <= flight_log._ROWS_PER_CALL
+    assert read_log(log.path)["/cloud"][0]["points_ned_m"] == cloud.tolist()
