@@ -250,6 +250,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="fast runs on this Dask cluster (tcp://HOST:8786) instead of a local one",
     )
     campaign.add_argument(
+        "--autopilot",
+        choices=["mock", "px4"],
+        default="mock",
+        help="full runs against the mocked PX4 or PX4 SITL (each run a PX4 of its own; judged "
+        "by SIH's truth; the draws' wind and mass do not apply there)",
+    )
+    campaign.add_argument(
         "--start-clearance-m",
         type=float,
         default=1.0,
@@ -544,6 +551,15 @@ def _campaign(args: argparse.Namespace) -> int:
     if args.resume and args.out is None:
         print("error: --resume needs the campaign's --out", file=sys.stderr)
         return 2
+    if args.autopilot == "px4":
+        from .sim.px4_sitl import find_px4_sitl
+
+        if args.fast:
+            print("error: --fast flies its own in-process autopilot, not PX4", file=sys.stderr)
+            return 2
+        if find_px4_sitl() is None:
+            print("error: no PX4 SITL (../shared/px4-sitl, or COMPANION_PX4_SITL)", file=sys.stderr)
+            return 2
     out = args.out or Path("sim-results") / f"campaign-{time.strftime('%Y%m%d-%H%M%S')}"
     try:
         result = run_campaign(
@@ -558,13 +574,14 @@ def _campaign(args: argparse.Namespace) -> int:
             randomise_draws=args.worlds is None,
             scheduler=args.scheduler,
             resume=args.resume,
+            autopilot=args.autopilot,
         )
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(format_table(result["table"]))
     print(format_throughput(result["throughput"]))
-    print(format_worst(result["worst"], out / "campaign.json"))
+    print(format_worst(result["worst"], out / "campaign.json", result["throughput"]["autopilot"]))
     print(f"wrote {out / 'campaign.json'}")
     # Failure: a run with the filter on that collided or came below eps, or any void run
     # (one that did not fly what it was for), or one that failed to fly at all.

@@ -110,6 +110,7 @@ def run_campaign(
     randomise_draws: bool = True,
     scheduler: str | None = None,
     resume: bool = False,
+    autopilot: str = "mock",
 ) -> dict:
     """``fast``: each run on the simulated clock in a process of its own (``jobs`` at once),
     instead of the full MAVLink/Zenoh setup. ``randomise_draws`` False: each scenario is one
@@ -126,7 +127,10 @@ def run_campaign(
 
     Each finished run is appended to ``runs.jsonl`` at once (CampaignJournal), so a campaign
     stopped part-way loses only the runs in flight; ``resume`` takes the runs it holds for
-    the very same flown scenario instead of flying them again."""
+    the very same flown scenario instead of flying them again.
+
+    ``autopilot`` "px4": full runs against PX4 SITL, a PX4 of its own for each run (an
+    instance of its own: ``jobs`` may be more than one), judged by SIH's truth."""
     from tqdm import tqdm
 
     out = Path(out_dir)
@@ -146,7 +150,7 @@ def run_campaign(
                 tasks.append((group, filt, flown, out / name, len(draws) - 1))
     results, to_fly = [], []
     for group, filt, flown, path, draw in tasks:
-        digest = journal.digest(flown)
+        digest = journal.digest(flown, autopilot)
         done = journal.result_for(path.name, digest)
         if done is None:
             to_fly.append((group, filt, flown, path, draw, digest))
@@ -168,7 +172,7 @@ def run_campaign(
             if fast:
                 future = pool.submit(_fast_run, drawn, path, filt)
             else:
-                future = pool.submit(run_scenario, drawn, path, filt, None, False)
+                future = pool.submit(run_scenario, drawn, path, filt, None, False, autopilot)
             futures[future] = (name, filt, path, draw, digest)
         for future in as_completed(futures):
             name, filt, path, draw, digest = futures[future]
@@ -187,6 +191,7 @@ def run_campaign(
         "resumed_runs": resumed,
         "jobs": jobs,
         "mode": "fast" if fast else "full",
+        "autopilot": "in-process" if fast else autopilot,
         "wall_s": time.monotonic() - started,
         "flown_s": sum(r.get("flown_s", 0.0) for r in flown_now),
         "simulated_s": sum(r.get("simulated_s", 0.0) for r in flown_now),  # fast mode only
@@ -246,8 +251,10 @@ class CampaignJournal:
         path.parent.mkdir(parents=True, exist_ok=True)
 
     @staticmethod
-    def digest(flown: Scenario) -> str:
+    def digest(flown: Scenario, autopilot: str = "mock") -> str:
         text = json.dumps(flown.model_dump(mode="json"), sort_keys=True) + code_digest()
+        if autopilot != "mock":  # the same draw against another autopilot is another run
+            text += autopilot
         return hashlib.sha256(text.encode()).hexdigest()
 
     def result_for(self, run_name: str, digest: str) -> dict | None:
@@ -378,7 +385,8 @@ def worst_run(results: list[dict]) -> dict | None:
     return {k: r.get(k) for k in keys}
 
 
-def format_worst(worst: dict | None, campaign_json: Path) -> str:
+def format_worst(worst: dict | None, campaign_json: Path, autopilot: str = "in-process") -> str:
+    """One line; ``autopilot`` is the throughput's: the re-fly flies what the campaign did."""
     if worst is None:
         return "worst run: none flew"
     share = worst.get("speed_share")
@@ -387,7 +395,8 @@ def format_worst(worst: dict | None, campaign_json: Path) -> str:
         f"{worst['min_distance_m']:.3f} m from a surface, "
         f"{'n/a' if share is None else f'{share:.0%}'} of the commanded speed, "
         f"{worst.get('relaxed_ticks')} ticks with a row given up; re-fly: "
-        f"companion sim --draw {campaign_json}:{worst['draw']} --fast"
+        f"companion sim --draw {campaign_json}:{worst['draw']} "
+        + ("--fast" if autopilot == "in-process" else f"--autopilot {autopilot}")
     )
 
 

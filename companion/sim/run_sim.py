@@ -53,8 +53,15 @@ def _mock_args(s: Scenario) -> list[str]:
     ]  # fmt: skip
 
 
-def _app_overrides(s: Scenario, lidar_endpoint: str, teleop_endpoint: str, out: Path, filt: bool):
+def _app_overrides(
+    s: Scenario, lidar_endpoint: str, teleop_endpoint: str, out: Path, filt: bool, autopilot
+):
+    """The app's configuration for the run. Against PX4 SITL it is the SITL configuration's
+    (``config/default.yaml``): every obstacle taken as approaching at the speed SIH's EKF
+    drifts (``Px4Sitl.obstacle_speed_margin_m_s``), as the product ships it for SIH; the
+    scenario's own ``app:`` overrides win over both."""
     base: dict = {
+        "cbf": {"obstacle_speed_margin_m_s": autopilot.obstacle_speed_margin_m_s},
         "px4": {"takeoff_altitude_m": s.altitude_m},
         "perception": {"enabled": True, "listen": [lidar_endpoint]},
         "teleop": {"source": "zenoh", "zenoh": {"listen": [teleop_endpoint], "key": TELEOP_KEY}},
@@ -112,7 +119,7 @@ def run_scenario(
         app = AppProcess(
             out,
             mavlink_port,
-            _app_overrides(scenario, lidar_endpoint, teleop_endpoint, out, filter_enabled),
+            _app_overrides(scenario, lidar_endpoint, teleop_endpoint, out, filter_enabled, mock),
         )
         lidar = SimLidarProcess(
             out,
@@ -248,9 +255,16 @@ def summarize_run(
 
 
 def scenario_tick_interval(control: list[dict]) -> float:
-    """The loop's median tick interval in the flight log (it ticks on PX4's odometry)."""
+    """The loop's mean tick interval while flying in the flight log (it ticks on PX4's
+    odometry). The mean, not the median: PX4 SITL's samples come 7.8 and 12.3 ms apart in
+    turn, and the median of that was 7.8 ms, which asked a 25 s run for 1.3x the ticks it
+    flew and called it void. Breaks between flying stretches (over 0.1 s) are left out."""
     t = np.array([m["t_s"] for m in control if m.get("state") == "flying"])
-    return float(np.median(np.diff(t))) if t.size > 10 else 0.01
+    if t.size <= 10:
+        return 0.01
+    intervals = np.diff(t)
+    intervals = intervals[intervals < 0.1]
+    return float(intervals.mean()) if intervals.size else 0.01
 
 
 def format_summary(summary: dict) -> str:

@@ -99,7 +99,9 @@ def test_the_worst_run_is_the_nearest_filtered_one_and_says_how_to_fly_it_again(
     line = format_worst(worst, "out/campaign.json")
     assert "0.520 m" in line
     assert "25%" in line
-    assert "companion sim --draw out/campaign.json:1" in line
+    assert "companion sim --draw out/campaign.json:1 --fast" in line
+    # The re-fly flies against what the campaign flew: PX4 SITL's worst against PX4 SITL.
+    assert format_worst(worst, "c.json", "px4").endswith("--draw c.json:1 --autopilot px4")
     rows = summarise_campaign(results)
     assert rows[0]["median_speed_share"] == pytest.approx(0.25)
 
@@ -205,3 +207,17 @@ def test_the_local_cluster_takes_none_of_dasks_default_ports() -> None:
         scheduler = executor.cluster.scheduler
         assert scheduler.http_server.port not in (8786, 8787)
         assert not scheduler.address.endswith((":8786", ":8787"))
+
+
+def test_a_campaign_against_px4_is_full_mode_only(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "companion.cli", "campaign", "--worlds", "random", "--runs", "1",
+         "--fast", "--autopilot", "px4", "--out", str(tmp_path / "c")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert "--fast flies its own in-process autopilot, not PX4" in proc.stderr
+    assert not (tmp_path / "c").exists()
