@@ -112,7 +112,12 @@ class ControllerSection(_Section):
 
 class LoopSection(_Section):
     rate_hz: Annotated[Num, Field(gt=0.0, le=1000.0)] = 100.0
-    max_consecutive_overruns: Annotated[StrictInt, Field(ge=1)] = 5
+    # A late tick (latency and compute over 1.5 periods) still sends the filter's answer; 20
+    # in a row is the loop over 0.3 s behind, longer than stall_timeout_s lets it stop. At 5,
+    # PX4 SITL on 2 cores went to Hold on bursts of 5-14 ms ticks (OSQP's relaxation, the
+    # CPU shared with PX4 and the simulator), and PX4's Hold then drifted with its EKF to
+    # 0.29 m of a pole: a Hold is not obstacle-aware, so it is for a loop that is lost.
+    max_consecutive_overruns: Annotated[StrictInt, Field(ge=1)] = 20
     stall_timeout_s: Annotated[Num, Field(gt=0.0, le=5.0)] = 0.25  # the watchdog thread's limit
     # odometry: tick on each PX4 sample (a late one is predicted); fixed: a 1/rate_hz grid
     timing: Literal["odometry", "fixed"] = "odometry"

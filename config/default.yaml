@@ -56,7 +56,7 @@ controller:              # geometric reference controller (10a)-(10c)
 
 loop:
   rate_hz: 100.0
-  max_consecutive_overruns: 5     # this many late ticks in a row: Hold
+  max_consecutive_overruns: 20    # this many late ticks in a row (0.3 s behind): Hold
   stall_timeout_s: 0.25           # the watchdog thread commands Hold if no tick ends for this long
   timing: odometry                # tick on each PX4 odometry sample, on PX4's own schedule (a
                                   # sample later than 1.5/rate_hz: tick on the prediction);
