@@ -100,6 +100,8 @@ def test_a_scenario_that_starts_elsewhere_flies_on_px4_sitl(tmp_path) -> None:
     """PX4 SITL starts at its origin facing north; a scenario's start (every generated
     world's) is elsewhere. It is flown in the start's frame (``seen_from_start``), by SIH's
     truth: here a wall 4.2 m east of a start at (3, -2) facing east, the operator flying east."""
+    import yaml
+
     from companion.sim.px4_sitl import Px4Sitl, find_px4_sitl
 
     from .conftest import NO_PX4
@@ -121,6 +123,9 @@ def test_a_scenario_that_starts_elsewhere_flies_on_px4_sitl(tmp_path) -> None:
     })  # fmt: skip
     s = run_scenario(scenario, tmp_path, progress=None, figures=False, autopilot="px4")
     assert not s["void_reasons"], s["void_reasons"]
+    # flown with the SITL configuration's margin for SIH's EKF (config/default.yaml)
+    app_config = yaml.safe_load((tmp_path / "app.yaml").read_text())
+    assert app_config["cbf"]["obstacle_speed_margin_m_s"] == Px4Sitl.obstacle_speed_margin_m_s
     assert not s["collision"], s["min_distance_m"]
     # SIH's truth in the start's frame: the wall is 4.2 m north of the origin, its face at
     # 4.0 m. The vehicle flew at it (north), and kept the estimator's allowance of eps.
