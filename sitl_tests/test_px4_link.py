@@ -9,6 +9,8 @@ import time
 import numpy as np
 import pytest
 
+from companion.config import Settings
+
 from .conftest import fly
 from .harness import MockPx4Process, wait_until
 
@@ -140,9 +142,18 @@ def test_consecutive_overruns_hold(flying):
     app, mock = flying
     # 20 ms a tick: beyond the 15 ms (1.5 periods) an overrun is, whatever the tick's own
     # compute and its phase against PX4's 11.7 ms odometry (12 ms was 13-14.5 ms: flaky)
-    assert app.request({"cmd": "inject_slow_ticks", "seconds_per_tick": 0.02, "ticks": 8})["ok"]
+    limit = Settings().loop.max_consecutive_overruns
+    # a burst shorter than the limit is flown through (a late tick still sends the filter's
+    # answer; PX4's Hold knows no obstacles)...
+    assert app.request({"cmd": "inject_slow_ticks", "seconds_per_tick": 0.02,
+                        "ticks": limit // 2})["ok"]  # fmt: skip
+    time.sleep(1.0)
+    assert mock.status()["mode"] == "OFFBOARD"
+    # ...the limit in a row is a fault and a Hold
+    assert app.request({"cmd": "inject_slow_ticks", "seconds_per_tick": 0.02,
+                        "ticks": limit + 3})["ok"]  # fmt: skip
     wait_until(lambda: mock.status()["mode"] == "AUTO.LOITER", 3, "Hold after overruns")
-    assert "ticks in a row" in app.log()
+    assert f"loop overran {limit} ticks in a row" in app.log()
 
 
 def test_app_restarted_mid_flight_does_not_take_over(flying, start_app):
