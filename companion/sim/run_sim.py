@@ -54,14 +54,19 @@ def _mock_args(s: Scenario) -> list[str]:
 
 
 def _app_overrides(
-    s: Scenario, lidar_endpoint: str, teleop_endpoint: str, out: Path, filt: bool, autopilot
+    s: Scenario,
+    lidar_endpoint: str,
+    teleop_endpoint: str,
+    out: Path,
+    filt: bool,
+    obstacle_speed_margin_m_s: float,
 ):
     """The app's configuration for the run. Against PX4 SITL it is the SITL configuration's
     (``config/default.yaml``): every obstacle taken as approaching at the speed SIH's EKF
     drifts (``Px4Sitl.obstacle_speed_margin_m_s``), as the product ships it for SIH; the
     scenario's own ``app:`` overrides win over both."""
     base: dict = {
-        "cbf": {"obstacle_speed_margin_m_s": autopilot.obstacle_speed_margin_m_s},
+        "cbf": {"obstacle_speed_margin_m_s": obstacle_speed_margin_m_s},
         "px4": {"takeoff_altitude_m": s.altitude_m},
         "perception": {"enabled": True, "listen": [lidar_endpoint]},
         "teleop": {"source": "zenoh", "zenoh": {"listen": [teleop_endpoint], "key": TELEOP_KEY}},
@@ -119,7 +124,14 @@ def run_scenario(
         app = AppProcess(
             out,
             mavlink_port,
-            _app_overrides(scenario, lidar_endpoint, teleop_endpoint, out, filter_enabled, mock),
+            _app_overrides(
+                scenario,
+                lidar_endpoint,
+                teleop_endpoint,
+                out,
+                filter_enabled,
+                mock.obstacle_speed_margin_m_s,
+            ),
         )
         lidar = SimLidarProcess(
             out,

@@ -62,9 +62,15 @@ def _point_seen_from(point: Vec3, origin_ned: np.ndarray, yaw_rad: float) -> Vec
     return (float(p[0]), float(p[1]), float(p[2]))
 
 
-def _axis_seen_from(axis: Vec3, yaw_rad: float) -> Vec3:
-    a = yaw_matrix(-yaw_rad) @ np.asarray(axis, dtype=float)
-    return (float(a[0]), float(a[1]), float(a[2]))
+def _along_axis_seen_from(obj, origin_ned: np.ndarray, yaw_rad: float):
+    """A cylinder or capsule (a ``center`` and an ``axis``) seen from another frame."""
+    a = yaw_matrix(-yaw_rad) @ np.asarray(obj.axis, dtype=float)
+    return obj.model_copy(
+        update={
+            "center": _point_seen_from(obj.center, origin_ned, yaw_rad),
+            "axis": (float(a[0]), float(a[1]), float(a[2])),
+        }
+    )
 
 
 def _rotation_z_to(axis: Vec3) -> np.ndarray:
@@ -134,12 +140,7 @@ class Cylinder(_Object):
         return (np.abs(along) < self.height / 2) & (across < self.radius)
 
     def seen_from(self, origin_ned: np.ndarray, yaw_rad: float) -> Cylinder:
-        return self.model_copy(
-            update={
-                "center": _point_seen_from(self.center, origin_ned, yaw_rad),
-                "axis": _axis_seen_from(self.axis, yaw_rad),
-            }
-        )
+        return _along_axis_seen_from(self, origin_ned, yaw_rad)
 
 
 class Capsule(_Object):
@@ -171,12 +172,7 @@ class Capsule(_Object):
         return np.hypot(beyond, across) < self.radius
 
     def seen_from(self, origin_ned: np.ndarray, yaw_rad: float) -> Capsule:
-        return self.model_copy(
-            update={
-                "center": _point_seen_from(self.center, origin_ned, yaw_rad),
-                "axis": _axis_seen_from(self.axis, yaw_rad),
-            }
-        )
+        return _along_axis_seen_from(self, origin_ned, yaw_rad)
 
 
 class Plane(_Object):
