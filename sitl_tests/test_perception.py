@@ -73,8 +73,8 @@ def _children(pid: int) -> list[int]:
 
 def test_the_map_yields_the_cpu_and_the_loop_takes_it(tmp_path, mock_px4, start_app):
     """The perception child runs at SCHED_BATCH (it does not preempt the loop) with one
-    native thread; with loop.realtime_priority every thread of the app (MAVSDK's included)
-    is SCHED_FIFO."""
+    native thread; with loop.realtime_priority every thread of the app (MAVSDK's, and those
+    started after the loop went real-time) is SCHED_FIFO."""
     rt = realtime_available()
     app, lidar = start(tmp_path, mock_px4, start_app, {"realtime_priority": 5} if rt else None)
     try:
@@ -86,15 +86,23 @@ def test_the_map_yields_the_cpu_and_the_loop_takes_it(tmp_path, mock_px4, start_
         assert b"OPENBLAS_NUM_THREADS=1" in environ
         assert b"OMP_NUM_THREADS=1" in environ
         if rt:
-            tids = [int(t) for t in os.listdir(f"/proc/{app.proc.pid}/task")]
-            policies = {t: os.sched_getscheduler(t) & ~os.SCHED_RESET_ON_FORK for t in tids}
-            fifo = [t for t, p in policies.items() if p == os.SCHED_FIFO]
-            # Every thread that existed when the loop started; executor threads started later
-            # for blocking commands may be normal.
-            assert len(fifo) >= len(tids) - 2, policies
+            # Flying, the app has run its engage commands in executor threads; those and any
+            # thread a library started late are made FIFO too (the sweep runs about 1 Hz).
+            wait_until(lambda: not _normal_threads(app.proc.pid), 3, "every thread FIFO")
             assert os.sched_getscheduler(app.proc.pid) & ~os.SCHED_RESET_ON_FORK == os.SCHED_FIFO
+            assert "realtime_thread_promoted threads=blocking" not in app.log()
     finally:
         lidar.stop()
+
+
+def _normal_threads(pid: int) -> dict[int, int]:
+    policies = {}
+    for tid in (int(t) for t in os.listdir(f"/proc/{pid}/task")):
+        try:
+            policies[tid] = os.sched_getscheduler(tid) & ~os.SCHED_RESET_ON_FORK
+        except ProcessLookupError:
+            continue
+    return {t: p for t, p in policies.items() if p != os.SCHED_FIFO}
 
 
 def _cmdline(pid: int) -> bytes:

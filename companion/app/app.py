@@ -41,6 +41,7 @@ from .faults import EXCEPTION_QUIET_TICKS, FaultKind, FaultLatch, Health
 from .ground_notices import GroundNotices
 from .loop import LoopStats, OdometryWake, collect_after_tick, realtime_loop, run_ticks
 from .odometry_timing import OdometryTracker, TrackedState
+from .realtime import SWEEP_TICKS, blocking_executor, sweep_new_threads
 from .reference import VelocityReference
 from .setpoint_guard import guard_setpoint
 from .simulation import reports_simulation
@@ -254,6 +255,7 @@ class CompanionApp:
     # -- lifecycle --------------------------------------------------------------------------
     async def run(self) -> int:
         loop = asyncio.get_running_loop()
+        loop.set_default_executor(blocking_executor())  # asyncio.to_thread's threads
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, self._on_signal, sig)
         transport = None
@@ -567,6 +569,8 @@ class CompanionApp:
                 overran = self.stats.consecutive_overruns
                 self._raise_fault(FaultKind.OVERRUN, f"loop overran {overran} ticks in a row")
         collect_after_tick(self.stats.ticks)
+        if self.stats.ticks % SWEEP_TICKS == 0:
+            sweep_new_threads(self.settings.loop.realtime_priority)
 
     def _raise_fault(self, kind: FaultKind, reason: str) -> None:
         if self.faults.raise_fault(kind, reason):

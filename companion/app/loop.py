@@ -22,7 +22,6 @@ import asyncio
 import contextlib
 import gc
 import logging
-import os
 import sys
 import time
 from collections import deque
@@ -30,6 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from .clock import DeadlineClock
+from .realtime import set_realtime
 
 log = logging.getLogger("companion.loop")
 SPIN_S = 0.0004
@@ -173,24 +173,3 @@ def realtime_loop(priority: int | None):
 
 def collect_after_tick(ticks: int) -> None:
     gc.collect(2 if ticks % 2000 == 0 else 0)
-
-
-def set_realtime(priority: int | None) -> None:
-    """SCHED_FIFO for every thread of the app, as systemd's CPUSchedulingPolicy would set.
-
-    The loop thread alone is not enough: MAVSDK sends the setpoint and delivers odometry
-    from threads of its own, and on 2 shared cores the normal scheduler woke those up to
-    2 ms late (period error p99 2.2 ms on the wire with the loop itself on time). It is
-    set once every thread is up (MAVSDK's, perception's receiver), because the flag that
-    keeps child processes (perception) at normal scheduling resets new threads too.
-    """
-    if priority is None:
-        return
-    try:
-        policy = os.SCHED_FIFO | os.SCHED_RESET_ON_FORK
-        for tid in sorted(int(t) for t in os.listdir("/proc/self/task")):
-            with contextlib.suppress(ProcessLookupError):  # a thread that just ended
-                os.sched_setscheduler(tid, policy, os.sched_param(priority))
-        log.info("event=realtime policy=SCHED_FIFO priority=%d", priority)
-    except (OSError, AttributeError) as exc:
-        log.warning("event=realtime_unavailable priority=%d error=%s", priority, exc)
