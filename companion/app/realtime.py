@@ -87,7 +87,7 @@ def sweep_new_threads(priority: int | None) -> None:
     except (OSError, AttributeError):
         return  # refused already at start, and logged then
     if promoted:
-        log.warning("event=realtime_thread_promoted threads=%s", ",".join(promoted))
+        log.info("event=realtime_thread_promoted threads=%s", ",".join(promoted))
 
 
 def match_process_scheduling() -> None:
