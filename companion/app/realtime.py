@@ -15,7 +15,8 @@ of the app's 17 threads was SCHED_OTHER. Hence two measures:
 - ``match_process_scheduling`` is the initializer of the app's executor (the threads that
   run blocking PX4 commands: engage, hold), so each starts with the main thread's policy;
 - ``promote_new_threads`` is swept from the loop every ``SWEEP_TICKS`` for threads that
-  libraries (MAVSDK's gRPC core) start on their own, and says which it promoted.
+  libraries start on their own (multiprocessing's queue feeder, Zenoh's tx/rx threads)
+  and says which it promoted.
 """
 
 from __future__ import annotations

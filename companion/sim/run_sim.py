@@ -19,7 +19,7 @@ import numpy as np
 
 from ..analysis.plots import plot_log
 from ..analysis.summary import summarize_log
-from ..analysis.verdict import verdict, void_reasons
+from ..analysis.verdict import start_reason, verdict, void_reasons
 from ..config import Settings
 from ..edges.flight_log import read_log
 from ..teleop.zenoh_link import TeleopPublisher
@@ -241,14 +241,18 @@ def summarize_run(
     void.extend(failures)
     if start is None:
         void.append("the scenario never started")
+    start_m = float(t[0, 7]) if math.isfinite(t[0, 7]) else math.inf
+    if (reason := start_reason(start_m, eps_m)) is not None:
+        void.append(reason)
     return {
         "scenario": scenario.name,
-        "verdict": verdict(collided_at is not None, min_distance, eps_m, void),
+        "verdict": verdict(collided_at is not None, min_distance, eps_m, void, start_m),
         "void_reasons": void,
         "filter_enabled": filter_enabled,
         "collision": collided_at is not None,
         "collision_time_s": collided_at,
         "min_distance_m": min_distance,
+        "start_distance_m": start_m if math.isfinite(start_m) else None,
         "flown_s": float(t[-1, 0] - start) if t.size and start is not None else 0.0,
         "lidar": scenario.lidar.label,
         "vehicle_radius_m": scenario.vehicle_radius_m,
@@ -291,6 +295,7 @@ def format_summary(summary: dict) -> str:
         f"  collision            {'YES' if summary['collision'] else 'no'}",
         f"  min distance         {f(summary['min_distance_m'])} m to a surface "
         f"(eps {summary['eps_m']} m, vehicle radius {summary['vehicle_radius_m']} m)",
+        f"  at the start         {f(summary.get('start_distance_m'))} m to a surface",
         f"  min h1 / h2          {f(summary['min_h1'])} / {f(summary['min_h2'])}",
         f"  min nu0 / nu1 / nu2  {f(summary['min_nu0'])} / {f(summary['min_nu1'])} / "
         f"{f(summary['min_nu2'])}",
