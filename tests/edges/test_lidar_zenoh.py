@@ -19,16 +19,6 @@ from companion.sim.processes import free_tcp_port
 from companion.sim.scene import Scene
 
 
-@pytest.fixture
-def sessions():
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    drone = zenoh.open(zenoh_config("peer", [endpoint], []))
-    sensor = zenoh.open(zenoh_config("peer", [], [endpoint]))
-    yield drone, sensor
-    sensor.close()
-    drone.close()
-
-
 def test_round_trip_walls_arrive_as_the_filter_obstacles(sessions):
     drone, sensor = sessions
     published: list[ObstacleSet] = []

@@ -24,16 +24,14 @@ import time
 
 import numpy as np
 import pytest
-import zenoh
 
 from companion.core.obstacles import ObstacleSet
 from companion.edges.cloud_keys import cloud_keys
-from companion.edges.lidar_zenoh import PerceptionWorker, selection_of, zenoh_config
+from companion.edges.lidar_zenoh import PerceptionWorker, selection_of
 from companion.mapping.pointcloud import _TYPESTORE, POINTCLOUD2, CloudFilter, decode_pointcloud2
 from companion.mapping.transform import Extrinsics, PoseHistory, sensor_to_world
 from companion.mapping.voxel_map import MapConfig
 from companion.sim.lidar import LidarModel, SimulatedLidar
-from companion.sim.processes import free_tcp_port
 from companion.sim.scene import Scene
 
 FLOAT32, UINT32, UINT16 = 7, 6, 4
@@ -124,16 +122,6 @@ def test_either_frame_with_its_extrinsics_puts_the_wall_where_it_is(frame_id):
     assert wall[:, 0].min() == pytest.approx(2.8, abs=0.02)
     floor = world[np.hypot(world[:, 0], world[:, 1]) < 2.0]
     assert np.median(floor[:, 2]) == pytest.approx(0.0, abs=0.02)  # below it, not above
-
-
-@pytest.fixture
-def sessions():
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    drone = zenoh.open(zenoh_config("peer", [endpoint], []))
-    sensor = zenoh.open(zenoh_config("peer", [], [endpoint]))
-    yield drone, sensor
-    sensor.close()
-    drone.close()
 
 
 @pytest.mark.parametrize("layout", [(64, 1024), (128, 2048)], ids=["os0-64x1024", "os0-128x2048"])
