@@ -23,15 +23,21 @@ def _heard(autopilot, gcs) -> list[dict]:
     return list(gcs.texts)
 
 
+def _text_starting(autopilot, gcs, prefix: str) -> dict:
+    """The first STATUSTEXT heard that starts with ``prefix``, waited for up to 10 s."""
+
+    def found() -> dict | None:
+        return next((t for t in _heard(autopilot, gcs) if t["text"].startswith(prefix)), None)
+
+    wait_until(lambda: found() is not None, 10, f"{prefix!r} at the ground station")
+    return found()
+
+
 def test_engage_and_yield_reach_the_pilots_ground_station(autopilot, start_app):
     gcs = None if isinstance(autopilot, MockPx4Process) else autopilot.ground_station()
     try:
         app = fly(autopilot, start_app)
-        wait_until(
-            lambda: any(t["text"].startswith("CBF: engaged") for t in _heard(autopilot, gcs)),
-            10, "'CBF: engaged' at the ground station",
-        )  # fmt: skip
-        engaged = next(t for t in _heard(autopilot, gcs) if t["text"].startswith("CBF: engaged"))
+        engaged = _text_starting(autopilot, gcs, "CBF: engaged")
         assert engaged["severity"] == INFO
         assert engaged["text"] == "CBF: engaged, safety filter flying"
         if gcs is not None:
@@ -40,11 +46,7 @@ def test_engage_and_yield_reach_the_pilots_ground_station(autopilot, start_app):
             assert engaged["source"][1] != 1, engaged
         autopilot.fault("kick_offboard")  # the pilot's mode switch
         wait_until(lambda: app.status()["state"] == "yielded", 10, "the app to yield")
-        wait_until(
-            lambda: any(t["text"].startswith("CBF: yielded") for t in _heard(autopilot, gcs)),
-            10, "'CBF: yielded' at the ground station",
-        )  # fmt: skip
-        yielded = next(t for t in _heard(autopilot, gcs) if t["text"].startswith("CBF: yielded"))
+        yielded = _text_starting(autopilot, gcs, "CBF: yielded")
         assert yielded["severity"] == NOTICE
         assert yielded["text"].startswith("CBF: yielded to PX4 (")
         ours = [t for t in _heard(autopilot, gcs) if t["text"].startswith("CBF: ")]
@@ -59,10 +61,6 @@ def test_hold_and_its_reason_reach_the_ground_station(autopilot, start_app):
     app = fly(autopilot, start_app)
     autopilot.fault("freeze_odometry")
     wait_until(lambda: app.status()["state"] == "holding", 5, "the app to hold")
-    wait_until(
-        lambda: any(t["text"].startswith("CBF: Hold") for t in _heard(autopilot, None)),
-        10, "'CBF: Hold' at the ground station",
-    )  # fmt: skip
-    hold = next(t for t in _heard(autopilot, None) if t["text"].startswith("CBF: Hold"))
+    hold = _text_starting(autopilot, None, "CBF: Hold")
     assert hold["severity"] == 2  # CRITICAL: QGroundControl pops it up
     assert "odometry" in hold["text"]

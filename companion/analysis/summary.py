@@ -49,6 +49,31 @@ def velocity_errors(ticks: list[dict]) -> np.ndarray:
     return np.linalg.norm(np.array(rows), axis=1) if rows else np.zeros(0)
 
 
+def estimate_velocity_error(ticks: list[dict], truth: np.ndarray) -> dict:
+    """||v - v_true||, the velocity the barrier flew on (the app's, after its consistency
+    filter) against the simulator's truth interpolated at each tick (``truth`` rows
+    ``t_s, north, east, down, v_north, v_east, v_down, ...`` on the same monotonic clock):
+    rms, p99 and max, and the p99 of its horizontal part, in m/s. What
+    ``cbf.obstacle_speed_margin_m_s`` is there to cover."""
+    none = {"rms": None, "p99": None, "max": None, "horizontal_p99": None}
+    if not ticks or truth.ndim != 2 or truth.shape[0] < 2 or not np.isfinite(truth[:, 0]).all():
+        return none
+    t = np.array([m["t_s"] for m in ticks], dtype=float)
+    inside = (t >= truth[0, 0]) & (t <= truth[-1, 0])
+    if not inside.any():
+        return none
+    v = np.array([m["velocity_ned_m_s"] for m in ticks], dtype=float)[inside]
+    v_true = np.column_stack([np.interp(t[inside], truth[:, 0], truth[:, k]) for k in (4, 5, 6)])
+    error = np.linalg.norm(v - v_true, axis=1)
+    horizontal = np.linalg.norm((v - v_true)[:, :2], axis=1)
+    return {
+        "rms": float(np.sqrt(np.mean(error**2))),
+        "p99": float(np.percentile(error, 99)),
+        "max": float(error.max()),
+        "horizontal_p99": float(np.percentile(horizontal, 99)),
+    }
+
+
 def speed_share(ticks: list[dict]) -> float | None:
     """How much of the commanded speed was flown: the velocity's component along the
     operator's command, summed over the ticks with a command of at least 0.1 m/s, over the

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis.plots import plot_log
-from ..analysis.summary import summarize_log
+from ..analysis.summary import estimate_velocity_error, flying_ticks, summarize_log
 from ..analysis.verdict import start_reason, verdict, void_reasons
 from ..config import Settings
 from ..edges.flight_log import read_log
@@ -253,6 +253,9 @@ def summarize_run(
         "collision_time_s": collided_at,
         "min_distance_m": min_distance,
         "start_distance_m": start_m if math.isfinite(start_m) else None,
+        "estimate_velocity_error_m_s": estimate_velocity_error(
+            flying_ticks(log["/control"], -math.inf if start is None else start), t
+        ),
         "flown_s": float(t[-1, 0] - start) if t.size and start is not None else 0.0,
         "lidar": scenario.lidar.label,
         "vehicle_radius_m": scenario.vehicle_radius_m,
@@ -288,6 +291,7 @@ def format_summary(summary: dict) -> str:
         return "n/a" if x is None else format(x, spec)
 
     iv, ve = summary["intervention_norm"], summary["velocity_error_m_s"]
+    ee = summary.get("estimate_velocity_error_m_s") or {}
     lines = [
         f"Scenario {summary['scenario']} (filter {'on' if summary['filter_enabled'] else 'OFF'}):",
         f"  verdict              {summary['verdict']}"
@@ -301,7 +305,9 @@ def format_summary(summary: dict) -> str:
         f"{f(summary['min_nu2'])}",
         f"  filter intervened    {100 * summary['intervention_share']:.1f}% of ticks; "
         f"||u_safe - u_ref|| p50 {f(iv['p50'])}, p95 {f(iv['p95'])}, max {f(iv['max'])}",
-        f"  velocity error       mean {f(ve['mean'])}, p95 {f(ve['p95'])} m/s",
+        f"  tracking error       mean {f(ve['mean'])}, p95 {f(ve['p95'])} m/s from the command",
+        f"  estimate's velocity  {f(ee.get('rms'))} m/s rms from the truth, p99 "
+        f"{f(ee.get('p99'))}, max {f(ee.get('max'))}",
         f"  speed flown          {f(summary.get('speed_share'), '.0%')} of the commanded "
         "(along the command)",
     ]

@@ -2,10 +2,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from companion.analysis.plots import plot_log
-from companion.analysis.summary import summarize_log
+from companion.analysis.summary import estimate_velocity_error, summarize_log
 
 
 def _tick(t: float, state: str = "flying", h1: float = 1.0, deviation: float = 0.0) -> dict:
@@ -74,3 +75,21 @@ def test_speed_share_is_the_velocity_along_the_command_over_the_commanded_speed(
     ]
     assert speed_share(ticks) == 0.25
     assert speed_share(ticks[2:]) is None
+
+
+def test_the_estimates_velocity_error_is_measured_against_the_truth_at_each_tick():
+    """A truth at 25 Hz and ticks at 100 Hz on the same clock: the estimate 0.3 m/s east of a
+    truth that accelerates north, then a 1 m/s spike on one tick."""
+    truth_t = np.arange(0.0, 2.0, 0.04)
+    truth = np.zeros((truth_t.size, 8))
+    truth[:, 0] = truth_t
+    truth[:, 4] = 0.5 * truth_t  # v_north = 0.5 t
+    ticks = [{"t_s": t, "velocity_ned_m_s": [0.5 * t, 0.3, 0.0]} for t in np.arange(0.0, 1.9, 0.01)]
+    ticks[100]["velocity_ned_m_s"][2] = 1.0
+    ticks.append({"t_s": 5.0, "velocity_ned_m_s": [9.0, 9.0, 9.0]})  # after the truth: unused
+    e = estimate_velocity_error(ticks, truth)
+    assert e["p99"] == pytest.approx(0.3, abs=1e-6)
+    assert e["horizontal_p99"] == pytest.approx(0.3, abs=1e-6)
+    assert e["max"] == pytest.approx(np.hypot(0.3, 1.0), abs=1e-6)
+    assert e["rms"] == pytest.approx(np.sqrt(0.09 + 1.0 / 190), abs=1e-6)
+    assert estimate_velocity_error([], truth)["rms"] is None
