@@ -476,29 +476,41 @@ class SafetyFilter:
     def _repair(self, u: np.ndarray, A_rows: np.ndarray, lo: Bounds, hi: Bounds) -> np.ndarray:
         """Project ``u`` (P-metric) onto the kept rows it misses by more than a hair.
 
-        OSQP's polished answers are exact to ~1e-12; this only acts after an inaccurate solve.
+        OSQP's polished answers are exact to ~1e-12; this only acts after an inaccurate solve
+        (or none: an attempt stopped at ``max_qp_iterations``). Cyclic projections onto one
+        row at a time, at most 20 sweeps; plain floats, since on 4-vectors numpy's per-call
+        overhead cost more than the arithmetic (2.2 ms a call in a corridor flown with the
+        SITL margin, where a third of the steps needed it).
         """
         target = 0.01 * self.params.constraint_tolerance
-        u = u.copy()
+        w = self._inv_weights.tolist()
+        rows = [
+            (a, low, high, a[0] * a[0] * w[0] + a[1] * a[1] * w[1] + a[2] * a[2] * w[2]
+             + a[3] * a[3] * w[3])
+            for a, low, high in zip(A_rows.tolist(), lo, hi, strict=True)
+        ]  # fmt: skip
+        x0, x1, x2, x3 = u.tolist()
         for _ in range(20):
             worst = 0.0
-            for row in range(self._n_rows):
-                a = A_rows[row]
-                value = float(a @ u)
-                if value < lo[row] - target:
-                    goal = lo[row] + target
-                elif value > hi[row] + target:
-                    goal = hi[row] - target
+            for a, low, high, metric in rows:
+                value = a[0] * x0 + a[1] * x1 + a[2] * x2 + a[3] * x3
+                if value < low - target:
+                    goal = low + target
+                elif value > high + target:
+                    goal = high - target
                 else:
                     continue
-                metric = float(a @ (self._inv_weights * a))
                 if metric <= 0.0:
                     continue
-                u += ((goal - value) / metric) * (self._inv_weights * a)
+                step = (goal - value) / metric
+                x0 += step * w[0] * a[0]
+                x1 += step * w[1] * a[1]
+                x2 += step * w[2] * a[2]
+                x3 += step * w[3] * a[3]
                 worst = max(worst, abs(goal - value))
             if worst == 0.0:
                 break
-        return u
+        return np.array([x0, x1, x2, x3])
 
     def _report(
         self,
