@@ -89,7 +89,7 @@ class FilterSection(_Section):
     rate_limit_rad_s: Vec3 | None = None
     thrust_limits_n: tuple[Num, Num] | None = None
     constraint_tolerance: Num = 1e-6
-    max_qp_iterations: StrictInt = 4000
+    max_qp_iterations: StrictInt = 1000
     # Beyond the paper (core/filter.py): the QP also weighs the change from its last answer
     # (README, "The QP"); 0 is the paper's (23).
     smoothing: Num = 4.0

@@ -39,7 +39,8 @@ filter:                  # the QP (23)
   rate_limit_rad_s: null          # e.g. [3.5, 3.5, 2.0]; beyond the paper, relaxed first
   thrust_limits_n: null           # e.g. [2.0, 50.0] on the next commanded thrust
   constraint_tolerance: 1.0e-6    # the answer meets every kept constraint to this margin
-  max_qp_iterations: 4000
+  max_qp_iterations: 1000        # per OSQP solve; a stopped solve is repaired or its least
+                                  # critical row given up (README, "The QP")
   # Beyond the paper: when the filter acts, the QP also weighs the change from its last
   # answer, smoothing * (u - u_prev)^T P (u - u_prev) (README, "The QP"). 0: the paper's (23).
   smoothing: 4.0

@@ -35,6 +35,17 @@ one publication), and from h1 < 0 the paper's function asks only that h1 climb b
 ``alpha1 |h1|`` per second: 1 s time constant, in which the vehicle kept flying at the wire
 at about 1 m/s and came to 0.35 m of it (eps 0.5). A larger slope below zero asks the
 recovery at once, within the same rate authority as any other correction.
+
+Iterations (``FilterParams.max_qp_iterations``, 1000 per solve). Rows that are nearly opposite
+(a floor and a ceiling: both bound tau, and are met together only through the small roll and
+pitch terms) leave a thin feasible set on which ADMM converges slowly: a step captured in a
+generated room flown with the SITL margin needed 185,000 iterations, and at 4,000 a solve the
+step then ran up to 24,000 in all (about 1 us each). A solve stopped at the limit is repaired
+onto its rows (``_repair``) and, if that fails, the next relaxation is tried, so a stopped
+solve costs optimality or the least critical row, never the nearest surface's
+(``tests/core/test_sectors.py``). On ten generated worlds of seed 7 in the fast mode with the
+margin, 1000 instead of 4000 cut the largest step from up to 24,060 to at most 6,100
+iterations, with the same verdicts and each minimum distance within -0.3/+3.5 cm.
 """
 
 from __future__ import annotations

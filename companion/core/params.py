@@ -104,6 +104,9 @@ class FilterParams:
     rate_limit_rad_s: optional symmetric box |Omega_i| <= limit_i (beyond the paper).
     thrust_limits_n: optional (T_min, T_max) on the next commanded thrust T + tau*dt.
     constraint_tolerance: the returned input satisfies every kept constraint to this margin.
+    max_qp_iterations >= 25: OSQP's limit per solve (a step may solve several times, per the
+        relaxation order); a solve stopped there is repaired onto its rows or, failing that,
+        the next relaxation is tried (``core/filter.py``, "Iterations").
     smoothing >= 0: beyond the paper, the QP's cost also weighs the change from the last
         answer, ``smoothing (u - u_prev)^T P (u - u_prev)`` (``core/filter.py``); 0 is (23).
     max_rate_rad_s: optional roll and pitch rate authority (beyond the paper): no answer
@@ -120,7 +123,7 @@ class FilterParams:
     rate_limit_rad_s: tuple[float, float, float] | None = None
     thrust_limits_n: tuple[float, float] | None = None
     constraint_tolerance: float = 1e-6
-    max_qp_iterations: int = 4000
+    max_qp_iterations: int = 1000
     smoothing: float = 0.0
     max_rate_rad_s: float | None = None
 

@@ -236,8 +236,8 @@ def low_room() -> np.ndarray:
 def test_conflicting_rows_are_met_within_the_rate_authority_or_given_up():
     """Just after a hand-over in a low room (the hover throttle still learnt, 1.96 m/s^2 of
     margin), floor, ceiling and walls cannot all be met: without the authority the QP met
-    them at up to ~110 rad/s; with it every answer stays within 8 rad/s, the rows given up
-    being the least critical."""
+    them at up to ~110 rad/s (25 rad/s since a solve stops at 1000 iterations, not 4000);
+    with it every answer stays within 8 rad/s, the rows given up being the least critical."""
     obstacles = ObstacleSet.from_points(low_room())
     rng = np.random.default_rng(0)
     worst_free, checked = 0.0, 0
@@ -252,7 +252,7 @@ def test_conflicting_rows_are_met_within_the_rate_authority_or_given_up():
         if "rate_authority" not in limited.relaxed:
             checked += 1
             assert np.abs(limited.u_safe[:2]).max() <= 8.0 + 1e-6
-    assert worst_free > 30.0
+    assert worst_free > 2 * 8.0
     assert checked > 350
 
 
@@ -263,3 +263,32 @@ def test_the_rate_authority_never_limits_what_the_reference_asks():
     result = SafetyFilter(CBF6, FP_AUTHORITY).step(state, u_ref, far, DT)
     np.testing.assert_array_equal(result.u_safe, u_ref)
     assert result.relaxed == ()
+
+
+def test_in_a_low_room_a_solve_stopped_at_the_cap_still_keeps_the_nearest_surface():
+    """Floor and ceiling rows are nearly opposite in tau, met together only through the small
+    roll and pitch terms: a thin set on which ADMM converges slowly (a step captured in a
+    generated room with the SITL margin needed 185,000 iterations). A solve stopped at
+    ``max_qp_iterations`` (1000, the default) is repaired, or the least critical row given
+    up, and the nearest surface's row is kept and met."""
+    obstacles = ObstacleSet.from_points(low_room())
+    cbf = replace(CBF6, delta_v=0.3)
+    fp = FP_AUTHORITY
+    assert fp.max_qp_iterations == 1000  # the default; at 4000 none of these is stopped
+    rng = np.random.default_rng(3)
+    capped = 0
+    for _ in range(300):
+        x = np.array([*rng.uniform(-0.3, 0.3, 2), rng.uniform(-1.4, -0.6)])
+        v = rng.normal(0.0, 0.3, 3)
+        R = rotation_from_euler_frd(*rng.normal(0.0, 0.15, 2), rng.uniform(-3.0, 3.0))
+        T = float(rng.uniform(0.7, 1.3) * M_G)
+        u_ref = np.array([*rng.normal(0.0, 0.5, 3), rng.normal(0.0, 20.0)])
+        result = SafetyFilter(cbf, fp).step(VehicleState(x, v, R, T), u_ref, obstacles, DT)
+        capped += result.qp_iterations >= fp.max_qp_iterations
+        values = sector_cbfs(x, v, R, T, obstacles, cbf)
+        nearest = SECTOR_NAMES[int(np.argmin([value.h for value in values]))]
+        assert COLLISION not in result.relaxed
+        assert f"{COLLISION}:{nearest}" not in result.relaxed
+        assert result.max_violation <= fp.constraint_tolerance
+        assert np.isfinite(result.u_safe).all()
+    assert capped > 0  # the path under test was taken
