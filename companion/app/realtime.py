@@ -103,6 +103,9 @@ def match_process_scheduling() -> None:
 
 def blocking_executor() -> ThreadPoolExecutor:
     """The executor for blocking PX4 commands, its threads scheduled like the loop's."""
+    # As many workers as asyncio's own default executor: a Hold must not queue behind
+    # engage requests that hang on a dead link.
+    workers = min(32, (os.cpu_count() or 1) + 4)
     return ThreadPoolExecutor(
-        max_workers=4, thread_name_prefix="blocking", initializer=match_process_scheduling
+        max_workers=workers, thread_name_prefix="blocking", initializer=match_process_scheduling
     )
