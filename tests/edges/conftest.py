@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 import zenoh
 
@@ -18,3 +20,16 @@ def sessions():
     yield drone, sensor
     sensor.close()
     drone.close()
+
+
+def matched_publisher(session: zenoh.Session, key: str, timeout_s: float = 20.0):
+    """A publisher on ``key`` once a subscriber matches it. Zenoh drops what is put before
+    the peers have met and the subscription is known, and on a busy machine that took longer
+    than a fixed sleep (a CI run under load lost the one cloud a test waited for)."""
+    publisher = session.declare_publisher(key)
+    deadline = time.monotonic() + timeout_s
+    while not publisher.matching_status.matching:
+        if time.monotonic() > deadline:
+            raise AssertionError(f"no subscriber matched {key} in {timeout_s:g} s")
+        time.sleep(0.05)
+    return publisher

@@ -18,6 +18,8 @@ from companion.sim.lidar import LidarModel, SimulatedLidar
 from companion.sim.processes import free_tcp_port
 from companion.sim.scene import Scene
 
+from .conftest import matched_publisher
+
 
 def test_round_trip_walls_arrive_as_the_filter_obstacles(sessions):
     drone, sensor = sessions
@@ -43,8 +45,7 @@ def test_round_trip_walls_arrive_as_the_filter_obstacles(sessions):
     worker.add_pose(9.0, position, np.eye(3))
     worker.add_pose(11.0, position, np.eye(3))
     worker.start()
-    pub = sensor.declare_publisher("ouster/points")
-    time.sleep(0.5)  # the peers connect
+    pub = matched_publisher(sensor, "ouster/points")
     wall = {"type": "box", "center": [3.0, 0.0, -1.5], "size": [0.4, 8.0, 3.0]}
     lidar = SimulatedLidar(Scene([wall]), LidarModel())
     pub.put(b"\x00\x01garbage")  # rejected and counted, nothing else lost
@@ -87,9 +88,8 @@ def test_client_mode_through_a_router():
     sensor = zenoh.open(zenoh_config("client", [], [endpoint]))
     try:
         sub = drone.declare_subscriber("ouster/points", zenoh.handlers.RingChannel(1))
-        pub = sensor.declare_publisher("ouster/points")
+        pub = matched_publisher(sensor, "ouster/points")
         other = sensor.declare_publisher("other/points")
-        time.sleep(0.5)
         other.put(b"not for us")
         pub.put(b"cloud")
         end = time.monotonic() + 5

@@ -34,6 +34,8 @@ from companion.mapping.voxel_map import MapConfig
 from companion.sim.lidar import LidarModel, SimulatedLidar
 from companion.sim.scene import Scene
 
+from .conftest import matched_publisher
+
 FLOAT32, UINT32, UINT16 = 7, 6, 4
 OUSTER_ROS_FIELDS = (
     ("x", 0, FLOAT32), ("y", 4, FLOAT32), ("z", 8, FLOAT32), ("intensity", 16, FLOAT32),
@@ -152,11 +154,7 @@ def test_ouster_ros_clouds_arrive_on_either_key_style(sessions, layout, style):
     worker.add_pose(11.0, position, np.eye(3))
     worker.start()
     try:
-        pub = sensor.declare_publisher(publish_on)
-        deadline = time.monotonic() + 10.0  # the peers connect and the subscription is known
-        while not pub.matching_status.matching and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert pub.matching_status.matching, f"no subscriber matches {publish_on}"
+        pub = matched_publisher(sensor, publish_on)
         raw = in_ouster_frame(_scan(beams, columns, position), "os_lidar")
         # As a sensor does, at 10 Hz until one is mapped: Zenoh may drop a 12.6 MB sample
         # (an OS0-128 cloud) whose fragments do not fit its queue at once on a busy machine,
@@ -192,7 +190,9 @@ def test_rmw_zenoh_keys_of_another_domain_or_type_are_not_taken(sessions):
     )  # fmt: skip
     worker.start()
     try:
-        time.sleep(0.5)
+        # Once the worker's subscription is known, the keys below would reach it if it took them.
+        accepted_key = f"0/ouster/points/sensor_msgs::msg::dds_::PointCloud2_/{RIHS}"
+        taken = matched_publisher(sensor, accepted_key)
         raw = in_ouster_frame(_scan(16, 256, np.array([0.0, 0.0, -1.3])), "os_sensor")
         payload = ouster_ros_cloud(raw, 16, 256, 10.0, "os_sensor")
         for key in (
@@ -205,7 +205,7 @@ def test_rmw_zenoh_keys_of_another_domain_or_type_are_not_taken(sessions):
         time.sleep(1.0)
         assert worker.stats.clouds == 0
         assert worker.stats.rejected == 0
-        sensor.put(f"0/ouster/points/sensor_msgs::msg::dds_::PointCloud2_/{RIHS}", payload)
+        taken.put(payload)
         deadline = time.monotonic() + 10
         while worker.stats.clouds + worker.stats.no_pose == 0 and time.monotonic() < deadline:
             time.sleep(0.05)
