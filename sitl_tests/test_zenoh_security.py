@@ -111,9 +111,22 @@ def test_only_the_ground_station_flies_it(mock_px4, start_app, pki) -> None:
             stranger.close()
 
 
-def test_only_the_lidar_bridge_can_inject_clouds(tmp_path, mock_px4, start_app, pki) -> None:
+# The bridge's key (zenoh-bridge-ros2dds), and rmw_zenoh's for /ouster/points in domain 3
+# (any type hash: a Jazzy-style one here).
+CLOUD_KEYS = {
+    "bridge": ({}, "ouster/points"),
+    "rmw_zenoh": (
+        {"key": None, "ros2_topic": "/ouster/points", "ros2_domain": 3},
+        "3/ouster/points/sensor_msgs::msg::dds_::PointCloud2_/RIHS01_5ad4c1e0",
+    ),
+}
+
+
+@pytest.mark.parametrize("style", sorted(CLOUD_KEYS))
+def test_only_the_lidar_bridge_can_inject_clouds(tmp_path, mock_px4, start_app, pki, style) -> None:
     from companion.sim.processes import SimLidarProcess
 
+    keys, cloud_key = CLOUD_KEYS[style]
     endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
     connect = endpoint.replace("127.0.0.1", "localhost")
     app = start_app(
@@ -122,12 +135,18 @@ def test_only_the_lidar_bridge_can_inject_clouds(tmp_path, mock_px4, start_app, 
                 "enabled": True,
                 "listen": [endpoint],
                 "zenoh_config_file": str(pki["vehicle-perception"]),
+                **keys,
             }
         }
     )
     wall = {"objects": [{"type": "box", "center": [3.0, 0.0, -1.0], "size": [0.4, 6.0, 2.0]}]}
     rogue = SimLidarProcess(
-        tmp_path / "rogue-lidar", wall, mock_px4.control_port, connect, str(pki["rogue"])
+        tmp_path / "rogue-lidar",
+        wall,
+        mock_px4.control_port,
+        connect,
+        str(pki["rogue"]),
+        cloud_key,
     )
     try:
         # perception up first (on a busy machine the app takes seconds to start it)
@@ -137,7 +156,12 @@ def test_only_the_lidar_bridge_can_inject_clouds(tmp_path, mock_px4, start_app, 
     finally:
         rogue.stop()
     bridge = SimLidarProcess(
-        tmp_path / "bridge-lidar", wall, mock_px4.control_port, connect, str(pki["lidar-bridge"])
+        tmp_path / "bridge-lidar",
+        wall,
+        mock_px4.control_port,
+        connect,
+        str(pki["lidar-bridge"]),
+        cloud_key,
     )
     try:
         wait_until(lambda: app.status()["clouds"] > 5, 30, "clouds from the LiDAR bridge")

@@ -205,7 +205,13 @@ class AppProcess(Process):
 
 class SimLidarProcess(Process):
     def __init__(
-        self, tmp: Path, scene: dict, mock_control_port: int, connect: str, zenoh_config: str = ""
+        self,
+        tmp: Path,
+        scene: dict,
+        mock_control_port: int,
+        connect: str,
+        zenoh_config: str = "",
+        key: str = "ouster/points",
     ) -> None:
         tmp.mkdir(parents=True, exist_ok=True)
         scene_path = tmp / "scene.yaml"
@@ -221,6 +227,8 @@ class SimLidarProcess(Process):
                 connect,
                 "--zenoh-config",
                 zenoh_config,
+                "--key",
+                key,
             ],
             tmp / "lidar.log",
         )
