@@ -25,8 +25,10 @@ def sessions():
 def matched_publisher(session: zenoh.Session, key: str, timeout_s: float = 20.0):
     """A publisher on ``key`` once a subscriber matches it. Zenoh drops what is put before
     the peers have met and the subscription is known, and on a busy machine that took longer
-    than a fixed sleep (a CI run under load lost the one cloud a test waited for)."""
-    publisher = session.declare_publisher(key)
+    than a fixed sleep (a CI run under load lost the one cloud a test waited for). And it
+    blocks rather than drops when Zenoh's queue is congested (the default drops: on a loaded
+    machine a 64 x 1024 cloud put right after a small one was lost, 1 run in 6)."""
+    publisher = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
     deadline = time.monotonic() + timeout_s
     while not publisher.matching_status.matching:
         if time.monotonic() > deadline:

@@ -50,7 +50,7 @@ def test_round_trip_walls_arrive_as_the_filter_obstacles(sessions):
     lidar = SimulatedLidar(Scene([wall]), LidarModel())
     pub.put(b"\x00\x01garbage")  # rejected and counted, nothing else lost
     pub.put(encode_pointcloud2(lidar.scan(position, np.eye(3)), 10.0, "os_sensor", 64))
-    assert got.wait(10.0), "no obstacle set was published"
+    assert got.wait(10.0), f"no obstacle set was published ({worker.stats})"
     obstacles = published[-1]
     assert obstacles.count == 400
     d = np.linalg.norm(obstacles.points_ned - position, axis=1)
@@ -130,3 +130,41 @@ def test_a_blind_cloud_is_rejected_with_why_and_publishes_nothing(caplog):
     assert "blind: 0 of 1024 returns usable" in worker.stats.last_reason
     assert "event=cloud_rejected" in caplog.text
     assert "blind" in caplog.text
+
+
+def _worker(published: list) -> PerceptionWorker:
+    return PerceptionWorker(
+        None, "ouster/points", PoseHistory(), published.append, lambda: None,
+        Extrinsics.identity(), CloudFilter(), MapConfig(), 400,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(("jump", "kept"), [((1.3, -0.7, 0.05), True), (None, False)])
+def test_an_estimator_reset_moves_the_map_or_without_a_translation_drops_it(jump, kept):
+    """A wall and a post behind the vehicle, mapped; the estimate jumps by J: the map moves
+    by J (the post, which the next scan does not see, is still there, at its place + J), and
+    a scan mapped from the new frame's pose adds to it. A reset with a turn drops the map."""
+    wall = {"type": "box", "center": [3.2, 0.0, -1.5], "size": [0.4, 6.0, 3.0]}
+    post = {"type": "cylinder", "center": [-2.0, 0.0, -1.5], "radius": 0.1, "height": 3.0}
+    lidar = SimulatedLidar(Scene([wall, post]), LidarModel(columns=512))
+    lidar_later = SimulatedLidar(Scene([wall]), LidarModel(columns=512))  # the post hidden
+    truth = np.array([0.0, 0.0, -1.3])
+    published: list[ObstacleSet] = []
+    worker = _worker(published)
+    for k in range(3):
+        worker.add_pose(0.1 * k, truth, np.eye(3))
+        worker.process(encode_pointcloud2(lidar.scan(truth, np.eye(3)), 0.1 * k, "s", 64))
+    assert worker.published_generation == 0
+    worker.reset_map(None if jump is None else np.array(jump))
+    offset = np.zeros(3) if jump is None else np.array(jump)
+    estimate = truth + offset  # where PX4 now says the vehicle is: the same place
+    worker.add_pose(1.0, estimate, np.eye(3))
+    worker.add_pose(1.2, estimate, np.eye(3))
+    after = worker.process(encode_pointcloud2(lidar_later.scan(truth, np.eye(3)), 1.1, "s", 64))
+    assert after is not None
+    assert worker.published_generation == 1
+    points = after.points_ned - offset  # back in the world
+    to_wall = np.abs(points[:, 0] - 3.0) < 0.05
+    assert to_wall.any()  # the wall, where the scan puts it in the new frame
+    post_seen = np.linalg.norm(points[:, :2] - [-2.0, 0.0], axis=1) < 0.15
+    assert post_seen.any() == kept
