@@ -110,3 +110,47 @@ def _cmdline(pid: int) -> bytes:
         return Path(f"/proc/{pid}/cmdline").read_bytes()
     except OSError:
         return b""
+
+
+def test_an_estimator_reset_moves_the_map_and_the_vehicle_flies_on(tmp_path, mock_px4, start_app):
+    """PX4's EKF jumps its estimate 1.5 m and says so (reset_counter) while the vehicle flies
+    at the wall: the obstacles move with the estimate in the tick that sees the reset, so
+    the filter is never without the wall and perception never goes stale (it used to drop
+    the map and brake blind until the next scan), and the wall is still kept by the truth."""
+    app, lidar = start(tmp_path, mock_px4, start_app)
+    try:
+        xs: list[float] = []
+
+        def fly(seconds: float) -> None:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                app.velocity([1.0, 0.0, 0.0])
+                xs.append(mock_px4.status()["position_ned"][0])
+                time.sleep(0.05)
+
+        fly(2.0)
+        before = app.status()
+        assert before["obstacles"] > 50
+        jump = [1.5, -1.0, 0.0]
+        assert mock_px4.request({"cmd": "fault", "name": "estimator_reset", "jump_m": jump})["ok"]
+        seen: list[tuple[int, bool]] = []
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:  # as often as the app answers: a blind tick shows
+            status = app.status()
+            seen.append((status["obstacles"], status["perception_stale"]))
+            app.velocity([1.0, 0.0, 0.0])
+        fly(6.0)
+        assert len(seen) > 20
+        # Not one tick without the wall (the old code published an empty set here). Stale
+        # perception itself is not asserted: on a loaded machine clouds can stall anyway.
+        assert min(count for count, _ in seen) > 50, seen
+        status = app.status()
+        assert status["state"] == "flying"
+        assert status["obstacle_sets_refused"] <= 2  # the child's sets of the old frame
+        log = app.log()
+        assert "event=estimator_reset jump_ned_m=[1.5, -1.0, " in log
+        assert "event=map_shifted jump_ned_m=[1.5, -1.0, " in log
+        assert max(xs) > 1.0  # it did fly at the wall
+        assert WALL_FACE_X - max(xs) >= 0.5, max(xs)
+    finally:
+        lidar.stop()

@@ -25,7 +25,6 @@ from ..core.disturbance import HorizontalDisturbance
 from ..core.filter import COLLISION, SafetyFilter
 from ..core.frames import yaw_of
 from ..core.model import VehicleState
-from ..core.obstacles import ObstacleSet
 from ..core.standby import standby_setpoint
 from ..core.thrust import ThrustInterface
 from ..edges.flight_log import FlightLog, open_flight_log
@@ -37,9 +36,11 @@ from . import state_machine as sm
 from .drills import run_tick_drills
 from .engage import EngageSettings
 from .engage_runner import EngageRunner
+from .estimate_check import MAX_TRANSLATION_ONLY_TURN_RAD
 from .faults import EXCEPTION_QUIET_TICKS, FaultKind, FaultLatch, Health
 from .ground_notices import GroundNotices
 from .loop import LoopStats, OdometryWake, collect_after_tick, realtime_loop, run_ticks
+from .obstacle_source import ObstacleSource
 from .odometry_timing import OdometryTracker, TrackedState
 from .realtime import SWEEP_TICKS, blocking_executor, sweep_new_threads
 from .reference import VelocityReference
@@ -59,22 +60,6 @@ COMMANDING = (
     sm.State.HOLDING,
     sm.State.ENGAGE_FAILED,
 )
-
-
-class ObstacleSource:
-    """The one interface through which the filter gets obstacles: an immutable set + stamp.
-
-    Static points from the config, until perception publishes the LiDAR map's nearest voxels.
-    """
-
-    def __init__(self, points_ned: list) -> None:
-        self._set = ObstacleSet.from_points(np.array(points_ned, dtype=float).reshape(-1, 3))
-
-    def latest(self) -> ObstacleSet:
-        return self._set
-
-    def publish(self, obstacles: ObstacleSet) -> None:
-        self._set = obstacles  # one reference swap: the loop never waits for the map
 
 
 def _odometry_problem(odo, tracked: TrackedState) -> str:
@@ -210,6 +195,8 @@ class CompanionApp:
             "filter_active": None if r is None else list(r.active),
             "perception_stale": self.perception_stale,
             "obstacles": self.obstacles.latest().count,
+            # Sets perception mapped before an estimator reset it had not yet followed.
+            "obstacle_sets_refused": self.obstacles.refused_old_frame,
             "clouds": None if self.perception is None else self.perception.clouds,
             "teleop": self.teleop.reason,
             "teleop_received": None if sub is None else sub.received,
@@ -584,7 +571,7 @@ class CompanionApp:
         tracked = self.odometry.update(now, self.link.odometry, self.thrust.thrust_estimate_n)
         self.last_tracked = tracked
         if tracked.reset_jump_ned is not None:
-            self._follow_estimator_reset(now, tracked.reset_jump_ned)
+            self._follow_estimator_reset(now, tracked.reset_jump_ned, tracked.reset_turn_rad)
         status = self.link.status()
         if self.state == sm.State.FLYING and not tracked.usable:
             self._raise_fault(FaultKind.ODOMETRY, _odometry_problem(self.link.odometry, tracked))
@@ -634,17 +621,27 @@ class CompanionApp:
         else:
             self.streaming_since = None
 
-    def _follow_estimator_reset(self, now: float, jump_ned: np.ndarray) -> None:
-        """PX4's EKF moved its estimate (estimate_check.py): the hold moves with it, and the
-        map, built in the old frame, is dropped (perception is stale, so the vehicle brakes,
-        until a new scan is mapped)."""
+    def _follow_estimator_reset(self, now: float, jump_ned: np.ndarray, turn_rad: float) -> None:
+        """PX4's EKF moved its estimate (estimate_check.py): the hold, the obstacles and the
+        map move with it (obstacle_source.py). A reset that also turned the frame cannot be
+        followed by a translation: the map is dropped (perception is stale, so the vehicle
+        brakes, until a new scan is mapped)."""
         self.reference.shift(jump_ned)
         self._last_pose_stamp = None
+        moved = turn_rad <= MAX_TRANSLATION_ONLY_TURN_RAD
+        self.obstacles.follow_reset(jump_ned if moved else None)
         if self.perception is not None:
-            self.perception.reset_map()
-            self.obstacles.publish(ObstacleSet.from_points(np.empty((0, 3)), stamp_s=-math.inf))
+            self.perception.reset_map(jump_ned if moved else None)
+        if not moved:
+            log.warning(
+                "event=map_dropped reason='the estimator reset turned the frame %.1f deg'",
+                math.degrees(turn_rad),
+            )
         if self.flight_log is not None:
-            self.flight_log.event(now, "estimator_reset", jump_ned_m=jump_ned.tolist())
+            self.flight_log.event(
+                now, "estimator_reset", jump_ned_m=jump_ned.tolist(),
+                turn_deg=math.degrees(turn_rad), map="moved" if moved else "dropped",
+            )  # fmt: skip
 
     def _change_state(self, now: float, result: sm.Step, tracked: TrackedState) -> None:
         old, new = self.state, result.state

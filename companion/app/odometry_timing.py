@@ -46,6 +46,7 @@ class TrackedState:
     usable: bool  # finite, and the newest accepted sample is no older than the gap limit
     implausible: str | None = None  # why the newest sample was not accepted, if it was not
     reset_jump_ned: np.ndarray | None = None  # this tick's estimator reset: how far it moved
+    reset_turn_rad: float = 0.0  # ... and how far it turned (estimate_check.py)
 
 
 @dataclass
@@ -77,12 +78,13 @@ class OdometryTracker:
         if odo is None:
             return TrackedState(np.zeros(3), np.zeros(3), np.eye(3), math.inf, False, False, False)
         new = self._last_sample is None or odo.time_usec != self._last_sample.time_usec
-        jump = None
+        jump, turn = None, 0.0
         if new:
             self._last_sample = odo
             verdict = self.check.check(
-                odo.time_usec * 1e-6, odo.position_ned, odo.velocity_ned, odo.reset_counter
-            )
+                odo.time_usec * 1e-6, odo.position_ned, odo.velocity_ned, odo.reset_counter,
+                odo.R_body_to_ned, odo.rates_frd_rad_s,
+            )  # fmt: skip
             if verdict.kind == "implausible":
                 new = False  # not flown on: predicted from the last accepted sample
                 if self._implausible is None:
@@ -93,10 +95,11 @@ class OdometryTracker:
                     log.warning("event=odometry_plausible_again after=%r", self._implausible)
                 self._implausible = None
                 if verdict.kind == "reset":
-                    jump = verdict.jump_ned
+                    jump, turn = verdict.jump_ned, verdict.turn_rad
                     log.warning(
-                        "event=estimator_reset jump_ned_m=%s reason=%r",
+                        "event=estimator_reset jump_ned_m=%s turn_deg=%.2f reason=%r",
                         np.round(jump, 3).tolist(),
+                        math.degrees(turn),
                         verdict.reason,
                     )
                 self._accept(odo, thrust_n)
@@ -123,7 +126,7 @@ class OdometryTracker:
         state = self._state
         return TrackedState(
             state.position_ned, state.velocity_ned, state.R_body_to_ned, age, predicted, new,
-            usable, self._implausible, jump,
+            usable, self._implausible, jump, turn,
         )  # fmt: skip
 
     def _accept(self, odo: Odometry, thrust_n: float) -> None:

@@ -151,6 +151,7 @@ class PerceptionWorker:
         self.filter = cloud_filter
         self.map = VoxelMap(map_config)
         self.map_generation = 0  # counts reset_map(): a scan mapped before one is not published
+        self.published_generation = 0
         self.count = obstacle_count
         self.blind_cone_half_fov_rad = blind_cone_half_fov_rad
         self.selection = selection
@@ -175,14 +176,25 @@ class PerceptionWorker:
                 stamp_s,
             )
 
-    def reset_map(self) -> None:
-        """The estimate's frame moved (an estimator reset): what was mapped in the old one
-        and the poses that placed it are dropped; mapping starts again from the next scan."""
+    def reset_map(self, jump_ned: np.ndarray | None = None) -> None:
+        """The estimate's frame moved (an estimator reset): the map moves with it by
+        ``jump_ned`` (``VoxelMap.shifted``), or with None (the frame turned) is dropped and
+        mapping starts again. The poses that placed the old scans go either way; a scan
+        being mapped meanwhile is not published (``map_generation``)."""
         with self.poses_lock:
             self.poses = PoseHistory(self.poses.horizon_s)
-            self.map = VoxelMap(self.map.config)
+            if jump_ned is None:
+                self.map = VoxelMap(self.map.config)
+            else:
+                self.map = self.map.shifted(jump_ned)
             self.map_generation += 1
-        log.warning("event=map_reset reason='estimator reset'")
+        if jump_ned is None:
+            log.warning("event=map_reset reason='estimator reset with a turn'")
+        else:
+            log.warning(
+                "event=map_shifted jump_ned_m=%s reason='estimator reset'",
+                np.round(np.asarray(jump_ned, dtype=float), 3).tolist(),
+            )
 
     def _reject(self, reason: str) -> None:
         self.stats.rejected += 1
@@ -242,6 +254,7 @@ class PerceptionWorker:
         obstacles = ObstacleSet.from_points(chosen, stamp_s=self.clock())
         if generation != self.map_generation:
             return None  # mapped in the frame an estimator reset has just left
+        self.published_generation = generation  # the frame this set is in (the child sends it)
         self.publish(obstacles)
         self.stats.clouds += 1
         self.stats.pipeline_s.append(time.perf_counter() - t0)

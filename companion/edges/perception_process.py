@@ -26,7 +26,7 @@ import numpy as np
 from ..core.obstacles import ObstacleSet
 
 log = logging.getLogger("companion.perception")
-RESET_MAP = "reset_map"  # on the pose queue: drop the map (an estimator reset)
+RESET_MAP = "reset_map"  # on the pose queue, with the jump (or None): an estimator reset
 
 
 @dataclass(frozen=True)
@@ -98,7 +98,8 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
     latest_position: list[np.ndarray | None] = [None]
 
     def publish(obstacles: ObstacleSet) -> None:
-        results.send(("obstacles", obstacles.points_ned, worker.stats.clouds + 1,
+        results.send(("obstacles", obstacles.points_ned, worker.published_generation,
+                      worker.stats.clouds + 1,
                       worker.stats.rejected))  # fmt: skip
 
     def publish_cloud(points: np.ndarray, stamp_s: float) -> None:
@@ -127,8 +128,8 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
             if item is None:
                 worker.stop()
                 return
-            if item == RESET_MAP:
-                worker.reset_map()
+            if item[0] == RESET_MAP:
+                worker.reset_map(item[1])
                 continue
             stamp, position, R = item
             latest_position[0] = position
@@ -144,7 +145,7 @@ class PerceptionProcess:
     def __init__(
         self,
         settings: PerceptionSettings,
-        publish: Callable[[ObstacleSet], None],
+        publish: Callable[[ObstacleSet, int], None],  # a set, and the frame it is in
         publish_cloud: Callable[[np.ndarray, float], None] | None = None,
     ):
         ctx = mp.get_context("spawn")  # no fork of a process with MAVSDK threads
@@ -155,6 +156,7 @@ class PerceptionProcess:
             target=_child, args=(settings, self._poses, send), name="perception", daemon=True
         )
         self._publish = publish
+        self._pending_resets: list[np.ndarray | None] = []
         self._publish_cloud = publish_cloud
         self.clouds = 0
         self.rejected = 0
@@ -164,15 +166,29 @@ class PerceptionProcess:
         self._process.start()
         threading.Thread(target=self._receive_results, name="perception-rx", daemon=True).start()
 
-    def reset_map(self) -> None:
-        """An estimator reset: the child drops its map and poses (PerceptionWorker.reset_map).
-        Never blocks the tick; a queue full of poses (the child far behind) loses it, loudly."""
-        try:
-            self._poses.put_nowait(RESET_MAP)
-        except queue.Full:
-            log.error("event=map_reset_lost reason='pose queue full'")
+    def reset_map(self, jump_ned: np.ndarray | None) -> None:
+        """An estimator reset: the child moves its map by ``jump_ned`` (None: drops it;
+        PerceptionWorker.reset_map). Never blocks the tick. A queue full of poses (the child
+        far behind) holds the reset back, loudly, and no pose goes before it: until it is
+        through, the child's sets are of the old frame, and the app refuses them
+        (obstacle_source.py), so the vehicle brakes on stale perception rather than fly on
+        a map in the wrong place."""
+        self._pending_resets.append(None if jump_ned is None else np.asarray(jump_ned).copy())
+        if not self._send_pending_resets():
+            log.error("event=map_reset_delayed reason='pose queue full'")
+
+    def _send_pending_resets(self) -> bool:
+        while self._pending_resets:
+            try:
+                self._poses.put_nowait((RESET_MAP, self._pending_resets[0]))
+            except queue.Full:
+                return False
+            self._pending_resets.pop(0)
+        return True
 
     def add_pose(self, stamp_s: float, position_ned: np.ndarray, R: np.ndarray) -> None:
+        if not self._send_pending_resets():
+            return  # a pose of the new frame must not reach the child before its reset
         # Full means the child is behind; it only needs recent poses, so drop this one.
         with contextlib.suppress(queue.Full):
             self._poses.put_nowait((stamp_s, position_ned, R))
@@ -188,8 +204,9 @@ class PerceptionProcess:
                 if self._publish_cloud is not None:
                     self._publish_cloud(message[1], message[2])
                 continue
-            _, points, self.clouds, self.rejected = message  # ("obstacles", points, counts)
-            self._publish(ObstacleSet.from_points(points, stamp_s=time.monotonic()))
+            # ("obstacles", points, the resets its map followed, counts)
+            _, points, frame, self.clouds, self.rejected = message
+            self._publish(ObstacleSet.from_points(points, stamp_s=time.monotonic()), frame)
 
     def stop(self) -> None:
         self._stop = True

@@ -196,6 +196,63 @@ class VoxelMap:
         self.spread = self.spread[alive]
         self.samples, self.last_hit = self.samples[alive], self.last_hit[alive]
 
+    def shifted(self, jump_ned: np.ndarray) -> VoxelMap:
+        """This map in a frame moved by ``jump_ned`` (an estimator reset: the same world,
+        every coordinate ``+ jump_ned``); evidence and hold kept, so what only older scans saw
+        (a ceiling in the blind cone) survives the reset.
+
+        Each voxel's content moves whole to the voxel that holds its moved surface point,
+        and its moments are taken about that voxel's centre: with ``x' = x + J`` and the new
+        centre ``c'``, ``delta = c + J - c'``, ``m1' = m1 + delta`` and
+        ``m2' = m2 + m1 delta^T + delta m1^T + delta delta^T``. Two voxels that land in one
+        (their surface points near a shared face) merge: evidence and the last hit their
+        larger, the moments weighted by their samples. A jump off the grid moves a voxel's
+        points across its new faces by up to a voxel; the box handed on is still clipped to
+        the new voxel, so near a corner or an edge it can sit up to a voxel along the surface
+        from where it was, until the next scans' hits average it back (``surface_memory``)."""
+        c = self.config
+        shifted = VoxelMap(c)
+        shifted.scans = self.scans
+        if not self.keys.size:
+            return shifted
+        jump = np.asarray(jump_ned, dtype=float)
+        surface = self.surface + jump
+        keys, inverse = np.unique(voxel_keys(surface, c.voxel_m), return_inverse=True)
+        centers = voxel_centers(keys, c.voxel_m)
+        delta = self.centers + jump - centers[inverse]
+        first = self.spread[:, :3] + delta
+        moments = np.empty_like(self.spread)
+        moments[:, :3] = first
+        old_first = self.spread[:, :3]
+        for (i, j), k in _MOMENT_INDEX.items():
+            moments[:, 3 + k] = (
+                self.spread[:, 3 + k]
+                + old_first[:, i] * delta[:, j]
+                + delta[:, i] * old_first[:, j]
+                + delta[:, i] * delta[:, j]
+            )
+        weight = np.maximum(self.samples, 1.0)
+        total = np.bincount(inverse, weights=weight, minlength=keys.size)
+
+        def weighted_mean(values: np.ndarray) -> np.ndarray:
+            out = np.empty((keys.size, values.shape[1]))
+            for column in range(values.shape[1]):
+                sums = np.bincount(inverse, weights=weight * values[:, column], minlength=keys.size)
+                out[:, column] = sums / total
+            return out
+
+        evidence = np.zeros(keys.size)
+        np.maximum.at(evidence, inverse, self.evidence)
+        last_hit = np.full(keys.size, np.iinfo(np.int64).min, dtype=np.int64)
+        np.maximum.at(last_hit, inverse, self.last_hit)
+        samples = np.bincount(inverse, weights=self.samples, minlength=keys.size)
+        shifted.keys, shifted.evidence, shifted.centers = keys, evidence, centers
+        shifted.surface = weighted_mean(surface)
+        shifted.spread = weighted_mean(moments)
+        shifted.samples = np.minimum(samples, c.surface_memory)
+        shifted.last_hit = last_hit
+        return shifted
+
     def _positions_of(self, keys: np.ndarray) -> np.ndarray:
         """Indices into the map of those of the sorted ``keys`` it already holds."""
         pos = np.searchsorted(self.keys, keys)

@@ -100,3 +100,43 @@ def test_the_tracker_hands_a_reset_on():
     assert state.new_sample
     np.testing.assert_allclose(state.reset_jump_ned, [3.0, 0.0, 0.0], atol=1e-9)
     assert state.position_ned[0] == pytest.approx(3.0)
+
+
+def _turning(check: EstimateCheck, seconds: float, yaw_rate: float, t0: float = 0.0):
+    """Hover while yawing at ``yaw_rate``; the samples carry the attitude and the rates."""
+    from companion.core.frames import rotation_from_euler_frd
+
+    t, yaw = t0, 0.0
+    rates = np.array([0.0, 0.0, yaw_rate])
+    for _ in range(round(seconds / DT)):
+        t += DT
+        yaw += yaw_rate * DT
+        R = rotation_from_euler_frd(0.0, 0.0, yaw)
+        assert check.check(t, np.array([0.0, 0.0, -1.3]), np.zeros(3), 0, R, rates).kind == "ok"
+    return t, yaw, rates
+
+
+@pytest.mark.parametrize(("heading_jump_deg", "moved"), [(0.0, True), (0.5, True), (5.0, False)])
+def test_a_reset_says_how_far_it_turned_the_frame_beyond_the_rates(heading_jump_deg, moved):
+    """PX4's reset_counter also counts heading resets: a reset whose attitude changed by
+    what the yaw rate explains is a translation (the map can move with it); one whose
+    heading jumped is a turn (the map cannot)."""
+    from companion.app.estimate_check import MAX_TRANSLATION_ONLY_TURN_RAD
+    from companion.core.frames import rotation_from_euler_frd
+
+    check = EstimateCheck()
+    t, yaw, rates = _turning(check, 1.0, yaw_rate=0.8)  # 0.8 rad/s: 0.46 deg a sample
+    R = rotation_from_euler_frd(0.0, 0.0, yaw + 0.8 * DT + math.radians(heading_jump_deg))
+    verdict = check.check(t + DT, np.array([1.0, 2.0, -1.3]), np.zeros(3), 1, R, rates)
+    assert verdict.kind == "reset"
+    np.testing.assert_allclose(verdict.jump_ned, [1.0, 2.0, 0.0])
+    assert math.degrees(verdict.turn_rad) == pytest.approx(heading_jump_deg, abs=1e-6)
+    assert (verdict.turn_rad <= MAX_TRANSLATION_ONLY_TURN_RAD) == moved
+
+
+def test_a_reset_without_the_attitude_is_taken_as_a_translation():
+    check = EstimateCheck()
+    t = _hover(check, 1.0)
+    verdict = check.check(t + DT, np.array([3.0, -1.0, -1.3]), np.zeros(3), 1)
+    assert verdict.kind == "reset"
+    assert verdict.turn_rad == 0.0

@@ -223,3 +223,54 @@ def test_a_wire_flown_at_stays_mapped_scan_after_scan(height_above_m):
         if true < 1.5 and mapped > true + 0.05:
             late.append((round(true, 2), round(float(mapped), 2)))
     assert not late, late
+
+
+@pytest.mark.parametrize(
+    "jump_ned", [(0.4, -0.2, 0.0), (1.37, -2.05, 0.13), (-0.09, 0.11, -0.04), (3.0, 0.5, 0.0)]
+)
+def test_a_map_shifted_by_an_estimator_reset_is_the_same_world_in_the_new_frame(jump_ned):
+    """The estimate jumps by J and says so: the map moved by J holds every surface it held
+    (a wall ahead, a pillar behind, a slab's edge above), each as near the vehicle, now at
+    its position + J, as it was (within the 2 cm the map keeps; exactly on the grid's steps),
+    with its evidence and hold."""
+    jump = np.array(jump_ned)
+    slab = dict(SLAB_6000160, center=[3.0, -3.0, -2.6])  # its lower edge 1.1 m up
+    scene = Scene([WALL, PILLAR, slab])
+    vmap = VoxelMap()
+    for _ in range(3):
+        scan_into(vmap, scene)
+    moved = vmap.shifted(jump)
+    on_grid = np.allclose(jump / 0.2, np.round(jump / 0.2))
+    # Voxels merge (a face on a grid plane fills two layers), but no surface is lost.
+    assert moved.occupied().sum() <= vmap.occupied().sum()
+    gaps = np.array([np.linalg.norm(moved.surface - p, axis=1).min() for p in vmap.surface + jump])
+    assert gaps.max() <= (1e-9 if np.allclose(jump / 0.2, np.round(jump / 0.2)) else 0.2)
+    assert moved.occupied().sum() >= 0.5 * vmap.occupied().sum()
+    here = POSE[0]
+    before = vmap.occupied_surface(here)
+    after = moved.occupied_surface(here + jump)
+    for near in (WALL, PILLAR, slab):
+        part = Scene([near])
+        true_m = float(part.distance(here[None])[0])
+        mask_before = part.distance(before) < 0.3
+        mask_after = part.distance(after - jump) < 0.3
+        d_before = np.linalg.norm(before[mask_before] - here, axis=1).min()
+        d_after = np.linalg.norm(after[mask_after] - (here + jump), axis=1).min()
+        assert d_after == pytest.approx(d_before, abs=1e-9 if on_grid else 0.02)
+        if near is WALL:  # in front, within the map's 2 cm of the truth
+            assert d_after == pytest.approx(true_m, abs=0.02)
+    np.testing.assert_allclose(moved.centers, voxel_centers(moved.keys, 0.2))
+    assert np.all(np.diff(moved.keys) > 0)  # sorted and unique, as integrate() needs
+    # The next scan, from where the estimate now says the vehicle is, adds to it.
+    moved_scene = Scene(
+        [
+            dict(WALL, center=list(np.add(WALL["center"], jump))),
+            dict(PILLAR, center=list(np.add(PILLAR["center"], jump))),
+            dict(slab, center=list(np.add(slab["center"], jump))),
+        ]
+    )
+    scan_into(moved, moved_scene, here + jump)
+    scan_into(vmap, scene, here)  # the same scan had there been no reset
+    d = np.linalg.norm(moved.occupied_surface(here + jump) - (here + jump), axis=1).min()
+    d_unmoved = np.linalg.norm(vmap.occupied_surface(here) - here, axis=1).min()
+    assert d == pytest.approx(d_unmoved, abs=0.02)
