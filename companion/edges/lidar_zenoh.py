@@ -177,15 +177,16 @@ class PerceptionWorker:
             )
 
     def reset_map(self, jump_ned: np.ndarray | None = None) -> None:
-        """The estimate's frame moved (an estimator reset): the map moves with it by
-        ``jump_ned`` (``VoxelMap.shifted``), or with None (the frame turned) is dropped and
-        mapping starts again. The poses that placed the old scans go either way; a scan
-        being mapped meanwhile is not published (``map_generation``)."""
+        """The estimate's frame moved (an estimator reset): the map and the poses move with
+        it by ``jump_ned`` (``VoxelMap.shifted``), or with None (the frame turned) are
+        dropped and mapping starts again. A scan being mapped meanwhile, placed in the old
+        frame, is not published (``map_generation``)."""
         with self.poses_lock:
-            self.poses = PoseHistory(self.poses.horizon_s)
             if jump_ned is None:
+                self.poses = PoseHistory(self.poses.horizon_s)
                 self.map = VoxelMap(self.map.config)
             else:
+                self.poses.shift(jump_ned)
                 self.map = self.map.shifted(jump_ned)
             self.map_generation += 1
         if jump_ned is None:

@@ -114,6 +114,12 @@ class PoseHistory:
             self._q.popleft()
         return order
 
+    def shift(self, jump_ned: np.ndarray) -> None:
+        """Every pose moved by ``jump_ned``: the history in the frame an estimator reset
+        moved to, so a scan stamped before the reset is still placed (in the new frame)."""
+        jump = np.asarray(jump_ned, dtype=float)
+        self._x = deque(x + jump for x in self._x)
+
     def at(self, stamp_s: float) -> tuple[np.ndarray, np.ndarray] | None:
         """(position, R) at ``stamp_s``, or None outside the history."""
         t = self._t

@@ -158,6 +158,9 @@ def test_an_estimator_reset_moves_the_map_or_without_a_translation_drops_it(jump
     worker.reset_map(None if jump is None else np.array(jump))
     offset = np.zeros(3) if jump is None else np.array(jump)
     estimate = truth + offset  # where PX4 now says the vehicle is: the same place
+    if jump is None:  # the poses went with the map
+        old_scan = encode_pointcloud2(lidar.scan(truth, np.eye(3)), 0.2, "s", 64)
+        assert worker.process(old_scan) is None
     worker.add_pose(1.0, estimate, np.eye(3))
     worker.add_pose(1.2, estimate, np.eye(3))
     after = worker.process(encode_pointcloud2(lidar_later.scan(truth, np.eye(3)), 1.1, "s", 64))
@@ -168,3 +171,11 @@ def test_an_estimator_reset_moves_the_map_or_without_a_translation_drops_it(jump
     assert to_wall.any()  # the wall, where the scan puts it in the new frame
     post_seen = np.linalg.norm(points[:, :2] - [-2.0, 0.0], axis=1) < 0.15
     assert post_seen.any() == kept
+    if kept:  # a scan stamped before the reset, mapped after it, is placed in the new frame
+        late = worker.process(encode_pointcloud2(lidar.scan(truth, np.eye(3)), 0.15, "s", 64))
+        assert late is not None
+        world = late.points_ned - offset
+        face = (np.abs(world[:, 1]) < 2.5) & (world[:, 2] < -0.3)  # the wall's span, off the floor
+        assert (np.abs(world[face, 0] - 3.0) < 0.05).any()
+        placed_in_old_frame = np.abs(world[face, 0] - (3.0 - offset[0])) < 0.1
+        assert not placed_in_old_frame.any()
