@@ -154,3 +154,40 @@ def test_an_estimator_reset_moves_the_map_and_the_vehicle_flies_on(tmp_path, moc
         assert WALL_FACE_X - max(xs) >= 0.5, max(xs)
     finally:
         lidar.stop()
+
+
+def test_a_perception_process_that_dies_is_started_again(tmp_path, mock_px4, start_app):
+    """The map's process is killed (as a native crash or the OOM killer would): the vehicle
+    brakes on stale perception, the app starts another, and it flies on the new map."""
+    import signal
+
+    app, lidar = start(tmp_path, mock_px4, start_app)
+    try:
+        children = [pid for pid in _children(app.proc.pid) if b"spawn_main" in _cmdline(pid)]
+        assert len(children) == 1, children
+        clouds_before = app.status()["clouds"]
+        os.kill(children[0], signal.SIGKILL)
+        wait_until(lambda: app.status()["perception_stale"], 5, "perception to go stale")
+        wait_until(
+            lambda: not app.status()["perception_stale"], 30, "perception back after a restart"
+        )
+        status = app.status()
+        assert status["state"] == "flying"
+        assert status["clouds"] > clouds_before
+        log = app.log()
+        assert "event=perception_process_gone reason=" in log
+        assert "exit_code=-9" in log
+        assert "event=perception_restarted restarts_in_window=1" in log
+        new = [pid for pid in _children(app.proc.pid) if b"spawn_main" in _cmdline(pid)]
+        assert len(new) == 1
+        assert new != children
+        xs = []
+        end = time.monotonic() + 6.0
+        while time.monotonic() < end:  # and the new map keeps the wall
+            app.velocity([1.0, 0.0, 0.0])
+            xs.append(mock_px4.status()["position_ned"][0])
+            time.sleep(0.05)
+        assert max(xs) > 1.0
+        assert WALL_FACE_X - max(xs) >= 0.5, max(xs)
+    finally:
+        lidar.stop()

@@ -76,8 +76,9 @@ def _set_cpu_policy(name: str) -> None:
             os.nice(5)
 
 
-def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
-    """The child: Zenoh in, map, nearest points out (as plain arrays over the pipe)."""
+def _child(settings: PerceptionSettings, poses: mp.Queue, results, frame: int = 0) -> None:
+    """The child: Zenoh in, map, nearest points out (as plain arrays over the pipe).
+    ``frame``: the estimator resets the app has followed before this child started."""
     from ..native_threads import limit_native_threads
 
     # One core for the map: Open3D's thread pool would otherwise spread over every core,
@@ -122,6 +123,8 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
         cloud_sink=publish_cloud if s.log_clouds else None,
     )
 
+    worker.map_generation = worker.published_generation = frame
+
     def take_poses() -> None:
         while True:
             item = poses.get()
@@ -142,29 +145,54 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results) -> None:
 
 
 class PerceptionProcess:
+    """The child and its pipes, seen from the app. A child that dies (a crash in a native
+    library, the OOM killer) is started again, at most ``MAX_RESTARTS`` times in
+    ``RESTART_WINDOW_S``: meanwhile perception is stale and the vehicle brakes to a hover;
+    the new child maps from scratch, in the frame the app is in. Beyond that budget it stays
+    down (``event=perception_failed``), and the vehicle stays braked, the operator ignored."""
+
+    MAX_RESTARTS = 3
+    RESTART_WINDOW_S = 60.0
+    RESTART_DELAY_S = 1.0
+
     def __init__(
         self,
         settings: PerceptionSettings,
         publish: Callable[[ObstacleSet, int], None],  # a set, and the frame it is in
         publish_cloud: Callable[[np.ndarray, float], None] | None = None,
     ):
-        ctx = mp.get_context("spawn")  # no fork of a process with MAVSDK threads
-        self._poses: mp.Queue = ctx.Queue(maxsize=1000)
-        receive, send = ctx.Pipe(duplex=False)
-        self._receive = receive
-        self._process = ctx.Process(
-            target=_child, args=(settings, self._poses, send), name="perception", daemon=True
-        )
+        self._settings = settings
+        self._ctx = mp.get_context("spawn")  # no fork of a process with MAVSDK threads
         self._publish = publish
         self._pending_resets: list[np.ndarray | None] = []
+        self._frame = 0  # estimator resets followed (reset_map calls)
+        self._lock = threading.Lock()
         self._publish_cloud = publish_cloud
         self.clouds = 0
         self.rejected = 0
+        self.restarts: list[float] = []  # monotonic times of the restarts
+        self.failed = False
+        self._counted = (0, 0)  # clouds and rejections of children gone before
         self._stop = False
+        self._spawn()
+
+    def _spawn(self) -> None:
+        self._poses: mp.Queue = self._ctx.Queue(maxsize=1000)
+        receive, send = self._ctx.Pipe(duplex=False)
+        self._receive = receive
+        self._process = self._ctx.Process(
+            target=_child,
+            args=(self._settings, self._poses, send, self._frame),
+            name="perception",
+            daemon=True,
+        )
 
     def start(self) -> None:
         self._process.start()
         threading.Thread(target=self._receive_results, name="perception-rx", daemon=True).start()
+
+    def alive(self) -> bool:
+        return self._process.is_alive()
 
     def reset_map(self, jump_ned: np.ndarray | None) -> None:
         """An estimator reset: the child moves its map by ``jump_ned`` (None: drops it;
@@ -173,18 +201,21 @@ class PerceptionProcess:
         through, the child's sets are of the old frame, and the app refuses them
         (obstacle_source.py), so the vehicle brakes on stale perception rather than fly on
         a map in the wrong place."""
-        self._pending_resets.append(None if jump_ned is None else np.asarray(jump_ned).copy())
+        with self._lock:  # the frame and its pending reset together (a restart reads both)
+            self._frame += 1
+            self._pending_resets.append(None if jump_ned is None else np.asarray(jump_ned).copy())
         if not self._send_pending_resets():
             log.error("event=map_reset_delayed reason='pose queue full'")
 
     def _send_pending_resets(self) -> bool:
-        while self._pending_resets:
-            try:
-                self._poses.put_nowait((RESET_MAP, self._pending_resets[0]))
-            except queue.Full:
-                return False
-            self._pending_resets.pop(0)
-        return True
+        with self._lock:
+            while self._pending_resets:
+                try:
+                    self._poses.put_nowait((RESET_MAP, self._pending_resets[0]))
+                except queue.Full:
+                    return False
+                self._pending_resets.pop(0)
+            return True
 
     def add_pose(self, stamp_s: float, position_ned: np.ndarray, R: np.ndarray) -> None:
         if not self._send_pending_resets():
@@ -196,17 +227,53 @@ class PerceptionProcess:
     def _receive_results(self) -> None:
         while not self._stop:
             try:
+                if not self._receive.poll(0.5):
+                    if not self._process.is_alive():
+                        self._child_gone(f"exit code {self._process.exitcode}")
+                    continue
                 message = self._receive.recv()
             except (EOFError, OSError):
-                log.error("event=perception_process_gone")
-                return
+                self._child_gone("its pipe closed")
+                continue
             if message[0] == "cloud":  # ("cloud", points, scan stamp, 0)
                 if self._publish_cloud is not None:
                     self._publish_cloud(message[1], message[2])
                 continue
             # ("obstacles", points, the resets its map followed, counts)
-            _, points, frame, self.clouds, self.rejected = message
+            _, points, frame, clouds, rejected = message
+            self.clouds, self.rejected = self._counted[0] + clouds, self._counted[1] + rejected
             self._publish(ObstacleSet.from_points(points, stamp_s=time.monotonic()), frame)
+
+    def _child_gone(self, why: str) -> None:
+        """The child died: start another (this thread, never the tick), within the budget."""
+        if self._stop:
+            return
+        self._process.join(timeout=1.0)
+        exit_code = self._process.exitcode
+        log.error("event=perception_process_gone reason=%r exit_code=%s", why, exit_code)
+        now = time.monotonic()
+        self.restarts = [t for t in self.restarts if now - t < self.RESTART_WINDOW_S]
+        if len(self.restarts) >= self.MAX_RESTARTS:
+            self.failed = True
+            self._stop = True
+            log.error(
+                "event=perception_failed reason='%d restarts in %g s' action=brake_to_hover",
+                len(self.restarts), self.RESTART_WINDOW_S,
+            )  # fmt: skip
+            return
+        time.sleep(self.RESTART_DELAY_S)  # a child that dies at once does not spin
+        if self._stop:
+            return
+        self.restarts.append(time.monotonic())
+        self._counted = (self.clouds, self.rejected)
+        with self._lock:
+            self._pending_resets.clear()  # the new child's map starts in the current frame
+            self._spawn()
+        self._process.start()
+        log.warning(
+            "event=perception_restarted restarts_in_window=%d frame=%d",
+            len(self.restarts), self._frame,
+        )  # fmt: skip
 
     def stop(self) -> None:
         self._stop = True
