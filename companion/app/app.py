@@ -303,7 +303,9 @@ class CompanionApp:
         else:
             text = f"holding: {self.fault or 'Hold commanded'}"
         if self.perception is not None:
-            if self.perception.clouds == 0:
+            if self.perception.failed:
+                text += "; perception FAILED (its process kept dying): braking to a hover"
+            elif self.perception.clouds == 0:
                 text += "; perception: waiting for the first cloud"
             elif self.perception_stale:
                 text += "; perception STALE: braking to a hover"

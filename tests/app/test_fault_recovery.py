@@ -221,6 +221,7 @@ def test_nan_odometry_is_a_fault_that_says_so_and_status_shows_a_stopped_log(tmp
 def test_before_the_first_cloud_perception_is_waiting_not_stale(tmp_path, caplog) -> None:
     class NoCloudsYet:
         clouds = 0
+        failed = False
 
         def add_pose(self, *args) -> None:
             pass
@@ -235,6 +236,23 @@ def test_before_the_first_cloud_perception_is_waiting_not_stale(tmp_path, caplog
         asyncio.run(scenario())
     assert "event=perception_waiting reason='no cloud yet'" in caplog.text
     assert "event=perception_stale" not in caplog.text
+
+
+def test_a_perception_that_kept_dying_says_so_in_the_service_status(tmp_path) -> None:
+    class GaveUp:
+        clouds = 40
+        failed = True
+
+        def add_pose(self, *args) -> None:
+            pass
+
+    async def scenario() -> None:
+        flight = Flight(tmp_path)
+        flight.app.perception = GaveUp()
+        await flight.ticks(60)
+        assert "perception FAILED (its process kept dying)" in flight.app.service_status()
+
+    asyncio.run(scenario())
 
 
 class LaggingStatus:
