@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .scenario import Scenario, ScenarioError, check_start_clear, start_point_ned
-from .scene import Scene
+from .scene import Scene, yaw_matrix
 
 KINDS = ("room", "corridor", "forest", "poles")
 
@@ -207,8 +207,7 @@ _BUILDERS = {"room": _room, "corridor": _corridor, "forest": _forest, "poles": _
 
 def _turned(objects: list[dict], yaw_rad: float, offset: np.ndarray) -> list[dict]:
     """Every object turned by ``yaw_rad`` about the origin and shifted by ``offset`` (NED)."""
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    R = yaw_matrix(yaw_rad)
     out = []
     for obj in objects:
         o = dict(obj)
