@@ -1,7 +1,8 @@
 """The offboard state machine: every state transition of the app, in one pure function.
 
     CONNECTING -> WAITING_ODOMETRY -> STREAMING (>= 1 s of setpoints) -> ENGAGING -> FLYING
-    ENGAGING --the engage sequence gave up (denied, timed out)--> ENGAGE_FAILED
+    ENGAGING --the engage sequence gave up (denied, timed out), or PX4 left Offboard
+               before the hand-over--> ENGAGE_FAILED
     FLYING --PX4 left OFFBOARD (pilot, RC, failsafe)--> YIELDED
     any airborne state --fault--> HOLDING
     YIELDED / HOLDING / ENGAGE_FAILED: stream safe setpoints, request nothing, wait for the
@@ -131,6 +132,15 @@ def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
     if state == State.ENGAGING:
         if inp.engage_done and inp.px4_offboard:
             return Step(State.FLYING, Action.NONE, "PX4 in Offboard")
+        if inp.engage_done:
+            # The sequence saw Offboard and PX4 now reports otherwise: a mode report a
+            # heartbeat old (a Hold the app had just commanded, 1 Hz) or the pilot's switch.
+            # Either way not a hand-over; waiting here would wait for ever (chaos, CI).
+            return Step(
+                State.ENGAGE_FAILED, Action.NONE,
+                "PX4 left Offboard before the hand-over (a Hold still under way, or the "
+                "pilot's switch): engage again",
+            )  # fmt: skip
         if inp.engage_failed is not None:
             return Step(State.ENGAGE_FAILED, Action.NONE, inp.engage_failed)
         return Step(state, Action.NONE, "engaging")

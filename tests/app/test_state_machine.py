@@ -171,3 +171,15 @@ def test_the_pilots_switch_counts_only_after_px4_left_offboard():
 def test_an_engage_without_healthy_odometry_is_refused_and_used_up():
     s = step(State.HOLDING, EngageMode.OPERATOR, given(engage_requested=True, odometry_fresh=False))
     assert (s.state, s.consumed_engage) == (State.HOLDING, True)
+
+
+def test_an_engage_whose_offboard_is_gone_by_the_next_tick_fails_instead_of_hanging():
+    """Re-engaged within a second of a Hold the app commanded, the sequence saw the last
+    heartbeat's OFFBOARD and was done at once; the next heartbeat said HOLD. ENGAGING then
+    waited for ever (chaos on the mock, in CI): now it is a failed engage, and an explicit
+    engage starts over."""
+    s = step(State.ENGAGING, EngageMode.OPERATOR, given(engage_done=True, px4_offboard=False))
+    assert (s.state, s.action) == (State.ENGAGE_FAILED, Action.NONE)
+    assert "left Offboard before the hand-over" in s.reason
+    s = step(s.state, EngageMode.OPERATOR, given(engage_requested=True))
+    assert (s.state, s.action) == (State.ENGAGING, Action.BEGIN_ENGAGE)
