@@ -177,7 +177,10 @@ class PerceptionProcess:
         self._spawn()
 
     def _spawn(self) -> None:
+        old = getattr(self, "_poses", None)
         self._poses: mp.Queue = self._ctx.Queue(maxsize=1000)
+        if old is not None:  # a dead child's queue: never wait at exit for what it holds
+            old.cancel_join_thread()
         receive, send = self._ctx.Pipe(duplex=False)
         self._receive = receive
         self._process = self._ctx.Process(
