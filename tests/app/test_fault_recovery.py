@@ -218,17 +218,20 @@ def test_nan_odometry_is_a_fault_that_says_so_and_status_shows_a_stopped_log(tmp
     asyncio.run(scenario())
 
 
+class StillPerception:
+    """A perception process that publishes nothing: ``clouds`` so far, ``failed`` or not."""
+
+    def __init__(self, clouds: int, failed: bool) -> None:
+        self.clouds, self.failed = clouds, failed
+
+    def add_pose(self, *args) -> None:
+        pass
+
+
 def test_before_the_first_cloud_perception_is_waiting_not_stale(tmp_path, caplog) -> None:
-    class NoCloudsYet:
-        clouds = 0
-        failed = False
-
-        def add_pose(self, *args) -> None:
-            pass
-
     async def scenario() -> None:
         flight = Flight(tmp_path)
-        flight.app.perception = NoCloudsYet()
+        flight.app.perception = StillPerception(clouds=0, failed=False)
         flight.clock[0] = 1234.0  # the uptime the stale age used to report
         await flight.ticks(120)
 
@@ -239,16 +242,9 @@ def test_before_the_first_cloud_perception_is_waiting_not_stale(tmp_path, caplog
 
 
 def test_a_perception_that_kept_dying_says_so_in_the_service_status(tmp_path) -> None:
-    class GaveUp:
-        clouds = 40
-        failed = True
-
-        def add_pose(self, *args) -> None:
-            pass
-
     async def scenario() -> None:
         flight = Flight(tmp_path)
-        flight.app.perception = GaveUp()
+        flight.app.perception = StillPerception(clouds=40, failed=True)
         await flight.ticks(60)
         assert "perception FAILED (its process kept dying)" in flight.app.service_status()
 
