@@ -116,6 +116,11 @@ def test_stops_in_front_of_a_static_wall(autopilot, start_app, tmp_path):
     # 0.33-0.64 m (README, "Flying PX4"), so a wall given in NED is held to the estimator's
     # allowance in the app's own view as on the truth.
     control = read_log(next((tmp_path / "log").glob("*.mcap")))["/control"]
+    # The configured wall in every tick of the flight: PX4 resets its attitude as its heading
+    # aligns on the ground (reset_counter counts it), and that once dropped the static
+    # points, so the vehicle flew on through the wall (CI; README, "Estimator resets").
+    flown = [m["n_obstacles"] for m in control if m["state"] == "flying"]
+    assert flown and set(flown) == {len(wall)}, sorted(set(flown))
     own_m = nearest_in_own_view(control, wall, [1.0, 0.0, 0.0])
     allowance = 0.01 if isinstance(autopilot, MockPx4Process) else autopilot.estimator_error_m
     assert own_m >= 0.5 - allowance, own_m

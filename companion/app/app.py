@@ -624,17 +624,17 @@ class CompanionApp:
             self.streaming_since = None
 
     def _follow_estimator_reset(self, now: float, jump_ned: np.ndarray, turn_rad: float) -> None:
-        """PX4's EKF moved its estimate (estimate_check.py): the hold, the obstacles and the
-        map move with it (obstacle_source.py). A reset that also turned the frame cannot be
-        followed by a translation: the map is dropped (perception is stale, so the vehicle
-        brakes, until a new scan is mapped)."""
+        """PX4's EKF moved its estimate (estimate_check.py): the hold and the LiDAR map move
+        with it, the configuration's static points stay (obstacle_source.py). A reset that
+        also turned the frame cannot be followed by a translation: the map is dropped
+        (perception is stale, so the vehicle brakes, until a new scan is mapped)."""
         self.reference.shift(jump_ned)
         self._last_pose_stamp = None
-        moved = turn_rad <= MAX_TRANSLATION_ONLY_TURN_RAD
-        self.obstacles.follow_reset(jump_ned if moved else None)
+        translated = turn_rad <= MAX_TRANSLATION_ONLY_TURN_RAD
+        obstacles = self.obstacles.follow_reset(jump_ned if translated else None)
         if self.perception is not None:
-            self.perception.reset_map(jump_ned if moved else None)
-        if not moved:
+            self.perception.reset_map(jump_ned if translated else None)
+        if not translated and self.perception is not None:
             log.warning(
                 "event=map_dropped reason='the estimator reset turned the frame %.1f deg'",
                 math.degrees(turn_rad),
@@ -642,7 +642,8 @@ class CompanionApp:
         if self.flight_log is not None:
             self.flight_log.event(
                 now, "estimator_reset", jump_ned_m=jump_ned.tolist(),
-                turn_deg=math.degrees(turn_rad), map="moved" if moved else "dropped",
+                turn_deg=math.degrees(turn_rad), obstacles=obstacles,
+                map=None if self.perception is None else "moved" if translated else "dropped",
             )  # fmt: skip
 
     def _change_state(self, now: float, result: sm.Step, tracked: TrackedState) -> None:

@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+import asyncio
+import dataclasses
 import math
 
 import numpy as np
+import pytest
 
+from companion.app.app import CompanionApp
 from companion.app.obstacle_source import ObstacleSource
+from companion.app.state_machine import State
+from companion.config import parse_settings
 from companion.core.obstacles import ObstacleSet
+from companion.sim.fast import SimLink, _inline
+from companion.sim.scenario import SIMULATED_APP_BASE, load_scenario
 
 WALL = np.array([[3.0, y, -1.3] for y in np.linspace(-1.0, 1.0, 5)])
 
@@ -36,15 +44,63 @@ def test_a_set_mapped_before_the_reset_is_refused_and_one_after_it_taken():
     assert source.refused_old_frame == 1
 
 
-def test_static_points_move_with_a_reset_too():
+@pytest.mark.parametrize("jump_ned", [np.array([0.0, 0.5, 0.0]), None], ids=["jump", "turn"])
+def test_static_points_stay_where_the_configuration_put_them(jump_ned):
+    """They are in PX4's local frame, which a reset does not move (its origin stays)."""
     source = ObstacleSource(WALL.tolist())
-    source.follow_reset(np.array([0.0, 0.5, 0.0]))
+    assert source.follow_reset(jump_ned) == "kept"
+    np.testing.assert_array_equal(source.latest().points_ned, WALL)
+    assert source.frame == 1
+    # A map from perception, once in force, is the estimate's and follows the next one.
+    source.publish(ObstacleSet.from_points(WALL, stamp_s=2.0), frame=1)
+    assert source.follow_reset(np.array([0.0, 0.5, 0.0])) == "moved"
     np.testing.assert_allclose(source.latest().points_ned, WALL + np.array([0.0, 0.5, 0.0]))
 
 
 def test_a_reset_that_turned_the_frame_empties_the_set_and_makes_it_stale():
     source = ObstacleSource([])
     source.publish(ObstacleSet.from_points(WALL, stamp_s=3.0), frame=0)
-    source.follow_reset(None)
+    assert source.follow_reset(None) == "dropped"
     assert source.latest().count == 0
     assert source.latest().stamp_s == -math.inf
+
+
+def _yaw(R: np.ndarray, deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ R
+
+
+def test_the_heading_reset_px4_makes_at_start_keeps_the_configured_wall(tmp_path):
+    """PX4 SITL resets its attitude on the ground as its heading aligns (``reset_counter``
+    counts it; 0.2-1.8 deg on SIH). That once dropped the static points: the vehicle then flew
+    through a configured wall (CI, ``test_stops_in_front_of_a_static_wall[px4]``)."""
+    config = {
+        "px4": SIMULATED_APP_BASE["px4"],
+        "teleop": {"source": "operator"},
+        "flight_log": {"directory": str(tmp_path), "min_free_mb": 20},
+        "obstacles": {"static_points_ned": WALL.tolist()},
+    }
+    clock = [0.0]
+    link = SimLink(load_scenario("hallway"), clock)
+    app = CompanionApp(parse_settings(config, "test"), link)
+    app.blocking = _inline
+    app.state = State.WAITING_ODOMETRY
+    assert app.perception is None
+
+    async def ticking(ticks: int, counter: int, turn_deg: float) -> None:
+        for _ in range(ticks):
+            clock[0] += 0.01
+            link.step(0.01)
+            link.publish_odometry()
+            odo = link.odometry
+            link.odometry = dataclasses.replace(
+                odo, reset_counter=counter, R_body_to_ned=_yaw(odo.R_body_to_ned, turn_deg)
+            )
+            app.tick(clock[0])
+            await asyncio.sleep(0)
+
+    asyncio.run(ticking(50, 0, 0.0))
+    assert app.obstacles.latest().count == len(WALL)
+    asyncio.run(ticking(20, 1, 5.0))  # the reset: the heading 5 deg on, and so it stays
+    assert app.obstacles.frame == 1  # the reset was seen ...
+    np.testing.assert_array_equal(app.obstacles.latest().points_ned, WALL)  # ... the wall kept
