@@ -179,6 +179,14 @@ class OperatorSection(_Section):
 
 class ObstaclesSection(_Section):
     static_points_ned: list[Vec3] = []
+    # The static points are in PX4's frame, so the vehicle is as far from them as its
+    # estimate is off: the filter keeps eps plus this many of the EKF's reported position
+    # standard deviations (ODOMETRY's covariance, its largest axis) from them. 0: eps alone.
+    estimate_sigmas: Annotated[Num, Field(ge=0.0, le=10.0)] = 3.0
+    # ... but never more than this beyond eps: an estimate that uncertain (an EKF without GPS)
+    # does not know where the static points are, and a barrier inflated to tens of metres
+    # would throw the vehicle away from them (the log says so: event=estimate_margin_capped).
+    max_estimate_margin_m: Annotated[Num, Field(ge=0.0, le=5.0)] = 1.0
 
 
 class PerceptionSection(_Section):

@@ -103,6 +103,8 @@ operator:                         # local JSON-over-UDP channel: engage, velocit
 
 obstacles:
   static_points_ned: []           # [[north, east, down], ...] until the LiDAR map feeds the filter
+  estimate_sigmas: 3.0            # kept eps + this many of the EKF's position sd from them
+  max_estimate_margin_m: 1.0      # ... at most eps + this (an EKF that uncertain: logged)
 
 perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel map -> filter
   enabled: false                  # true: the LiDAR map replaces obstacles.static_points_ned

@@ -101,29 +101,42 @@ def test_stops_in_front_of_a_static_wall(autopilot, start_app, tmp_path):
     overrides = {"obstacles": {"static_points_ned": wall.tolist()}}
     app = fly(autopilot, start_app, overrides, log_dir=tmp_path / "log")
     samples = sample(autopilot, 10.0, app=app, ned=[1.0, 0.0, 0.0])
+    app.stop()
+    control = read_log(next((tmp_path / "log").glob("*.mcap")))["/control"]
+    flown = [m for m in control if m["state"] == "flying"]
+    # The configured wall in every tick of the flight: PX4 resets its attitude as its heading
+    # aligns on the ground (reset_counter counts it), and that once dropped the static
+    # points, so the vehicle flew on through the wall (CI; README, "Estimator resets").
+    assert flown, "no flying tick logged"
+    assert {m["n_obstacles"] for m in flown} == {len(wall)}
+    # The wall is in PX4's frame, so the app keeps eps plus three of the EKF's reported
+    # position sd from it (obstacle_source.py): PX4 says 0.2 m on SIH, the mock its noise
+    # (none).
+    margin_m = min(m["eps_margin_m"] for m in flown)
+    mock = isinstance(autopilot, MockPx4Process)
+    if not mock:
+        assert 0.3 <= margin_m <= 1.0, margin_m
     positions = np.array([s["position_ned"] for s in samples])
     distances = np.min(np.linalg.norm(positions[:, None, :] - wall[None, :, :], axis=2), axis=1)
-    assert distances.min() >= 0.5 - autopilot.estimator_error_m, distances.min()
     assert positions[:, 0].max() > start[0] + 1.0  # it did fly towards the wall
+    assert positions[:, 0].max() < wall[0, 0], "through the wall"  # the points are 0.2 m apart
+    # The truth keeps eps but for what the estimate is off beyond the margin: on SIH the EKF
+    # was 0.4-0.5 m behind the truth at the wall (2-2.5 of its sd), and the truth 0.49-0.73 m
+    # from the wall in six approaches (0.07-0.34 m, two through it, without the margin).
+    allowance_m = autopilot.estimator_error_m if mock else 0.15
+    assert distances.min() >= 0.5 - allowance_m, distances.min()
     speed = np.linalg.norm(samples[-1]["velocity_ned"][:2])
     assert speed < 0.3 + autopilot.estimator_velocity_error_m_s  # and stopped there
-    app.stop()
     # In its own view, over the whole approach (the flight log, not the status's last tick):
     # on the mock, never more than 1 cm inside eps (a row per sector brakes the vehicle to
     # eps itself). PX4's EKF on SIH is another matter: over 25 such approaches its heading was
     # 1-24 deg off the truth's (median 15; the app flies that heading, and a windless SIH then
     # showed up to 0.7 m/s^2 of disturbance towards the wall) and the own view's nearest was
-    # 0.33-0.64 m (README, "Flying PX4"), so a wall given in NED is held to the estimator's
+    # 0.33-0.64 m without the margin (README, "Flying PX4"), so it is held to the estimator's
     # allowance in the app's own view as on the truth.
-    control = read_log(next((tmp_path / "log").glob("*.mcap")))["/control"]
-    # The configured wall in every tick of the flight: PX4 resets its attitude as its heading
-    # aligns on the ground (reset_counter counts it), and that once dropped the static
-    # points, so the vehicle flew on through the wall (CI; README, "Estimator resets").
-    flown = [m["n_obstacles"] for m in control if m["state"] == "flying"]
-    assert flown and set(flown) == {len(wall)}, sorted(set(flown))
     own_m = nearest_in_own_view(control, wall, [1.0, 0.0, 0.0])
-    allowance = 0.01 if isinstance(autopilot, MockPx4Process) else autopilot.estimator_error_m
-    assert own_m >= 0.5 - allowance, own_m
+    allowance = 0.01 if mock else autopilot.estimator_error_m
+    assert own_m >= 0.5 + margin_m - allowance, own_m
 
 
 def nearest_in_own_view(control: list[dict], points_ned, command_ned) -> float:

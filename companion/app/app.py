@@ -101,7 +101,11 @@ class CompanionApp:
             max_descent_m_s=s.operator.max_descent_m_s,
             max_yaw_rate_rad_s=s.operator.max_yaw_rate_rad_s,
         )
-        self.obstacles = ObstacleSource(s.obstacles.static_points_ned)
+        self.obstacles = ObstacleSource(
+            s.obstacles.static_points_ned,
+            s.obstacles.estimate_sigmas,
+            s.obstacles.max_estimate_margin_m,
+        )
         self.operator = OperatorChannel(
             self.status,
             s.operator.allow_fault_injection,
@@ -195,6 +199,8 @@ class CompanionApp:
             "filter_active": None if r is None else list(r.active),
             "perception_stale": self.perception_stale,
             "obstacles": self.obstacles.latest().count,
+            # Kept beyond eps from static points for the estimate's error (obstacle_source.py).
+            "eps_margin_m": self.obstacles.margin_m,
             # Sets perception mapped before an estimator reset it had not yet followed.
             "obstacle_sets_refused": self.obstacles.refused_old_frame,
             "clouds": None if self.perception is None else self.perception.clouds,
@@ -733,9 +739,13 @@ class CompanionApp:
         margin = self.thrust.acceleration_error_bound_m_s2(
             self.settings.px4.hover_throttle_uncertainty
         )
-        result = self.filter.step(
-            state, u_ref, self.obstacles.latest(), dt, margin, self.disturbance.estimate_ned
+        eps_margin_m = self.obstacles.eps_margin_m(
+            None if odo is None else odo.position_variance_ned_m2
         )
+        result = self.filter.step(
+            state, u_ref, self.obstacles.latest(), dt, margin, self.disturbance.estimate_ned,
+            eps_margin_m,
+        )  # fmt: skip
         self.last_result = result
         if result.active:
             self.stats.filter_active_ticks += 1
@@ -866,6 +876,7 @@ class CompanionApp:
                 "h1": result.h1,
                 "h2": result.h2,
                 "nu0_min": result.nu0_min,
+                "eps_margin_m": self.obstacles.margin_m,
                 "nu1_min": result.nu1_min,
                 "nu2_min": result.nu2_min,
                 "active": list(result.active),

@@ -236,6 +236,7 @@ class SafetyFilter:
         dt_s: float,
         accel_margin_m_s2: float = 0.0,
         disturbance_ned_m_s2: np.ndarray | None = None,
+        eps_margin_m: float = 0.0,
     ) -> FilterResult:
         """Filter ``u_ref`` for ``state`` among ``obstacles``; ``dt_s`` is the control period.
 
@@ -244,7 +245,10 @@ class SafetyFilter:
         the barrier then takes every obstacle as accelerating towards the vehicle at the
         larger of it and ``CBFParams.delta_a`` (``core/cbf.py``, "Obstacles that appear to
         move"). ``disturbance_ned_m_s2``: the estimated acceleration model (9b) lacks (wind,
-        drag), added to the barrier's model (``core/cbf.py``, "A known disturbance")."""
+        drag), added to the barrier's model (``core/cbf.py``, "A known disturbance").
+        ``eps_margin_m``: how far the vehicle's position relative to ``obstacles`` may be off
+        this tick (obstacles given in the autopilot's frame are as far off as its position
+        estimate, ``app/obstacle_source.py``): the barrier keeps ``eps + eps_margin_m``."""
         t_start = self._timer()
         x, v, R, T = state.position_ned, state.velocity_ned, state.R_body_to_ned, state.thrust_n
         validate_state(x, v, R, T)
@@ -258,6 +262,10 @@ class SafetyFilter:
         cbf_params = self.cbf_params
         if accel_margin_m_s2 > cbf_params.delta_a:
             cbf_params = dataclasses.replace(cbf_params, delta_a=float(accel_margin_m_s2))
+        if eps_margin_m > 0.0:
+            if not math.isfinite(eps_margin_m):
+                raise InvalidInputError(f"eps_margin_m must be finite, got {eps_margin_m!r}")
+            cbf_params = dataclasses.replace(cbf_params, eps=cbf_params.eps + eps_margin_m)
         self._last_barrier_inputs = (x, v, R, T, obstacles, cbf_params, disturbance_ned_m_s2)
         if cbf_params.sectors == 1:
             value = composite_cbf(

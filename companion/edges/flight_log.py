@@ -87,6 +87,7 @@ SCHEMAS: dict[str, dict] = {
             "h1": _NUM,
             "h2": _NUM,
             "nu0_min": _NUM,
+            "eps_margin_m": _NUM,
             "nu1_min": _NUM,
             "nu2_min": _NUM,
             "active": {"type": "array", "items": {"type": "string"}},

@@ -43,6 +43,9 @@ class Odometry:
     # ODOMETRY's estimator reset counter (PX4 counts its EKF's position resets); None where
     # the link does not carry it.
     reset_counter: int | None = None
+    # The EKF's own position variance, north east down [m^2] (ODOMETRY's pose_covariance
+    # diagonal); None where unknown (MAVLink: NaN first) or not carried.
+    position_variance_ned_m2: np.ndarray | None = None
 
     def finite(self) -> bool:
         # One sum: NaN or inf anywhere makes it non-finite (checked every tick).
@@ -89,9 +92,28 @@ def odometry_from_mavlink_json(fields_json: str, received_s: float) -> Odometry 
                 [_number(f[k]) for k in ("rollspeed", "pitchspeed", "yawspeed")]
             ),
             reset_counter=int(f["reset_counter"]),
+            position_variance_ned_m2=position_variance(f.get("pose_covariance")),
         )
     except (ValueError, KeyError, TypeError, IndexError, OverflowError):
         return None
+
+
+# Where x, y and z's variances sit in MAVLink's row-major upper triangle of a 6x6 covariance.
+_POSE_VARIANCE_INDICES = (0, 6, 11)
+
+
+def position_variance(pose_covariance: object) -> np.ndarray | None:
+    """The position variances [m^2] of ODOMETRY's ``pose_covariance``, or None: unknown (NaN
+    first, as MAVLink marks it), absent, or not three finite non-negative numbers."""
+    if not isinstance(pose_covariance, list | tuple) or len(pose_covariance) < 21:
+        return None
+    try:
+        variance = np.array([_number(pose_covariance[i]) for i in _POSE_VARIANCE_INDICES])
+    except (TypeError, ValueError):
+        return None
+    if not (np.all(np.isfinite(variance)) and np.all(variance >= 0.0)):
+        return None
+    return variance
 
 
 def odometry_from_mavsdk(

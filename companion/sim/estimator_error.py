@@ -86,6 +86,15 @@ class EstimatorDrift:
             self.tilt_error_rad, math.radians(c.tilt_sigma_deg), c.tilt_tau_s, dt_s
         )
 
+    def position_variance_m2(self) -> float:
+        """The position error's stationary variance, per axis, as an EKF would report it:
+        a Gauss-Markov rate (sigma_w, tau_w) through the GPS pull (tau_g) has
+        ``sigma_w^2 tau_g^2 tau_w / (tau_w + tau_g)`` (0.25 m sd with the defaults; PX4's EKF
+        on SIH says 0.20)."""
+        c = self.config
+        tau_w, tau_g = c.position_rate_tau_s, c.gps_pull_tau_s
+        return c.position_rate_sigma_m_s**2 * tau_g**2 * tau_w / (tau_w + tau_g)
+
     def apply(
         self, position_ned: np.ndarray, velocity_ned: np.ndarray, R_body_to_ned: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -266,6 +266,12 @@ class MockPX4:
             pos, vel = pos + self.glitch[1], vel + self.glitch[2]
         pos = pos + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
         vel = vel + (rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
+        # PX4 fills the pose covariance's diagonal with its EKF's variances (the velocity's
+        # too; the mock leaves that unknown, which MAVLink marks with a NaN first).
+        pose_cov = [0.0] * 21
+        variance = noise**2 + (0.0 if self.drift is None else self.drift.position_variance_m2())
+        for i in (0, 6, 11):
+            pose_cov[i] = variance
         nan_cov = [math.nan] * 21
         return self.mav.odometry_encode(
             int(self.now() * 1e6),
@@ -275,7 +281,7 @@ class MockPX4:
             [float(x) for x in q],
             *map(float, vel),  # NED, as current PX4 sends it
             *map(float, p.rates_frd),
-            nan_cov,
+            pose_cov,
             nan_cov,
             self.reset_counter % 256,
             mav.MAV_ESTIMATOR_TYPE_VIO,

@@ -104,3 +104,47 @@ def test_the_heading_reset_px4_makes_at_start_keeps_the_configured_wall(tmp_path
     asyncio.run(ticking(20, 1, 5.0))  # the reset: the heading 5 deg on, and so it stays
     assert app.obstacles.frame == 1  # the reset was seen ...
     np.testing.assert_array_equal(app.obstacles.latest().points_ned, WALL)  # ... the wall kept
+
+
+def test_the_static_points_are_kept_k_sigmas_of_the_estimate_beyond_eps(caplog):
+    source = ObstacleSource(WALL.tolist(), estimate_sigmas=2.0, max_estimate_margin_m=1.0)
+    # PX4's EKF on SIH: 0.21 m horizontally, 0.07 m vertically (the largest axis counts).
+    assert source.eps_margin_m(np.array([0.0435, 0.0436, 0.0047])) == pytest.approx(0.4176, 1e-3)
+    assert source.eps_margin_m(np.array([25.0, 25.0, 1.0])) == 1.0  # an EKF without GPS: capped
+    assert "event=estimate_margin_capped sigma_m=5.00" in caplog.text
+    assert source.eps_margin_m(None) == 0.0  # not said: eps alone, and the log says so once
+    assert source.eps_margin_m(None) == 0.0
+    assert caplog.text.count("event=estimate_margin_unknown") == 1
+    # A map from perception is measured from the vehicle: no margin for the estimate.
+    source.publish(ObstacleSet.from_points(WALL, stamp_s=1.0), frame=0)
+    assert source.eps_margin_m(np.array([1.0, 1.0, 1.0])) == 0.0
+    assert ObstacleSource([], 2.0, 1.0).eps_margin_m(np.array([1.0, 1.0, 1.0])) == 0.0
+
+
+def test_the_app_flies_the_static_points_with_the_ekfs_margin(tmp_path):
+    """The EKF's variance goes from ODOMETRY into the filter's eps (nu0 = |d|^2 - eps^2)."""
+    config = {
+        "px4": SIMULATED_APP_BASE["px4"],
+        "teleop": {"source": "operator"},
+        "flight_log": {"directory": str(tmp_path), "min_free_mb": 20},
+        "obstacles": {"static_points_ned": WALL.tolist()},
+    }
+    clock = [0.0]
+    link = SimLink(load_scenario("hallway"), clock, noise_m=0.0)
+    app = CompanionApp(parse_settings(config, "test"), link)
+    app.blocking = _inline
+    app.state = State.WAITING_ODOMETRY
+
+    async def ticking(variance: np.ndarray | None) -> None:
+        for _ in range(30):
+            clock[0] += 0.01
+            link.step(0.01)
+            link.publish_odometry()
+            link.odometry = dataclasses.replace(link.odometry, position_variance_ned_m2=variance)
+            app.tick(clock[0])
+            await asyncio.sleep(0)
+
+    nearest_m = float(np.min(np.linalg.norm(WALL - link.physics.position_ned, axis=1)))
+    for variance, eps_m in ((None, 0.5), (np.full(3, 0.2**2), 0.9)):
+        asyncio.run(ticking(variance))
+        assert app.last_result.nu0_min == pytest.approx(nearest_m**2 - eps_m**2, abs=1e-6)

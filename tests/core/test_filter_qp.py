@@ -124,6 +124,25 @@ def test_inactive_when_far_from_everything():
     assert result.qp_cost == 0.0
 
 
+def test_an_eps_margin_is_the_same_filter_with_a_larger_eps():
+    state = VehicleState(np.array([0, 0, -1.3]), np.array([1.0, 0, 0]), np.eye(3), HOVER_T)
+    u_ref = np.array([0.0, -0.2, 0.0, 0.5])
+    margined = SafetyFilter(CBF, FilterParams()).step(
+        state, u_ref, wall_ahead(1.2), DT, eps_margin_m=0.4
+    )
+    larger = SafetyFilter(replace(CBF, eps=CBF.eps + 0.4), FilterParams()).step(
+        state, u_ref, wall_ahead(1.2), DT
+    )
+    np.testing.assert_allclose(margined.u_safe, larger.u_safe)
+    assert margined.nu0_min == larger.nu0_min
+    plain = SafetyFilter(CBF, FilterParams()).step(state, u_ref, wall_ahead(1.2), DT)
+    assert plain.nu0_min > margined.nu0_min  # the margin is felt
+    with pytest.raises(InvalidInputError):
+        SafetyFilter(CBF, FilterParams()).step(
+            state, u_ref, wall_ahead(1.2), DT, eps_margin_m=math.inf
+        )
+
+
 def test_brakes_for_a_wall_by_pitching_up():
     filt = SafetyFilter(CBF, FilterParams())
     state = VehicleState(np.array([0, 0, -1.3]), np.array([2.5, 0, 0]), np.eye(3), HOVER_T)

@@ -310,6 +310,20 @@ def test_odometry_as_mavlink_direct_hands_it_over():
     np.testing.assert_allclose(odo.R_body_to_ned, np.eye(3))
     nan = odometry_from_mavlink_json(ODOMETRY_JSON.replace('"x":3.0', '"x":null'), 2.0)
     assert not nan.finite()  # NaN comes as null: kept as NaN, which the tracker refuses
+    assert odo.position_variance_ned_m2 is None  # the mock's old NaN covariance: unknown
+
+
+def test_odometry_carries_the_ekfs_position_variance():
+    # PX4 SITL's, as mavlink_direct handed it over (EKF2 on SIH, on the ground).
+    pose = [0.0435, 0, 0, 0, 0, 0, 0.0436, 0, 0, 0, 0, 0.0047, 0, 0, 0, 4e-4, 0, 0, 4e-4, 0, 0.035]
+    fields = ODOMETRY_JSON.replace('"pose_covariance":[null]', f'"pose_covariance":{pose}')
+    odo = odometry_from_mavlink_json(fields, 2.0)
+    np.testing.assert_allclose(odo.position_variance_ned_m2, [0.0435, 0.0436, 0.0047])
+    for bad in ("[null, 0, 0]", str([-1.0] * 21), str([0.1] * 20), '"x"'):
+        broken = ODOMETRY_JSON.replace('"pose_covariance":[null]', f'"pose_covariance":{bad}')
+        odo = odometry_from_mavlink_json(broken, 2.0)
+        assert odo is not None, bad
+        assert odo.position_variance_ned_m2 is None, bad
 
 
 @FUZZ
@@ -318,3 +332,5 @@ def test_odometry_as_mavlink_direct_hands_it_over():
 def test_odometry_json_of_any_shape_is_an_odometry_or_nothing(fields_json):
     odo = odometry_from_mavlink_json(fields_json, 1.0)
     assert odo is None or odo.position_ned.shape == (3,)
+    variance = None if odo is None else odo.position_variance_ned_m2
+    assert variance is None or (variance.shape == (3,) and np.all(variance >= 0.0))
