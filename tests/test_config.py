@@ -221,6 +221,8 @@ NOT_A_ROTATION = {
         ({"controller": {"K_v": [0.0, 0.0, 0.0]}}, "controller.K_v[0]"),
         ({"controller": {"K_x": [7.0, 0.0, 10.0]}}, "controller.K_x[1]"),
         ({"obstacles": {"static_points_ned": [[1.0, float("nan"), 0.0]]}}, "static_points_ned"),
+        ({"obstacles": {"estimate_sigmas": -1.0}}, "obstacles.estimate_sigmas"),
+        ({"obstacles": {"max_estimate_margin_m": float("inf")}}, "obstacles.max_estimate_margin_m"),
         *[
             ({"perception": {"sensor_rotation_body": R}}, "perception.sensor_rotation_body")
             for R in NOT_A_ROTATION.values()
