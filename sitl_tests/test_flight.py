@@ -113,6 +113,7 @@ def test_stops_in_front_of_a_static_wall(autopilot, start_app, tmp_path):
     # position sd from it (obstacle_source.py): PX4 says 0.2 m on SIH, the mock its noise
     # (none).
     margin_m = min(m["eps_margin_m"] for m in flown)
+    assert "event=estimate_margin_unknown" not in app.log()  # both send the EKF's variance
     mock = isinstance(autopilot, MockPx4Process)
     if not mock:
         assert 0.3 <= margin_m <= 1.0, margin_m
