@@ -11,7 +11,7 @@ import numpy as np
 from companion.bench.perception_bench import realtime_available
 from companion.sim.processes import SimLidarProcess, free_tcp_port
 
-from .harness import wait_until
+from .harness import logged_jumps, wait_until
 
 WALL_FACE_X = 3.0
 SCENE = {
@@ -148,8 +148,9 @@ def test_an_estimator_reset_moves_the_map_and_the_vehicle_flies_on(tmp_path, moc
         assert status["state"] == "flying"
         assert status["obstacle_sets_refused"] <= 2  # the child's sets of the old frame
         log = app.log()
-        assert "event=estimator_reset jump_ned_m=[1.5, -1.0, " in log
-        assert "event=map_shifted jump_ned_m=[1.5, -1.0, " in log
+        for event in ("estimator_reset", "map_shifted"):
+            jumps = logged_jumps(log, event)
+            assert any(np.allclose(j, jump, atol=0.05) for j in jumps), (event, jumps)
         assert max(xs) > 1.0  # it did fly at the wall
         assert WALL_FACE_X - max(xs) >= 0.5, max(xs)
     finally:

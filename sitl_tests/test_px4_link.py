@@ -12,7 +12,7 @@ import pytest
 from companion.config import Settings
 
 from .conftest import fly
-from .harness import MockPx4Process, wait_until
+from .harness import MockPx4Process, logged_jumps, wait_until
 
 
 @pytest.fixture
@@ -232,4 +232,6 @@ def test_an_estimator_reset_is_followed_not_flown_back(flying):
     assert status["fault"] is None
     moved = np.array(status["position_ned"]) - estimate_before
     np.testing.assert_allclose(moved[:2], [3.0, -2.0], atol=0.3)
-    assert "event=estimator_reset jump_ned_m=" in app.log()
+    # The drill's, not only the heading alignment's on the ground (the mock's, as PX4's).
+    jumps = logged_jumps(app.log(), "estimator_reset")
+    assert any(np.allclose(jump, [3.0, -2.0, 0.0], atol=0.1) for jump in jumps), jumps

@@ -150,6 +150,9 @@ class PerceptionWorker:
         self.extrinsics = extrinsics
         self.filter = cloud_filter
         self.map = VoxelMap(map_config)
+        # Held while a scan is integrated: an estimator reset's shift reads the whole map, and
+        # read mid-integration its arrays disagree in length (a crash of the pose thread, CI).
+        self.map_lock = threading.Lock()
         self.map_generation = 0  # counts reset_map(): a scan mapped before one is not published
         self.published_generation = 0
         self.count = obstacle_count
@@ -181,7 +184,7 @@ class PerceptionWorker:
         it by ``jump_ned`` (``VoxelMap.shifted``), or with None (the frame turned) are
         dropped and mapping starts again. A scan being mapped meanwhile, placed in the old
         frame, is not published (``map_generation``)."""
-        with self.poses_lock:
+        with self.poses_lock, self.map_lock:
             if jump_ned is None:
                 self.poses = PoseHistory(self.poses.horizon_s)
                 self.map = VoxelMap(self.map.config)
@@ -235,7 +238,8 @@ class PerceptionWorker:
         world = sensor_to_world(cloud.points_sensor, self.extrinsics, position, R)
         R_ws = R @ self.extrinsics.R_body_sensor
         origin = R @ self.extrinsics.t_body_sensor_m + position
-        vmap.integrate(world, origin, R_ws, cloud.ranges_m, cloud.points_image)
+        with self.map_lock:
+            vmap.integrate(world, origin, R_ws, cloud.ranges_m, cloud.points_image)
         now = self.clock()
         if self.cloud_sink is not None and now - self._last_cloud_s >= self.cloud_period_s:
             self._last_cloud_s = now

@@ -132,13 +132,26 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results, frame: int = 
                 worker.stop()
                 return
             if item[0] == RESET_MAP:
-                worker.reset_map(item[1])
+                try:
+                    worker.reset_map(item[1])
+                except Exception:  # the map cannot be moved: it is dropped, never left behind
+                    log.exception("event=map_shift_failed action='map dropped'")
+                    worker.reset_map(None)
                 continue
             stamp, position, R = item
             latest_position[0] = position
             worker.add_pose(stamp, position, R)
 
-    threading.Thread(target=take_poses, daemon=True).start()
+    def take_poses_or_die() -> None:
+        # Without this thread no scan finds a pose again: the child would live on, blind,
+        # and the vehicle stay braked for good. Dead, it is started again (PerceptionProcess).
+        try:
+            take_poses()
+        except BaseException:
+            log.exception("event=perception_pose_thread_died action='child exits'")
+            os._exit(3)
+
+    threading.Thread(target=take_poses_or_die, daemon=True).start()
     worker.start()
     worker.thread.join()
     session.close()

@@ -11,7 +11,9 @@ COM_OF_LOSS_T seconds falls back to Hold.
 Copied from PX4 SITL (upstream main with SIH, measured; ``../shared/px4-sitl/README.md``):
 - arming is denied (COMMAND_ACK DENIED, STATUSTEXT "Preflight Fail: heading estimate not
   stable") and SYS_STATUS's pre-arm bit (MAVSDK's ``is_armable``) is off until the estimator
-  has converged, ``estimator_ready_s`` (4 s) after start;
+  has converged, ``estimator_ready_s`` (4 s) after start; its heading is
+  ``heading_alignment_deg`` (1.5) off until then and aligns in one announced reset
+  (ODOMETRY's reset_counter counts it), as PX4's EKF resets its attitude on the ground;
 - a new flight mode or arming state shows only in the next 1 Hz HEARTBEAT;
 - takeoff is done, and Hold entered, within ``NAV_MC_ALT_RAD`` (0.8 m) of the altitude asked;
 - ODOMETRY comes on PX4's schedule: 100 Hz asked is one every 11.7 ms;
@@ -62,6 +64,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from .autopilot_control import hold_position
 from .estimator_error import EstimatorDrift, EstimatorDriftConfig
+from .scene import yaw_matrix
 from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot, rot_to_quat
 
 # PX4 custom modes: custom_mode = main << 16 | sub << 24.
@@ -109,6 +112,11 @@ class MockConfig:
     start_yaw_rad: float = 0.0
     # What PX4 does that a mock easily gets wrong (measured on PX4 SITL, see the docstring):
     estimator_ready_s: float = 4.0  # arming denied, not armable, until the EKF has converged
+    # Until then its heading is this far off; at convergence it aligns in one reset, with
+    # reset_counter counting it (PX4 SITL: its attitude turned 0.2-1.8 deg in resets on the
+    # ground at every start, reset_counter 4 -> 11; a companion that took that for a
+    # translation, or dropped the static points for it, was wrong in flight).
+    heading_alignment_deg: float = 1.5
     takeoff_acceptance_m: float = 0.8  # NAV_MC_ALT_RAD: takeoff is done this far below
     odometry_interval_scale: float = 1.17  # 100 Hz asked, one every 11.7 ms sent
     stall_every_s: float | None = None  # mean time between stalls of the whole simulator
@@ -154,6 +162,7 @@ class MockPX4:
             "NAV_MC_ALT_RAD": config.takeoff_acceptance_m,
         }
         self.reset_counter = 0
+        self._heading_aligned = self.config.heading_alignment_deg == 0.0
         # The estimator_glitch drill: (until, position offset, velocity offset), unannounced.
         self.glitch: tuple[float, np.ndarray, np.ndarray] | None = None
         self.estimate_offset_ned = np.array([0.0, 0.0, config.odometry_height_bias_m])
@@ -261,6 +270,12 @@ class MockPX4:
         if self.drift is not None:
             pos, vel, R = self.drift.apply(pos, vel, p.R)
             q = rot_to_quat(R)
+        if not self.estimator_ready:
+            misaligned = yaw_matrix(math.radians(self.config.heading_alignment_deg))
+            q = rot_to_quat(misaligned @ quat_to_rot(q))
+        elif not self._heading_aligned:
+            self._heading_aligned = True
+            self.reset_counter += 1
         pos = pos + self.estimate_offset_ned
         if self.glitch is not None and self.now() < self.glitch[0]:
             pos, vel = pos + self.glitch[1], vel + self.glitch[2]

@@ -179,3 +179,45 @@ def test_an_estimator_reset_moves_the_map_or_without_a_translation_drops_it(jump
         assert (np.abs(world[face, 0] - 3.0) < 0.05).any()
         placed_in_old_frame = np.abs(world[face, 0] - (3.0 - offset[0])) < 0.1
         assert not placed_in_old_frame.any()
+
+
+def test_resets_that_arrive_while_scans_are_mapped_never_break_the_map():
+    """In the child, resets come on the pose thread while the perception thread integrates
+    scans; a shift that read the map mid-integration found its arrays of different lengths
+    and killed the pose thread (CI: the child lived on, blind, and the vehicle stayed
+    braked). Scans and resets at once, many times: every reset leaves a whole map."""
+    room = [
+        {"type": "box", "center": [3.2, 0.0, -1.5], "size": [0.4, 6.0, 3.0]},
+        {"type": "box", "center": [-3.2, 0.0, -1.5], "size": [0.4, 6.0, 3.0]},
+        {"type": "cylinder", "center": [0.0, 2.0, -1.5], "radius": 0.1, "height": 3.0},
+    ]
+    lidar = SimulatedLidar(Scene(room), LidarModel(columns=512))
+    published: list[ObstacleSet] = []
+    worker = _worker(published)
+    position = np.array([0.0, 0.0, -1.3])
+    scans = [lidar.scan(position + np.array([0.05 * k, 0.0, 0.0]), np.eye(3)) for k in range(4)]
+    errors: list[BaseException] = []
+    done = threading.Event()
+
+    def resets() -> None:
+        rng = np.random.default_rng(3)
+        try:
+            while not done.is_set():
+                worker.reset_map(rng.uniform(-0.3, 0.3, 3))
+                time.sleep(0.001)
+        except BaseException as exc:  # the test reports it
+            errors.append(exc)
+
+    thread = threading.Thread(target=resets)
+    thread.start()
+    try:
+        for k in range(40):
+            worker.add_pose(0.1 * k, position, np.eye(3))
+            worker.process(encode_pointcloud2(scans[k % len(scans)], 0.1 * k, "s", 64))
+    finally:
+        done.set()
+        thread.join()
+    assert not errors, errors
+    assert worker.map_generation > 10  # the resets did arrive among the scans
+    sizes = {len(worker.map.keys), len(worker.map.surface), len(worker.map.spread)}
+    assert len(sizes) == 1, sizes

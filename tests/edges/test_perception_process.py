@@ -97,6 +97,15 @@ def test_a_restarted_child_starts_in_the_frame_the_app_is_in():
         one_set()
         assert frames[-1] == 2  # the new child starts in the app's frame
         assert perception.clouds >= 3  # counted across children
+        # A reset the map cannot follow (here a jump of two numbers): dropped, and on.
+        perception.reset_map(np.array([1.0, 2.0]))
+        one_set()
+        assert frames[-1] == 3
+        # A pose thread that dies would leave the child blind for good: it exits instead.
+        perception._poses.put(("not", "a pose"))
+        assert _wait(lambda: len(perception.restarts) == 2 and perception.alive(), 30.0)
+        one_set()
+        assert frames[-1] == 3
     finally:
         perception.stop()
         sensor.close()
