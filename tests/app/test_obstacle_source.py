@@ -145,6 +145,7 @@ def test_the_app_flies_the_static_points_with_the_ekfs_margin(tmp_path):
             await asyncio.sleep(0)
 
     nearest_m = float(np.min(np.linalg.norm(WALL - link.physics.position_ned, axis=1)))
-    for variance, eps_m in ((None, 0.5), (np.full(3, 0.2**2), 0.9)):
+    k = app.settings.obstacles.estimate_sigmas  # 3 by default
+    for variance, eps_m in ((None, 0.5), (np.full(3, 0.2**2), 0.5 + k * 0.2)):
         asyncio.run(ticking(variance))
         assert app.last_result.nu0_min == pytest.approx(nearest_m**2 - eps_m**2, abs=1e-6)
