@@ -12,7 +12,7 @@ import pytest
 from companion.config import Settings
 
 from .conftest import fly
-from .harness import MockPx4Process, logged_jumps, wait_until
+from .harness import MockPx4Process, free_udp_port, logged_jumps, wait_until
 
 
 @pytest.fixture
@@ -235,3 +235,35 @@ def test_an_estimator_reset_is_followed_not_flown_back(flying):
     # The drill's, not only the heading alignment's on the ground (the mock's, as PX4's).
     jumps = logged_jumps(app.log(), "estimator_reset")
     assert any(np.allclose(jump, [3.0, -2.0, 0.0], atol=0.1) for jump in jumps), jumps
+
+
+def test_the_heading_alignment_at_start_keeps_the_static_wall(tmp_path, start_app):
+    """The mock's EKF converges 8 s after its start, with the app already listening: its
+    heading aligns in an announced 1.5 deg reset, as PX4's does at every start. The static
+    wall is kept through it (it was dropped once, and on PX4 SITL the vehicle then flew
+    through it), and the vehicle stops in front of it."""
+    mock = MockPx4Process(tmp_path, free_udp_port(), "--estimator-ready-s", "8")
+    try:
+        start = np.array(mock.status()["position_ned"])
+        ys, zs = np.meshgrid(np.arange(-2.0, 2.01, 0.2), np.arange(-3.0, 0.01, 0.2))
+        wall = np.column_stack((np.full(ys.size, 2.5), ys.ravel(), zs.ravel()))
+        wall += [start[0], start[1], 0.0]
+        app = fly(mock, start_app, {"obstacles": {"static_points_ned": wall.tolist()}})
+        turns = [
+            float(line.split("turn_deg=")[1].split()[0])
+            for line in app.log().splitlines()
+            if "event=estimator_reset" in line
+        ]
+        assert any(abs(turn - 1.5) < 0.2 for turn in turns), turns  # the app saw it
+        assert app.status()["obstacles"] == len(wall)
+        positions = []
+        end = time.monotonic() + 6.0
+        while time.monotonic() < end:
+            app.velocity([1.0, 0.0, 0.0])
+            positions.append(mock.status()["position_ned"])
+            time.sleep(0.05)
+        distances = np.linalg.norm(np.array(positions)[:, None, :] - wall[None], axis=2)
+        assert distances.min() >= 0.5 - mock.estimator_error_m, distances.min()
+        assert np.array(positions)[:, 0].max() > start[0] + 1.0  # it did fly at the wall
+    finally:
+        mock.stop()
