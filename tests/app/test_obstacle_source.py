@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import math
+from functools import partial
 
 import numpy as np
 import pytest
@@ -70,38 +71,52 @@ def _yaw(R: np.ndarray, deg: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ R
 
 
+class AppBesideTheWall:
+    """The app on the ground with ``WALL`` as its static points, no perception, ticked at
+    100 Hz on a simulated clock; ``edit`` changes each odometry sample before the tick."""
+
+    def __init__(self, tmp_path, noise_m: float = 0.002) -> None:
+        config = {
+            "px4": SIMULATED_APP_BASE["px4"],
+            "teleop": {"source": "operator"},
+            "flight_log": {"directory": str(tmp_path), "min_free_mb": 20},
+            "obstacles": {"static_points_ned": WALL.tolist()},
+        }
+        self.clock = [0.0]
+        self.link = SimLink(load_scenario("hallway"), self.clock, noise_m=noise_m)
+        self.app = CompanionApp(parse_settings(config, "test"), self.link)
+        self.app.blocking = _inline
+        self.app.state = State.WAITING_ODOMETRY
+        assert self.app.perception is None
+
+    def tick(self, ticks: int, edit) -> None:
+        async def ticking() -> None:  # on an event loop: the auto engage starts on it
+            for _ in range(ticks):
+                self.clock[0] += 0.01
+                self.link.step(0.01)
+                self.link.publish_odometry()
+                self.link.odometry = edit(self.link.odometry)
+                self.app.tick(self.clock[0])
+                await asyncio.sleep(0)
+
+        asyncio.run(ticking())
+
+
 def test_the_heading_reset_px4_makes_at_start_keeps_the_configured_wall(tmp_path):
     """PX4 SITL resets its attitude on the ground as its heading aligns (``reset_counter``
     counts it; 0.2-1.8 deg on SIH). That once dropped the static points: the vehicle then flew
     through a configured wall (CI, ``test_stops_in_front_of_a_static_wall[px4]``)."""
-    config = {
-        "px4": SIMULATED_APP_BASE["px4"],
-        "teleop": {"source": "operator"},
-        "flight_log": {"directory": str(tmp_path), "min_free_mb": 20},
-        "obstacles": {"static_points_ned": WALL.tolist()},
-    }
-    clock = [0.0]
-    link = SimLink(load_scenario("hallway"), clock)
-    app = CompanionApp(parse_settings(config, "test"), link)
-    app.blocking = _inline
-    app.state = State.WAITING_ODOMETRY
-    assert app.perception is None
+    ground = AppBesideTheWall(tmp_path)
+    app = ground.app
 
-    async def ticking(ticks: int, counter: int, turn_deg: float) -> None:
-        for _ in range(ticks):
-            clock[0] += 0.01
-            link.step(0.01)
-            link.publish_odometry()
-            odo = link.odometry
-            link.odometry = dataclasses.replace(
-                odo, reset_counter=counter, R_body_to_ned=_yaw(odo.R_body_to_ned, turn_deg)
-            )
-            app.tick(clock[0])
-            await asyncio.sleep(0)
+    def reset(counter: int, turn_deg: float):
+        return lambda odo: dataclasses.replace(
+            odo, reset_counter=counter, R_body_to_ned=_yaw(odo.R_body_to_ned, turn_deg)
+        )
 
-    asyncio.run(ticking(50, 0, 0.0))
+    ground.tick(50, reset(0, 0.0))
     assert app.obstacles.latest().count == len(WALL)
-    asyncio.run(ticking(20, 1, 5.0))  # the reset: the heading 5 deg on, and so it stays
+    ground.tick(20, reset(1, 5.0))  # the reset: the heading 5 deg on, and so it stays
     assert app.obstacles.frame == 1  # the reset was seen ...
     np.testing.assert_array_equal(app.obstacles.latest().points_ned, WALL)  # ... the wall kept
 
@@ -123,29 +138,11 @@ def test_the_static_points_are_kept_k_sigmas_of_the_estimate_beyond_eps(caplog):
 
 def test_the_app_flies_the_static_points_with_the_ekfs_margin(tmp_path):
     """The EKF's variance goes from ODOMETRY into the filter's eps (nu0 = |d|^2 - eps^2)."""
-    config = {
-        "px4": SIMULATED_APP_BASE["px4"],
-        "teleop": {"source": "operator"},
-        "flight_log": {"directory": str(tmp_path), "min_free_mb": 20},
-        "obstacles": {"static_points_ned": WALL.tolist()},
-    }
-    clock = [0.0]
-    link = SimLink(load_scenario("hallway"), clock, noise_m=0.0)
-    app = CompanionApp(parse_settings(config, "test"), link)
-    app.blocking = _inline
-    app.state = State.WAITING_ODOMETRY
-
-    async def ticking(variance: np.ndarray | None) -> None:
-        for _ in range(30):
-            clock[0] += 0.01
-            link.step(0.01)
-            link.publish_odometry()
-            link.odometry = dataclasses.replace(link.odometry, position_variance_ned_m2=variance)
-            app.tick(clock[0])
-            await asyncio.sleep(0)
-
-    nearest_m = float(np.min(np.linalg.norm(WALL - link.physics.position_ned, axis=1)))
+    ground = AppBesideTheWall(tmp_path, noise_m=0.0)
+    app = ground.app
+    nearest_m = float(np.min(np.linalg.norm(WALL - ground.link.physics.position_ned, axis=1)))
     k = app.settings.obstacles.estimate_sigmas  # 3 by default
     for variance, eps_m in ((None, 0.5), (np.full(3, 0.2**2), 0.5 + k * 0.2)):
-        asyncio.run(ticking(variance))
+        with_variance = partial(dataclasses.replace, position_variance_ned_m2=variance)
+        ground.tick(30, with_variance)
         assert app.last_result.nu0_min == pytest.approx(nearest_m**2 - eps_m**2, abs=1e-6)
