@@ -493,7 +493,7 @@ def _sim(args: argparse.Namespace) -> int:
             return 2
     if args.fast:
         from .analysis.plots import plot_log
-        from .edges.flight_log import read_log
+        from .flightlog.log import read_log
         from .sim.fast import run_fast
 
         summary = run_fast(scenario, out, not args.no_filter)
@@ -595,7 +595,7 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def _actuation_lag(args: argparse.Namespace) -> int:
     from .analysis.actuation_lag import fit_axis, report
-    from .edges.ulog import RateLoopLogError, read_rate_loop
+    from .flightlog.ulog import RateLoopLogError, read_rate_loop
 
     try:
         series = read_rate_loop(args.ulog)
@@ -614,7 +614,7 @@ def _actuation_lag(args: argparse.Namespace) -> int:
 
 def _plot(args: argparse.Namespace) -> int:
     from .analysis.plots import plot_log
-    from .edges.flight_log import read_log
+    from .flightlog.log import read_log
 
     if not args.log.is_file():
         print(f"error: no flight log at {args.log}", file=sys.stderr)

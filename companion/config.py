@@ -220,7 +220,7 @@ class PerceptionSection(_Section):
     window_m: Annotated[Num, Field(gt=0.0, le=200.0)] = 20.0
     obstacle_count: Annotated[StrictInt, Field(ge=1, le=100_000)] = 400
     # The filter's set: the nearest point in each direction bin of about this size (world
-    # frame, mapping/selection.py), at most obstacle_count; null: the obstacle_count nearest.
+    # frame, perception/selection.py), at most obstacle_count; null: the obstacle_count nearest.
     direction_bin_deg: Annotated[Num, Field(ge=0.5, le=90.0)] | None = 10.0
     obstacles_per_direction: Annotated[StrictInt, Field(ge=1, le=100)] = 1
     stale_timeout_s: Annotated[Num, Field(gt=0.0)] = 0.5
@@ -284,7 +284,7 @@ class FlightLogSection(_Section):
 
 class FoxgloveLiveSection(_Section):
     """The flight log's channels served live over Foxglove's WebSocket protocol
-    (``edges/foxglove_live.py``): subscribe only, never a way to command the vehicle."""
+    (``flightlog/foxglove_live.py``): subscribe only, never a way to command the vehicle."""
 
     enabled: bool = False
     # The loopback unless told: whoever can connect sees the flight (an SSH tunnel reaches it).

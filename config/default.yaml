@@ -126,7 +126,7 @@ perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel
   window_m: 20.0
   obstacle_count: 400             # at most this many map points feed the filter:
   direction_bin_deg: 10.0         # the nearest in each direction bin of about this size
-  obstacles_per_direction: 1      # (mapping/selection.py); null bins: the N nearest
+  obstacles_per_direction: 1      # (perception/selection.py); null bins: the N nearest
   stale_timeout_s: 0.5            # no valid cloud for this long: brake to a hover and hold
   cpu_policy: batch               # batch: SCHED_BATCH at nice 5, a share of a busy machine but
                                   # behind the loop; idle: only CPU nothing else wants (any

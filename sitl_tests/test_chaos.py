@@ -27,8 +27,8 @@ import pytest
 import zenoh
 
 from companion.bench.wire_tap import WireTap
-from companion.edges.lidar_zenoh import zenoh_config
-from companion.mapping.pointcloud import encode_pointcloud2
+from companion.edges.zenoh_session import zenoh_config
+from companion.perception.pointcloud import encode_pointcloud2
 from companion.sim.processes import SimLidarProcess, free_tcp_port
 
 from .harness import MockPx4Process, wait_until

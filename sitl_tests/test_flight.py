@@ -15,8 +15,8 @@ import time
 import numpy as np
 
 from companion.analysis.actuation_lag import fit_axis, recommend
-from companion.edges.flight_log import read_log
-from companion.edges.ulog import read_rate_loop
+from companion.flightlog.log import read_log
+from companion.flightlog.ulog import read_rate_loop
 
 from .conftest import fly
 from .harness import MockPx4Process, free_udp_port, wait_until

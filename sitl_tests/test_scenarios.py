@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from companion.analysis.plots import plot_log
-from companion.edges.flight_log import read_log
+from companion.flightlog.log import read_log
 from companion.sim.run_sim import run_scenario
 from companion.sim.scenario import Scenario, load_scenario
 

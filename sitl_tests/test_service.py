@@ -97,7 +97,7 @@ def test_sigkill_mid_flight_leaves_a_readable_log_and_the_restart_does_not_engag
     process reads up to its last second, PX4 holds, and the new process keeps its hands off."""
     import signal
 
-    from companion.edges.flight_log import read_log
+    from companion.flightlog.log import read_log
 
     logs = tmp_path / "flights"
     app = start_app({"flight_log": {"directory": str(logs)}})

@@ -130,7 +130,7 @@ def test_plot_explains_a_missing_or_empty_log(tmp_path: Path):
     result = run("plot", str(tmp_path / "missing.mcap"))
     assert result.returncode == 2
     assert "no flight log" in result.stderr
-    from companion.edges.flight_log import FlightLog
+    from companion.flightlog.log import FlightLog
 
     log = FlightLog(tmp_path)
     log.close()
@@ -140,7 +140,7 @@ def test_plot_explains_a_missing_or_empty_log(tmp_path: Path):
 
 
 def test_plot_draws_the_figures_of_a_log(tmp_path: Path):
-    from companion.edges.flight_log import FlightLog
+    from companion.flightlog.log import FlightLog
 
     log = FlightLog(tmp_path)
     for i in range(100):

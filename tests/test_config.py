@@ -330,7 +330,7 @@ def test_the_operator_channel_is_bound_to_the_loopback_only(address):
 
 
 def test_the_rmw_zenoh_topic_and_the_bridge_key_subscribe_side_by_side():
-    from companion.edges.cloud_keys import cloud_keys
+    from companion.perception.cloud_keys import cloud_keys
 
     pc = parse_settings(
         {"perception": {"ros2_topic": "/ouster/points", "ros2_domain": 7}}, "t.yaml"

@@ -155,3 +155,24 @@ class GroundNotices:
             log.warning("event=statustext_failed text=%r error=%r", message, exc)
         log.info("event=statustext severity=%d text=%r", kind.severity, message)
         return True
+
+
+def braking_obstacle_offset(
+    position_ned: np.ndarray, virtual_ned: np.ndarray | None, points_ned: np.ndarray
+) -> np.ndarray | None:
+    """The obstacle the filter brakes for, from the vehicle: the nearest point within 45 deg
+    of the most critical row's virtual obstacle (17) (the floor below is often nearer than
+    the wall braked for)."""
+    if virtual_ned is None or len(points_ned) == 0:
+        return None
+    towards = virtual_ned - position_ned
+    norm = float(np.linalg.norm(towards))
+    if norm < 1e-6:
+        return None
+    offsets = points_ned - position_ned
+    distances = np.sqrt(np.einsum("ij,ij->i", offsets, offsets))
+    ahead = offsets @ (towards / norm) >= math.cos(math.radians(45.0)) * distances
+    if not ahead.any():
+        return towards
+    candidates = np.flatnonzero(ahead)
+    return offsets[candidates[int(np.argmin(distances[candidates]))]]

@@ -28,6 +28,8 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .clock import DeadlineClock
 from .realtime import set_realtime
 
@@ -52,6 +54,7 @@ class LoopStats:
     late_ticks: list[tuple[float, int]] = field(default_factory=list)
     # tick start -> the setpoint out
     to_send_s: deque[float] = field(default_factory=lambda: deque(maxlen=STATS_TICKS))
+    _window_start: tuple[float, float] | None = field(default=None, repr=False)
 
     def record(self, now: float, lateness_s: float, compute_s: float, period_s: float) -> bool:
         """One finished tick; True when it overran."""
@@ -66,6 +69,52 @@ class LoopStats:
             return True
         self.consecutive_overruns = 0
         return False
+
+    def window(self, reset: bool, process_time: Callable[[], float] = time.process_time) -> dict:
+        """Compute time, lateness and CPU share since the last reset (``bench loop`` asks
+        through the operator channel); ``reset`` starts a new window."""
+        now, cpu = time.monotonic(), process_time()
+        if reset or self._window_start is None:
+            self._window_start = (now, cpu)
+            self.compute_s.clear()
+            self.lateness_s.clear()
+            self.to_send_s.clear()
+            self.overruns = 0
+            self.skipped = 0
+            self.late_ticks.clear()
+            return {"reset": True}
+        t0, c0 = self._window_start
+        compute = np.array(self.compute_s) * 1e6
+        late = np.array(self.lateness_s) * 1e6
+        to_send = np.array(self.to_send_s) * 1e6
+
+        def pct(a: np.ndarray, q: float) -> float | None:
+            return float(np.percentile(a, q)) if a.size else None
+
+        return {
+            "ticks": int(compute.size),
+            "wall_s": now - t0,
+            "cpu_share": (cpu - c0) / max(now - t0, 1e-9),
+            "compute_us": {"p50": pct(compute, 50), "p99": pct(compute, 99)},
+            "to_send_us": {"p50": pct(to_send, 50), "p99": pct(to_send, 99)},
+            "lateness_us": {"p50": pct(late, 50), "p99": pct(late, 99), "max": pct(late, 100)},
+            "overruns": self.overruns,
+            "skipped": self.skipped,
+            "late_ticks": self.late_ticks[-50:],
+        }
+
+    def log_summary(self) -> None:
+        """One ``event=loop_summary`` line at shutdown."""
+        if not self.compute_s:
+            return
+        compute = np.array(self.compute_s) * 1e6
+        late = np.array(self.lateness_s) * 1e6
+        log.info(
+            "event=loop_summary ticks=%d overruns=%d skipped=%d compute_us_p50=%.0f "
+            "compute_us_p99=%.0f lateness_us_p50=%.0f lateness_us_p99=%.0f",
+            self.ticks, self.overruns, self.skipped, np.median(compute),
+            np.percentile(compute, 99), np.median(late), np.percentile(late, 99),
+        )  # fmt: skip
 
 
 class OdometryWake:

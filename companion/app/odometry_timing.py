@@ -159,3 +159,12 @@ class OdometryTracker:
                 self.gap_limit_s,
             )
         self._predicted_in_gap = 0
+
+
+def odometry_problem(odo, tracked: TrackedState) -> str:
+    """Why the odometry is not usable, in the fault's words."""
+    if odo is not None and not odo.finite():
+        return "odometry not finite (NaN or inf in position, velocity or attitude)"
+    if tracked.implausible is not None:
+        return f"{tracked.implausible} (none plausible for {tracked.sample_age_s:.3f} s)"
+    return f"odometry stale ({tracked.sample_age_s:.3f} s old)"

@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-from ..teleop.mapping import AxisBinding, StickMapping, stick_command
+from ..core.velocity_reference import VelocityCommand
+from ..teleop.mapping import StickMapping, stick_command
 from ..teleop.message import TeleopMessage
-from .reference import VelocityCommand
 
 log = logging.getLogger("companion.teleop")
 
@@ -52,6 +52,21 @@ class TeleopInput:
         self._received_s = -math.inf
         self.reason = "no_teleop_yet"
         self._engage_was_down = False
+
+    def open(self, teleop) -> None:
+        """The configured network or joystick source (``teleop`` section); the operator
+        channel is the app's own. Imported here: only the source in use is loaded."""
+        if teleop.source == "zenoh":
+            from ..teleop.zenoh_link import TeleopSubscriber
+
+            z = teleop.zenoh
+            self.subscriber = TeleopSubscriber(z.mode, z.listen, z.connect, z.key, z.config_file)
+            log.info("event=teleop_source source=zenoh key=%s", z.key)
+        elif teleop.source == "joystick":
+            from ..teleop.joystick import Joystick
+
+            self.joystick = Joystick(teleop.joystick.device)
+            log.info("event=teleop_source source=joystick device=%r", teleop.joystick.device)
 
     def command(self, now_s: float, yaw_rad: float) -> VelocityCommand | None:
         command, reason = self._command(now_s, yaw_rad)
@@ -104,21 +119,3 @@ class TeleopInput:
         pressed = down and not self._engage_was_down
         self._engage_was_down = down
         return pressed
-
-
-def stick_mapping(s) -> StickMapping:
-    """The ``teleop.joystick`` section of validated settings as a StickMapping."""
-    j = s.teleop.joystick
-    return StickMapping(
-        forward=AxisBinding(j.forward.code, j.forward.sign),
-        right=AxisBinding(j.right.code, j.right.sign),
-        climb=AxisBinding(j.climb.code, j.climb.sign),
-        yaw=AxisBinding(j.yaw.code, j.yaw.sign),
-        deadband=j.deadband,
-        expo=j.expo,
-        max_horizontal_m_s=j.max_horizontal_m_s,
-        max_climb_m_s=j.max_climb_m_s,
-        max_yaw_rate_rad_s=j.max_yaw_rate_rad_s,
-        deadman_button=j.deadman_button,
-        engage_button=j.engage_button,
-    )

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..edges.flight_log import read_log
+from ..flightlog.log import read_log
 from ..sim.processes import AppProcess, MockPx4Process, free_udp_port, wait_until
 from .common import machine_info, publish
 from .wire_tap import WireTap

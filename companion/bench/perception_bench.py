@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mapping.pointcloud import CloudFilter, decode_pointcloud2, encode_pointcloud2
-from ..mapping.transform import Extrinsics, sensor_to_world
-from ..mapping.voxel_map import VoxelMap
+from ..perception.pointcloud import CloudFilter, decode_pointcloud2, encode_pointcloud2
+from ..perception.transform import Extrinsics, sensor_to_world
+from ..perception.voxel_map import VoxelMap
 from ..sim.lidar import LidarModel, SimulatedLidar
 from ..sim.scene import Scene
 from .common import machine_info, publish

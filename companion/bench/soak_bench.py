@@ -98,8 +98,8 @@ def main(
 ) -> dict:
     import zenoh
 
-    from ..edges.lidar_zenoh import zenoh_config
-    from ..mapping.pointcloud import encode_pointcloud2
+    from ..edges.zenoh_session import zenoh_config
+    from ..perception.pointcloud import encode_pointcloud2
     from ..sim.processes import (
         AppProcess,
         MockPx4Process,

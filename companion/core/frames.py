@@ -17,13 +17,6 @@ def hat(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]], dtype=np.float64)
 
 
-def vee(S: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`hat` (the paper's ``(.)^``), taking the skew part of ``S``."""
-    return np.array(
-        [0.5 * (S[2, 1] - S[1, 2]), 0.5 * (S[0, 2] - S[2, 0]), 0.5 * (S[1, 0] - S[0, 1])]
-    )
-
-
 def exp_so3(w: np.ndarray) -> np.ndarray:
     """Rodrigues' formula: the rotation ``exp([w]x)`` for a rotation vector ``w`` [rad]."""
     angle = math.sqrt(float(w @ w))
@@ -57,11 +50,6 @@ def yaw_of(R: np.ndarray) -> float:
     return math.atan2(float(R[1, 0]), float(R[0, 0]))
 
 
-def orthonormality_error(R: np.ndarray) -> float:
-    """max |R^T R - I|, the distance of ``R`` from SO(3) ignoring the sign of det."""
-    return float(np.max(np.abs(R.T @ R - np.eye(3))))
-
-
 def rotation_from_quaternion(w: float, x: float, y: float, z: float) -> np.ndarray:
     """Body-to-NED rotation of a Hamilton quaternion [w, x, y, z], normalised here (PX4's may
     drift by 1e-7); a zero or non-finite quaternion gives an all-NaN matrix."""
@@ -76,3 +64,22 @@ def rotation_from_quaternion(w: float, x: float, y: float, z: float) -> np.ndarr
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
         ]
     )
+
+
+def quat_from_rot(R: np.ndarray) -> np.ndarray:
+    """[w, x, y, z] of a rotation matrix (Shepperd's method)."""
+    t = np.trace(R)
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
+        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
+    elif R[1, 1] > R[2, 2]:
+        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
+        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
+    else:
+        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
+        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    return q / np.linalg.norm(q)

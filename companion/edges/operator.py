@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..app.reference import VelocityCommand
+from ..core.velocity_reference import VelocityCommand
 
 log = logging.getLogger("companion.operator")
 

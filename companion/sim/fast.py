@@ -24,15 +24,15 @@ from pathlib import Path
 import numpy as np
 
 from ..app.app import CompanionApp
-from ..app.reference import VelocityCommand
 from ..app.state_machine import State
 from ..app.teleop_input import to_ned
 from ..config import parse_settings
-from ..edges.lidar_zenoh import PerceptionWorker, selection_of
+from ..core.velocity_reference import VelocityCommand
 from ..edges.px4 import AutopilotIdentity, Odometry, Px4Status
-from ..mapping.pointcloud import CloudFilter, encode_pointcloud2
-from ..mapping.transform import Extrinsics, PoseHistory
-from ..mapping.voxel_map import MapConfig
+from ..perception.pointcloud import CloudFilter, encode_pointcloud2
+from ..perception.transform import Extrinsics, PoseHistory
+from ..perception.voxel_map import MapConfig
+from ..perception.worker import PerceptionWorker, selection_of
 from .autopilot_control import hold_position
 from .estimator_error import EstimatorDrift, EstimatorDriftConfig
 from .lidar import SimulatedLidar, lidar_model_of

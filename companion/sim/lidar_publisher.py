@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..edges.lidar_zenoh import zenoh_config
-from ..mapping.pointcloud import encode_pointcloud2
+from ..edges.zenoh_session import zenoh_config
+from ..perception.pointcloud import encode_pointcloud2
 from .lidar import SimulatedLidar, lidar_model_of
 from .scene import Scene
 from .vehicle import quat_to_rot

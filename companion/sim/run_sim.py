@@ -21,7 +21,7 @@ from ..analysis.plots import plot_log
 from ..analysis.summary import estimate_velocity_error, flying_ticks, summarize_log
 from ..analysis.verdict import start_reason, verdict, void_reasons
 from ..config import Settings
-from ..edges.flight_log import read_log
+from ..flightlog.log import read_log
 from ..teleop.zenoh_link import TeleopPublisher
 from .operators import ScriptedOperator
 from .processes import (

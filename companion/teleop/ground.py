@@ -18,8 +18,8 @@ log = logging.getLogger("companion.teleop")
 
 
 async def run_ground_teleop(args: argparse.Namespace) -> int:
-    from ..app.teleop_input import stick_mapping
     from ..config import ConfigError, load_settings
+    from .mapping import stick_mapping
 
     try:
         settings = load_settings(args.config).settings

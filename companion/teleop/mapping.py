@@ -85,3 +85,21 @@ def stick_command(state: StickState, mapping: StickMapping, seq: int = 0) -> Tel
         velocity = (0.0, 0.0, 0.0)
     yaw_rate = axis(mapping.yaw) * mapping.max_yaw_rate_rad_s if enable else 0.0
     return TeleopMessage(velocity, yaw_rate, "heading", enable, seq)
+
+
+def stick_mapping(s) -> StickMapping:
+    """The ``teleop.joystick`` section of validated settings as a StickMapping."""
+    j = s.teleop.joystick
+    return StickMapping(
+        forward=AxisBinding(j.forward.code, j.forward.sign),
+        right=AxisBinding(j.right.code, j.right.sign),
+        climb=AxisBinding(j.climb.code, j.climb.sign),
+        yaw=AxisBinding(j.yaw.code, j.yaw.sign),
+        deadband=j.deadband,
+        expo=j.expo,
+        max_horizontal_m_s=j.max_horizontal_m_s,
+        max_climb_m_s=j.max_climb_m_s,
+        max_yaw_rate_rad_s=j.max_yaw_rate_rad_s,
+        deadman_button=j.deadman_button,
+        engage_button=j.engage_button,
+    )

@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 import time
 
-from ..edges.lidar_zenoh import zenoh_config
+from ..edges.zenoh_session import zenoh_config
 from .message import TeleopDecodeError, TeleopMessage, decode_teleop
 
 log = logging.getLogger("companion.teleop")

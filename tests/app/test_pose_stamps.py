@@ -14,7 +14,7 @@ import numpy as np
 
 from companion.app.app import CompanionApp
 from companion.app.state_machine import State
-from companion.mapping.transform import PoseHistory
+from companion.perception.transform import PoseHistory
 from companion.sim.fast import SimLink, _inline, _settings
 from companion.sim.scenario import load_scenario
 

@@ -28,16 +28,16 @@ from rosbags.typesys import Stores, get_typestore
 from companion.app.odometry_timing import OdometryTracker
 from companion.config import ConfigError, load_settings, parse_settings
 from companion.core.obstacles import ObstacleSet
-from companion.edges.lidar_zenoh import PerceptionWorker
 from companion.edges.operator import OperatorChannel
 from companion.edges.px4 import (
     odometry_from_mavlink_json,
     odometry_from_mavsdk,
     px4_thrust_from_json,
 )
-from companion.mapping.pointcloud import CloudDecodeError, CloudFilter, decode_pointcloud2
-from companion.mapping.transform import Extrinsics, PoseHistory
-from companion.mapping.voxel_map import MapConfig
+from companion.perception.pointcloud import CloudDecodeError, CloudFilter, decode_pointcloud2
+from companion.perception.transform import Extrinsics, PoseHistory
+from companion.perception.voxel_map import MapConfig
+from companion.perception.worker import PerceptionWorker
 from companion.teleop.message import TeleopDecodeError, decode_teleop
 
 TS = get_typestore(Stores.ROS2_HUMBLE)

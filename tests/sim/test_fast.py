@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from companion.edges.flight_log import read_log
+from companion.flightlog.log import read_log
 from companion.sim.fast import run_fast
 from companion.sim.scenario import load_scenario
 

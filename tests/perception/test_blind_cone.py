@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from companion.mapping.blind_cone import blind_cone_points
+from companion.perception.blind_cone import blind_cone_points
 
 HALF_FOV = math.radians(45.0)
 HERE = np.array([0.0, 0.0, -2.0])

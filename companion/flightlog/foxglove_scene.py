@@ -34,7 +34,7 @@ from collections.abc import Iterator
 import numpy as np
 from foxglove import messages as fm
 
-from ..mapping.transform import quat_from_rot
+from ..core.frames import quat_from_rot
 
 SCENE_RATE_HZ = 20.0  # /vehicle/pose, /filter/scene: a 3D view needs no more
 PATH_RATE_HZ = 1.0

@@ -7,7 +7,7 @@ import time
 import pytest
 import zenoh
 
-from companion.edges.lidar_zenoh import zenoh_config
+from companion.edges.zenoh_session import zenoh_config
 from companion.sim.processes import free_tcp_port
 
 

@@ -1,4 +1,4 @@
-"""The live Foxglove server (edges/foxglove_live.py) against a WebSocket client that
+"""The live Foxglove server (flightlog/foxglove_live.py) against a WebSocket client that
 subscribes and decodes, as Foxglove's app does; and that it is a window, never a way in."""
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ import pytest
 
 from companion.bench.foxglove_client import FoxgloveSubscriber
 from companion.core.frames import rotation_from_euler_frd
-from companion.edges.flight_log import FlightLog, read_log
-from companion.edges.foxglove_live import LiveServer
-from companion.edges.foxglove_scene import FoxgloveScene
+from companion.flightlog.foxglove_live import LiveServer
+from companion.flightlog.foxglove_scene import FoxgloveScene
+from companion.flightlog.log import FlightLog, read_log
 
 descriptor_pb2 = pytest.importorskip("google.protobuf.descriptor_pb2")
 from google.protobuf import descriptor_pool, message_factory  # noqa: E402

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from companion.mapping.transform import PoseHistory
+from companion.perception.transform import PoseHistory
 
 
 def test_a_stamp_a_nanosecond_past_the_newest_pose_is_that_pose() -> None:

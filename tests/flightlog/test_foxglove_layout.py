@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 
 from companion.edges import foxglove_scene
-from companion.edges.flight_log import SCHEMAS
+from companion.flightlog.log import SCHEMAS
 
 LAYOUT = Path(__file__).resolve().parents[2] / "config" / "foxglove-layout.json"
 PATH = re.compile(r"^(?P<topic>/[\w/]+)\.(?P<field>\w+)(?:\[(?P<index>\d+)\])?$")

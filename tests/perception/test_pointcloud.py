@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from rosbags.typesys import Stores, get_typestore
 
-from companion.mapping.pointcloud import (
+from companion.perception.pointcloud import (
     BlindCloudError,
     CloudDecodeError,
     CloudFilter,

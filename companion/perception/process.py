@@ -12,45 +12,20 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import math
 import multiprocessing as mp
 import os
 import queue
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..core.obstacles import ObstacleSet
+from .settings import PerceptionSettings
 
 log = logging.getLogger("companion.perception")
 RESET_MAP = "reset_map"  # on the pose queue, with the jump (or None): an estimator reset
-
-
-@dataclass(frozen=True)
-class PerceptionSettings:
-    zenoh_mode: str
-    listen: list[str]
-    connect: list[str]
-    keys: list[str]  # the bridge's key and/or rmw_zenoh's (lidar_zenoh.cloud_keys)
-    R_body_sensor: list
-    t_body_sensor_m: list
-    min_range_m: float
-    max_range_m: float
-    self_box_min_m: tuple
-    self_box_max_m: tuple
-    voxel_m: float
-    window_m: float
-    obstacle_count: int
-    cpu_policy: str = "batch"
-    blind_cone_half_fov_deg: float | None = 45.0
-    direction_bin_deg: float | None = 10.0
-    obstacles_per_direction: int = 1
-    log_clouds: bool = False
-    zenoh_config_file: str = ""
-    min_usable_share: float = 0.01
 
 
 CPU_POLICIES = {"idle": os.SCHED_IDLE, "batch": os.SCHED_BATCH, "normal": os.SCHED_OTHER}
@@ -88,10 +63,8 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results, frame: int = 
     _set_cpu_policy(settings.cpu_policy)
     import zenoh
 
-    from ..mapping.pointcloud import CloudFilter
-    from ..mapping.transform import Extrinsics, PoseHistory
-    from ..mapping.voxel_map import MapConfig
-    from .lidar_zenoh import PerceptionWorker, selection_of, zenoh_config
+    from ..edges.zenoh_session import zenoh_config
+    from .build import build_worker
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     s = settings
@@ -106,22 +79,10 @@ def _child(settings: PerceptionSettings, poses: mp.Queue, results, frame: int = 
     def publish_cloud(points: np.ndarray, stamp_s: float) -> None:
         results.send(("cloud", points, stamp_s, 0))
 
-    worker = PerceptionWorker(
-        session,
-        s.keys,
-        PoseHistory(),
-        publish,
-        lambda: latest_position[0],
-        Extrinsics(np.array(s.R_body_sensor), np.array(s.t_body_sensor_m)),
-        CloudFilter(
-            s.min_range_m, s.max_range_m, s.self_box_min_m, s.self_box_max_m, s.min_usable_share
-        ),
-        MapConfig(voxel_m=s.voxel_m, window_m=s.window_m),
-        s.obstacle_count,
-        None if s.blind_cone_half_fov_deg is None else math.radians(s.blind_cone_half_fov_deg),
-        selection_of(s.direction_bin_deg, s.obstacles_per_direction),
+    worker = build_worker(
+        s, session, publish, lambda: latest_position[0],
         cloud_sink=publish_cloud if s.log_clouds else None,
-    )
+    )  # fmt: skip
 
     worker.map_generation = worker.published_generation = frame
 

@@ -4,7 +4,7 @@ import subprocess
 import sys
 import textwrap
 
-from companion.edges.flight_log import FlightLog, read_log
+from companion.flightlog.log import FlightLog, read_log
 
 
 def test_round_trip_with_infinities_as_null(tmp_path) -> None:
@@ -36,7 +36,7 @@ def test_sigkill_leaves_a_log_readable_up_to_the_last_second(tmp_path) -> None:
     script = textwrap.dedent(
         f"""
         import os, time
-        from companion.edges.flight_log import FlightLog
+        from companion.flightlog.log import FlightLog
         log = FlightLog({str(tmp_path)!r})
         t0 = time.monotonic()
         i = 0

@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.core.frames import rotation_from_euler_frd
-from companion.mapping.pointcloud import CloudFilter, decode_pointcloud2, encode_pointcloud2
-from companion.mapping.transform import Extrinsics, PoseHistory, sensor_to_world
-from companion.mapping.voxel_map import MapConfig, VoxelMap, voxel_centers, voxel_keys
+from companion.perception.pointcloud import CloudFilter, decode_pointcloud2, encode_pointcloud2
+from companion.perception.transform import Extrinsics, PoseHistory, sensor_to_world
+from companion.perception.voxel_map import MapConfig, VoxelMap, voxel_centers, voxel_keys
 from companion.sim.lidar import LidarModel, SimulatedLidar
 from companion.sim.scene import Scene
 

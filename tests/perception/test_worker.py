@@ -10,10 +10,11 @@ import pytest
 import zenoh
 
 from companion.core.obstacles import ObstacleSet
-from companion.edges.lidar_zenoh import PerceptionWorker, zenoh_config
-from companion.mapping.pointcloud import CloudFilter, encode_pointcloud2
-from companion.mapping.transform import Extrinsics, PoseHistory
-from companion.mapping.voxel_map import MapConfig
+from companion.edges.zenoh_session import zenoh_config
+from companion.perception.pointcloud import CloudFilter, encode_pointcloud2
+from companion.perception.transform import Extrinsics, PoseHistory
+from companion.perception.voxel_map import MapConfig
+from companion.perception.worker import PerceptionWorker
 from companion.sim.lidar import LidarModel, SimulatedLidar
 from companion.sim.processes import free_tcp_port
 from companion.sim.scene import Scene

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.controller import Reference
+from .controller import Reference
 
 AT_REST_M_S = 0.005  # below this the velocity reference snaps to 0 and the hold takes over
 

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.mapping.blind_cone import blind_cone_points
-from companion.mapping.selection import DirectionBins, barrier_range_m, select_per_direction
-from companion.mapping.voxel_map import VoxelMap, nearest_points
+from companion.perception.blind_cone import blind_cone_points
+from companion.perception.selection import DirectionBins, barrier_range_m, select_per_direction
+from companion.perception.voxel_map import VoxelMap, nearest_points
 from companion.sim.scenario import load_scenario
 from companion.sim.scene import Scene
 from tests.mapping.test_voxel_map import scan_into

@@ -17,7 +17,6 @@ are rejected, counted, and logged at most once a second.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import threading
@@ -29,11 +28,12 @@ import numpy as np
 import zenoh
 
 from ..core.obstacles import ObstacleSet
-from ..mapping.blind_cone import blind_cone_points
-from ..mapping.pointcloud import CloudDecodeError, CloudFilter, decode_pointcloud2
-from ..mapping.selection import DirectionBins, select_per_direction
-from ..mapping.transform import Extrinsics, PoseHistory, sensor_to_world
-from ..mapping.voxel_map import (
+from ..edges.zenoh_session import NewestSample
+from .blind_cone import blind_cone_points
+from .pointcloud import CloudDecodeError, CloudFilter, decode_pointcloud2
+from .selection import DirectionBins, select_per_direction
+from .transform import Extrinsics, PoseHistory, sensor_to_world
+from .voxel_map import (
     MapConfig,
     VoxelMap,
     nearest_points,
@@ -42,51 +42,6 @@ from ..mapping.voxel_map import (
 )
 
 log = logging.getLogger("companion.lidar")
-
-
-class NewestSample:
-    """One slot: the newest payload from any of the subscribers; ``take`` waits for one."""
-
-    def __init__(self) -> None:
-        self._cond = threading.Condition()
-        self._payload = None
-        self._closed = False
-        self.replaced = 0  # payloads dropped unread for a newer one
-
-    def put(self, sample: zenoh.Sample) -> None:
-        with self._cond:
-            if self._payload is not None:
-                self.replaced += 1
-            self._payload = sample.payload
-            self._cond.notify()
-
-    def take(self, timeout_s: float = 0.5):
-        with self._cond:
-            if self._payload is None and not self._closed:
-                self._cond.wait(timeout_s)
-            payload, self._payload = self._payload, None
-            return payload
-
-    def close(self) -> None:
-        with self._cond:
-            self._closed = True
-            self._cond.notify_all()
-
-
-def zenoh_config(
-    mode: str, listen: list[str], connect: list[str], config_file: str = ""
-) -> zenoh.Config:
-    """Peer (or client) mode with explicit endpoints and multicast scouting off.
-
-    ``config_file``: a Zenoh JSON5 configuration to start from, for what Zenoh itself
-    enforces: TLS with mutual authentication (``transport.link.tls``) and access control
-    (``access_control``). See config/zenoh/. The mode and the endpoints given here win."""
-    config = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
-    config.insert_json5("mode", json.dumps(mode))
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("listen/endpoints", json.dumps(listen))
-    config.insert_json5("connect/endpoints", json.dumps(connect))
-    return config
 
 
 @dataclass

@@ -26,11 +26,11 @@ import numpy as np
 import pytest
 
 from companion.core.obstacles import ObstacleSet
-from companion.edges.cloud_keys import cloud_keys
-from companion.edges.lidar_zenoh import PerceptionWorker, selection_of
-from companion.mapping.pointcloud import _TYPESTORE, POINTCLOUD2, CloudFilter, decode_pointcloud2
-from companion.mapping.transform import Extrinsics, PoseHistory, sensor_to_world
-from companion.mapping.voxel_map import MapConfig
+from companion.perception.cloud_keys import cloud_keys
+from companion.perception.pointcloud import _TYPESTORE, POINTCLOUD2, CloudFilter, decode_pointcloud2
+from companion.perception.transform import Extrinsics, PoseHistory, sensor_to_world
+from companion.perception.voxel_map import MapConfig
+from companion.perception.worker import PerceptionWorker, selection_of
 from companion.sim.lidar import LidarModel, SimulatedLidar
 from companion.sim.scene import Scene
 

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from companion.edges.perception_process import PerceptionProcess, PerceptionSettings
+from companion.perception.process import PerceptionProcess, PerceptionSettings
 from companion.sim.processes import free_tcp_port
 
 
@@ -51,8 +51,8 @@ def test_a_restarted_child_starts_in_the_frame_the_app_is_in():
     2, the app's, so the app takes them (obstacle_source.py) instead of refusing every one."""
     import zenoh
 
-    from companion.edges.lidar_zenoh import zenoh_config
-    from companion.mapping.pointcloud import encode_pointcloud2
+    from companion.edges.zenoh_session import zenoh_config
+    from companion.perception.pointcloud import encode_pointcloud2
     from companion.sim.lidar import LidarModel, SimulatedLidar
     from companion.sim.scene import Scene
 

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.app.reference import (
+from companion.core.velocity_reference import (
     AT_REST_M_S,
     SmoothVelocity,
     VelocityCommand,

@@ -1,4 +1,5 @@
-"""Foxglove's own messages in the flight log (edges/foxglove_scene.py), decoded as Foxglove would.
+"""Foxglove's own messages in the flight log (flightlog/foxglove_scene.py), decoded as Foxglove
+would.
 
 Every protobuf message is decoded with the schema the file itself carries (mcap-protobuf-
 support builds the classes from it), and that schema is checked to be foxglove-sdk's. What is
@@ -15,8 +16,8 @@ import pytest
 from foxglove import messages as fm
 
 from companion.core.frames import rotation_from_euler_frd
-from companion.edges.flight_log import FlightLog, read_log
-from companion.edges.foxglove_scene import TOPICS, FoxgloveScene
+from companion.flightlog.foxglove_scene import TOPICS, FoxgloveScene
+from companion.flightlog.log import FlightLog, read_log
 
 mcap_protobuf = pytest.importorskip("mcap_protobuf.decoder")
 from mcap.reader import make_reader  # noqa: E402
