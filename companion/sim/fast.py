@@ -29,10 +29,10 @@ from ..app.teleop_input import to_ned
 from ..config import parse_settings
 from ..core.velocity_reference import VelocityCommand
 from ..edges.px4 import AutopilotIdentity, Odometry, Px4Status
-from ..perception.pointcloud import CloudFilter, encode_pointcloud2
-from ..perception.transform import Extrinsics, PoseHistory
-from ..perception.voxel_map import MapConfig
-from ..perception.worker import PerceptionWorker, selection_of
+from ..flightlog.records import cloud_record
+from ..perception.build import build_worker
+from ..perception.pointcloud import encode_pointcloud2
+from ..perception.settings import perception_settings
 from .autopilot_control import hold_position
 from .estimator_error import EstimatorDrift, EstimatorDriftConfig
 from .lidar import SimulatedLidar, lidar_model_of
@@ -222,32 +222,16 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
     app.blocking = _inline
     app.open_edges()  # the flight log; the teleop source is the operator channel
     app.state = State.WAITING_ODOMETRY  # connected: the link is in-process
-    pc = params.settings.perception
     scene = Scene(scenario.scene, threads=1)
     lidar = SimulatedLidar(scene, lidar_model_of(scenario.lidar), seed=scenario.seed)
-    worker = PerceptionWorker(
+    worker = build_worker(
+        perception_settings(params.settings.perception, log_clouds=True),
         None,
-        pc.key,
-        PoseHistory(),
         app.obstacles.publish,
         lambda: None if link.odometry is None else link.odometry.position_ned,
-        Extrinsics(np.array(pc.sensor_rotation_body), np.array(pc.sensor_translation_body_m)),
-        CloudFilter(
-            pc.min_range_m,
-            pc.max_range_m,
-            pc.self_box_min_m,
-            pc.self_box_max_m,
-            pc.min_usable_share,
-        ),
-        MapConfig(voxel_m=pc.voxel_m, window_m=pc.window_m),
-        pc.obstacle_count,
-        None if pc.blind_cone_half_fov_deg is None else math.radians(pc.blind_cone_half_fov_deg),
-        selection_of(pc.direction_bin_deg, pc.obstacles_per_direction),
         clock=lambda: clock[0],
         cloud_sink=lambda points, stamp: app.flight_log.put(
-            "/cloud",
-            clock[0],
-            {"t_s": clock[0], "scan_stamp_s": stamp, "points_ned_m": np.array(points)},
+            "/cloud", clock[0], cloud_record(clock[0], points, stamp)
         ),
     )
     operator = ScriptedOperator(scenario.operator, scene)

@@ -115,13 +115,13 @@ def test_odometry_that_went_stale_and_came_back(tmp_path, caplog) -> None:
 def test_a_loop_stall_the_watchdog_caught(tmp_path) -> None:
     async def scenario() -> None:
         flight = await _flying(tmp_path)
-        flight.app.watchdog_tripped.set()
+        flight.app.watchdog.tripped.set()
         await flight.until(State.HOLDING, 1.0)
         # The loop ticks again: the stall is over, so an engage is taken at once.
         flight.engage()
         await flight.until(State.FLYING, 5.0)
         assert flight.app.fault is None
-        assert not flight.app.watchdog_tripped.is_set()
+        assert not flight.app.watchdog.tripped.is_set()
 
     asyncio.run(scenario())
 
@@ -177,7 +177,7 @@ def test_in_pilot_mode_the_pilots_switch_recovers_once_px4_left_offboard(
         flight = await _flying(tmp_path)
         app = flight.app
         app.mode = EngageMode.PILOT
-        app.watchdog_tripped.set()
+        app.watchdog.tripped.set()
         real_hold = flight.link.hold
         flight.link.hold = lambda: None  # the Hold does not take: PX4 stays in Offboard
         await flight.until(State.HOLDING, 1.0)
@@ -231,7 +231,7 @@ class StillPerception:
 def test_before_the_first_cloud_perception_is_waiting_not_stale(tmp_path, caplog) -> None:
     async def scenario() -> None:
         flight = Flight(tmp_path)
-        flight.app.perception = StillPerception(clouds=0, failed=False)
+        flight.app.perception.process = StillPerception(clouds=0, failed=False)
         flight.clock[0] = 1234.0  # the uptime the stale age used to report
         await flight.ticks(120)
 
@@ -244,7 +244,7 @@ def test_before_the_first_cloud_perception_is_waiting_not_stale(tmp_path, caplog
 def test_a_perception_that_kept_dying_says_so_in_the_service_status(tmp_path) -> None:
     async def scenario() -> None:
         flight = Flight(tmp_path)
-        flight.app.perception = StillPerception(clouds=40, failed=True)
+        flight.app.perception.process = StillPerception(clouds=40, failed=True)
         await flight.ticks(60)
         assert "perception FAILED (its process kept dying)" in flight.app.service_status()
 

@@ -87,7 +87,7 @@ class AppBesideTheWall:
         self.app = CompanionApp(parse_settings(config, "test"), self.link)
         self.app.blocking = _inline
         self.app.state = State.WAITING_ODOMETRY
-        assert self.app.perception is None
+        assert self.app.perception.process is None
 
     def tick(self, ticks: int, edit) -> None:
         async def ticking() -> None:  # on an event loop: the auto engage starts on it

@@ -59,7 +59,7 @@ def _app_on_the_ground(tmp_path):
     app.blocking = _inline
     app.state = State.WAITING_ODOMETRY
     recorder = PoseRecorder()
-    app.perception = recorder
+    app.perception.process = recorder
     return app, link, clock, recorder
 
 
