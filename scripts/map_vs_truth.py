@@ -19,7 +19,7 @@ import tempfile
 
 import numpy as np
 
-from companion.mapping import voxel_map
+from companion.perception import voxel_map
 from companion.sim import fast
 from companion.sim.scenario import load_scenario
 from companion.sim.scene import Scene

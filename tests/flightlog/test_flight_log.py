@@ -195,7 +195,7 @@ def test_long_arrays_are_written_a_slice_at_a_time_and_read_back_the_same(tmp_pa
 
     import numpy as np
 
-    from companion.edges import flight_log
+    from companion.flightlog import log as flight_log
 
     rng = np.random.default_rng(3)
     cloud = rng.normal(size=(4161, 3))

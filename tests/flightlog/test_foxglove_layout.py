@@ -12,7 +12,7 @@ import json
 import re
 from pathlib import Path
 
-from companion.edges import foxglove_scene
+from companion.flightlog import foxglove_scene
 from companion.flightlog.log import SCHEMAS
 
 LAYOUT = Path(__file__).resolve().parents[2] / "config" / "foxglove-layout.json"

@@ -12,7 +12,7 @@ from companion.perception.selection import DirectionBins, barrier_range_m, selec
 from companion.perception.voxel_map import VoxelMap, nearest_points
 from companion.sim.scenario import load_scenario
 from companion.sim.scene import Scene
-from tests.mapping.test_voxel_map import scan_into
+from tests.perception.test_voxel_map import scan_into
 
 MAX_SPEED_M_S = 3.0  # operator.max_speed_m_s at its highest tested value (issue 12)
 

@@ -1,0 +1,52 @@
+"""Options and checks that more than one command shares."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_foxglove_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--foxglove-live",
+        metavar="[HOST:]PORT",
+        default=None,
+        help="serve the flight log's channels live to Foxglove (ws://HOST:PORT; HOST defaults "
+        "to 127.0.0.1; subscribe only); the config's foxglove_live section does the same",
+    )
+
+
+def foxglove_live(value: str | None) -> dict | None:
+    """``[HOST:]PORT`` as the config's ``foxglove_live`` section (ValueError if malformed)."""
+    if value is None:
+        return None
+    host, _, port = value.rpartition(":")
+    if not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"--foxglove-live {value!r}: expected [HOST:]PORT")
+    return {"enabled": True, "host": host.strip("[]") or "127.0.0.1", "port": int(port)}
+
+
+def add_lidar_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--lidar",
+        default=None,
+        help="simulated LiDAR BEAMSxCOLUMNS (default the scenario's, an OS0-64 at 1024); "
+        "coarser is cheaper: see companion bench sim",
+    )
+
+
+def refuse_host_errors(source, errors: list[str]) -> None:
+    """host_checks' errors, raised as the config's own are (one line each, exit 2)."""
+    from ..config import ConfigError
+
+    if errors:
+        where = source or "the default configuration"
+        raise ConfigError(f"{where}: invalid on this machine:\n  " + "\n  ".join(errors))
+
+
+def no_px4_sitl_error() -> str | None:
+    """Why ``--autopilot px4`` cannot fly here, or None."""
+    from ..sim.px4_sitl import find_px4_sitl
+
+    if find_px4_sitl() is None:
+        return "no PX4 SITL (../shared/px4-sitl, or COMPANION_PX4_SITL)"
+    return None
