@@ -44,35 +44,36 @@ class _Section(BaseModel):
 
 
 class VehicleSection(_Section):
-    mass_kg: Num = 2.58
-    gravity_m_s2: Num = 9.81
+    mass_kg: Num = CBFParams.mass
+    gravity_m_s2: Num = CBFParams.g
 
 
 class CBFSection(_Section):
-    """Composite collision CBF, Table II except p1 and kappa (README, "Gains for 3 m/s" and
-    "One kappa"; the core's CBFParams defaults stay the paper's)."""
+    """Composite collision CBF. Each default has one home: a value the paper gives is the
+    core's (core/params.py: Table II and its vehicle) and is read from there; a value the
+    product departs with is set here, once, with its reason (docs/design.md)."""
 
     # Up to 5 m: beyond it no room or corridor is flyable, and it is surely a typo.
-    eps_m: Annotated[Num, Field(gt=0.0, le=5.0)] = 0.5
-    p0: Num = -3.0
+    eps_m: Annotated[Num, Field(gt=0.0, le=5.0)] = CBFParams.eps
+    p0: Num = CBFParams.p0
     # The paper's -2 let an adversary climbing at 3 m/s through a canopy seen only at the
     # blind cone's edge (the forest), and only there; -1.5 brakes 0.9 m earlier at 3 m/s.
     p1: Num = -1.5
-    alpha1: Num = 1.0
+    alpha1: Num = FilterParams.alpha1
     # Beyond the paper (core/filter.py, "Recovery"): the class-K slope of (16) while h1 < 0,
     # after the map has changed under the vehicle (a wire seen late). null: alpha1, the paper.
     alpha1_recovery: Num | None = 5.0
     # ... on h1's excess below this (<= 0): riding the boundary, h1 dips 0.1-0.6 below zero
     # from the tick's discretisation alone, and the steeper slope there slowed the tunnel.
     recovery_below_h1: Num = -0.5
-    gamma: Num = 40.0
+    gamma: Num = CBFParams.gamma
     # The paper's 20 crept down corridors; with a row per sector 50 still held the vehicle at
     # the tunnel's mouth (README, "Sectors").
     kappa: Num = 100.0
     # Robustness (core/cbf.py): the speed and acceleration at which any obstacle may appear
     # to approach, from estimator drift and model error. 0 and 0: the paper's static chain.
-    obstacle_speed_margin_m_s: Num = 0.0
-    obstacle_accel_margin_m_s2: Num = 0.0
+    obstacle_speed_margin_m_s: Num = CBFParams.delta_v
+    obstacle_accel_margin_m_s2: Num = CBFParams.delta_a
     # One composite per face of the NED cube around the vehicle, each a row of the QP
     # (core/cbf.py, sector_cbfs): h1's gradient cancelled in a window (README, "Sectors").
     # 1 is the paper's single h1.
@@ -80,16 +81,16 @@ class CBFSection(_Section):
 
 
 class ThrustBarrierSection(_Section):
-    alpha2: Num = 5.0
-    eps_T_n: Num = 7.5
+    alpha2: Num = FilterParams.alpha2
+    eps_T_n: Num = FilterParams.eps_T_n
 
 
 class FilterSection(_Section):
-    weights: tuple[Num, Num, Num, Num] = (1.0, 1.0, 1.0, 0.0025)
-    rate_limit_rad_s: Vec3 | None = None
-    thrust_limits_n: tuple[Num, Num] | None = None
-    constraint_tolerance: Num = 1e-6
-    max_qp_iterations: StrictInt = 1000
+    weights: tuple[Num, Num, Num, Num] = FilterParams.weights
+    rate_limit_rad_s: Vec3 | None = FilterParams.rate_limit_rad_s
+    thrust_limits_n: tuple[Num, Num] | None = FilterParams.thrust_limits_n
+    constraint_tolerance: Num = FilterParams.constraint_tolerance
+    max_qp_iterations: StrictInt = FilterParams.max_qp_iterations
     # Beyond the paper (core/filter.py): the QP also weighs the change from its last answer
     # (README, "The QP"); 0 is the paper's (23).
     smoothing: Num = 4.0
@@ -104,10 +105,10 @@ class FilterSection(_Section):
 
 
 class ControllerSection(_Section):
-    K_x: Vec3 = (7.0, 7.0, 10.0)
-    K_v: Vec3 = (7.5, 7.5, 9.0)
-    k_R: Num = 6.0
-    k_T: Num = 15.0
+    K_x: Vec3 = ControllerGains.K_x
+    K_v: Vec3 = ControllerGains.K_v
+    k_R: Num = ControllerGains.k_R
+    k_T: Num = ControllerGains.k_T
 
 
 class LoopSection(_Section):
@@ -339,81 +340,43 @@ def _build(
         return None
 
 
+# Where each core parameter comes from in the YAML: (core field, section, key). The one table
+# both the values and the names in error messages are read from.
+CBF_KEYS = (
+    ("mass", "vehicle", "mass_kg"), ("g", "vehicle", "gravity_m_s2"), ("eps", "cbf", "eps_m"),
+    ("p0", "cbf", "p0"), ("p1", "cbf", "p1"), ("gamma", "cbf", "gamma"),
+    ("kappa", "cbf", "kappa"), ("delta_v", "cbf", "obstacle_speed_margin_m_s"),
+    ("delta_a", "cbf", "obstacle_accel_margin_m_s2"), ("sectors", "cbf", "sectors"),
+)  # fmt: skip
+FILTER_KEYS = (
+    ("alpha1", "cbf", "alpha1"), ("alpha1_recovery", "cbf", "alpha1_recovery"),
+    ("recovery_below_h1", "cbf", "recovery_below_h1"), ("alpha2", "thrust_barrier", "alpha2"),
+    ("eps_T_n", "thrust_barrier", "eps_T_n"), ("weights", "filter", "weights"),
+    ("rate_limit_rad_s", "filter", "rate_limit_rad_s"),
+    ("thrust_limits_n", "filter", "thrust_limits_n"),
+    ("constraint_tolerance", "filter", "constraint_tolerance"),
+    ("max_qp_iterations", "filter", "max_qp_iterations"), ("smoothing", "filter", "smoothing"),
+    ("max_rate_rad_s", "filter", "max_rate_rad_s"),
+)  # fmt: skip
+CONTROLLER_KEYS = tuple((name, "controller", name) for name in ("K_x", "K_v", "k_R", "k_T"))
+
+
+def _from_table(factory, table, settings: Settings, errors: list[str]):
+    keys = {field: f"{section}.{key}" for field, section, key in table}
+    values = {}
+    for field, section, key in table:
+        value = getattr(getattr(settings, section), key)
+        values[field] = tuple(value) if isinstance(value, list) else value
+    return _build(factory, keys, values, errors)
+
+
 def core_params(settings: Settings) -> CoreParams:
     """Turn schema-valid settings into core parameters, raising ConfigError on bad values."""
     errors: list[str] = []
     s = settings
-    cbf = _build(
-        CBFParams,
-        {
-            "mass": "vehicle.mass_kg",
-            "g": "vehicle.gravity_m_s2",
-            "eps": "cbf.eps_m",
-            "p0": "cbf.p0",
-            "p1": "cbf.p1",
-            "gamma": "cbf.gamma",
-            "kappa": "cbf.kappa",
-            "delta_v": "cbf.obstacle_speed_margin_m_s",
-            "delta_a": "cbf.obstacle_accel_margin_m_s2",
-            "sectors": "cbf.sectors",
-        },
-        {
-            "mass": s.vehicle.mass_kg,
-            "g": s.vehicle.gravity_m_s2,
-            "eps": s.cbf.eps_m,
-            "p0": s.cbf.p0,
-            "p1": s.cbf.p1,
-            "gamma": s.cbf.gamma,
-            "kappa": s.cbf.kappa,
-            "delta_v": s.cbf.obstacle_speed_margin_m_s,
-            "delta_a": s.cbf.obstacle_accel_margin_m_s2,
-            "sectors": s.cbf.sectors,
-        },
-        errors,
-    )
-    filt = _build(
-        FilterParams,
-        {
-            "alpha1": "cbf.alpha1",
-            "alpha1_recovery": "cbf.alpha1_recovery",
-            "recovery_below_h1": "cbf.recovery_below_h1",
-            "alpha2": "thrust_barrier.alpha2",
-            "eps_T_n": "thrust_barrier.eps_T_n",
-            "weights": "filter.weights",
-            "rate_limit_rad_s": "filter.rate_limit_rad_s",
-            "thrust_limits_n": "filter.thrust_limits_n",
-            "constraint_tolerance": "filter.constraint_tolerance",
-            "max_qp_iterations": "filter.max_qp_iterations",
-            "smoothing": "filter.smoothing",
-            "max_rate_rad_s": "filter.max_rate_rad_s",
-        },
-        {
-            "alpha1": s.cbf.alpha1,
-            "alpha1_recovery": s.cbf.alpha1_recovery,
-            "recovery_below_h1": s.cbf.recovery_below_h1,
-            "alpha2": s.thrust_barrier.alpha2,
-            "eps_T_n": s.thrust_barrier.eps_T_n,
-            "weights": tuple(s.filter.weights),
-            "rate_limit_rad_s": s.filter.rate_limit_rad_s,
-            "thrust_limits_n": s.filter.thrust_limits_n,
-            "constraint_tolerance": s.filter.constraint_tolerance,
-            "max_qp_iterations": s.filter.max_qp_iterations,
-            "smoothing": s.filter.smoothing,
-            "max_rate_rad_s": s.filter.max_rate_rad_s,
-        },
-        errors,
-    )
-    gains = _build(
-        ControllerGains,
-        {name: f"controller.{name}" for name in ("K_x", "K_v", "k_R", "k_T")},
-        {
-            "K_x": tuple(s.controller.K_x),
-            "K_v": tuple(s.controller.K_v),
-            "k_R": s.controller.k_R,
-            "k_T": s.controller.k_T,
-        },
-        errors,
-    )
+    cbf = _from_table(CBFParams, CBF_KEYS, s, errors)
+    filt = _from_table(FilterParams, FILTER_KEYS, s, errors)
+    gains = _from_table(ControllerGains, CONTROLLER_KEYS, s, errors)
     errors += _vehicle_link_errors(s)
     errors += _perception_errors(s.perception)
     errors += _endpoint_errors(s)

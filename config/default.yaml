@@ -1,4 +1,7 @@
-# Defaults of the composite-CBF safety filter: the paper's Table II and its vehicle.
+# The configuration for PX4 SITL on this machine, every setting shown with the schema's
+# default (companion/config.py; the paper's Table II values come from core/params.py) except
+# three set for SITL: px4.engage, px4.simulation and cbf.obstacle_speed_margin_m_s
+# (tests/test_defaults.py checks it). The vehicle's: config/orin.yaml.
 # SI units everywhere (m, s, rad, N, kg). Every key is checked at start-up:
 # `companion check-config FILE` explains any error.
 
