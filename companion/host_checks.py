@@ -1,6 +1,6 @@
 """What a configuration must agree with on the machine it runs on, checked before it flies.
 
-``config.py`` checks a file by itself; these need the host: the flight log's directory must
+``config/`` checks a file by itself; these need the host: the flight log's directory must
 be one this user can write (a path that is a file, or a read-only directory, made ``run`` die
 with a traceback and exit 1, which systemd restarts), and the app's own stall watchdog must
 fire before systemd's (``loop.stall_timeout_s`` below the unit's ``WatchdogSec``, or systemd

@@ -1,4 +1,4 @@
-"""One home for each default: the schema (companion/config.py, which reads the paper's values
+"""One home for each default: the schema (companion/config/schema.py, which reads the paper's values
 from the core's dataclasses) is where a default lives; config/default.yaml is checked against
 it, key by key, so that the file a user reads says what the program does."""
 

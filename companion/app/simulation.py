@@ -2,7 +2,7 @@
 
 The simulator-only features (``auto`` engage, the filter bypass, the fault drills, an engage
 or a velocity over the UDP operator channel) need ``px4.simulation: true`` in the config
-*and* a UDP link on the loopback (``config.py``), *and* PX4 saying, once connected, that it
+*and* a UDP link on the loopback (``config/rules.py``), *and* PX4 saying, once connected, that it
 is one. The URL alone used to decide; but mavlink-router on the loopback in front of a real
 PX4 is a common vehicle setup (issue 13, item 6). What PX4 says:
 

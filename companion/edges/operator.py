@@ -38,7 +38,7 @@ class OperatorChannel(asyncio.DatagramProtocol):
         allow_steer: bool = True,
     ) -> None:
         self._loop_stats = loop_stats
-        # False on a vehicle link: no network message alone may engage (config.py), and
+        # False on a vehicle link: no network message alone may engage (config/rules.py), and
         # this channel, which has no authentication, does not steer either: status only.
         self.allow_engage = allow_engage
         self.allow_steer = allow_steer

@@ -51,6 +51,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .records import SCHEMAS
+
 if TYPE_CHECKING:
     from ..config import Settings
     from .foxglove_live import LiveServer
@@ -59,76 +61,6 @@ if TYPE_CHECKING:
 log = logging.getLogger("companion.flight_log")
 
 FLUSH_PERIOD_S = 1.0
-
-_NUM = {"type": "number"}
-_VEC3 = {"type": "array", "items": _NUM, "minItems": 3, "maxItems": 3}
-_VEC4 = {"type": "array", "items": _NUM, "minItems": 4, "maxItems": 4}
-SCHEMAS: dict[str, dict] = {
-    "/control": {
-        "title": "companion.Control",
-        "type": "object",
-        "properties": {
-            "t_s": _NUM,
-            "state": {"type": "string"},
-            "predicted": {"type": "boolean"},  # the state is model (9)'s prediction
-            "odometry_age_s": _NUM,
-            "position_ned_m": _VEC3,
-            "velocity_ned_m_s": _VEC3,  # what the app flies on (velocity_estimate.py)
-            "velocity_bias_ned_m_s": _VEC3,  # its correction of PX4's velocity
-            "R_body_to_ned": {"type": "array", "items": _NUM},
-            "reference_velocity_ned_m_s": _VEC3,
-            "command_velocity_ned_m_s": {"type": ["array", "null"], "items": _NUM},
-            "u_ref": _VEC4,
-            "u_safe": _VEC4,
-            "throttle": _NUM,
-            "thrust_estimate_n": _NUM,
-            "hover_throttle": _NUM,
-            "disturbance_ned_m_s2": _VEC3,
-            "h1": _NUM,
-            "h2": _NUM,
-            "nu0_min": _NUM,
-            "eps_margin_m": _NUM,
-            "nu1_min": _NUM,
-            "nu2_min": _NUM,
-            "active": {"type": "array", "items": {"type": "string"}},
-            "relaxed": {"type": "array", "items": {"type": "string"}},
-            "solver_status": {"type": "string"},
-            "compute_us": _NUM,
-            "qp_iterations": {"type": "integer"},  # OSQP's, summed over the relaxation's solves
-            "tick_dt_s": _NUM,  # since the last tick: the loop's timing as flown
-            "intervention": _VEC4,  # u_safe - u_ref (Fig. 3, bottom)
-            "intervention_norm": _NUM,  # |u_safe - u_ref|
-            "velocity_error_ned_m_s": _VEC3,  # v - v_ref (Fig. 3, centre)
-            "tracking_error_m_s": _NUM,  # |v - v_ref|
-            "virtual_obstacle_ned_m": {"type": ["array", "null"], "items": _NUM},  # (17)
-            "n_obstacles": {"type": "integer"},
-        },
-    },
-    "/obstacles": {
-        "title": "companion.Obstacles",
-        "type": "object",
-        "properties": {
-            "t_s": _NUM,
-            "points_ned_m": {"type": "array", "items": _VEC3},
-            "weights": {"type": "array", "items": _NUM},  # lambda_i in its row's h1
-            "rows": {"type": "array", "items": {"type": "integer"}},  # its sector
-        },
-    },
-    "/cloud": {
-        "title": "companion.Cloud",
-        "type": "object",
-        "properties": {
-            "t_s": _NUM,
-            "scan_stamp_s": _NUM,
-            "points_ned_m": {"type": "array", "items": _VEC3},
-        },
-    },
-    "/events": {
-        "title": "companion.Event",
-        "type": "object",
-        "properties": {"t_s": _NUM, "event": {"type": "string"}, "detail": {"type": "object"}},
-    },
-}
 
 
 def _finite_or_none(obj):
