@@ -12,16 +12,16 @@ vehicle:
 cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   eps_m: 0.5             # safety radius around every obstacle point (epsilon)
   p0: -3.0               # poles of the exponential CBF chain (14), must be < 0
-  p1: -1.5               # the paper's -2 flew a 3 m/s climb into a canopy (README,
+  p1: -1.5               # the paper's -2 flew a 3 m/s climb into a canopy (docs/design.md,
                          # "Gains for 3 m/s")
   alpha1: 1.0            # class-K gain of condition (16)
   alpha1_recovery: 5.0   # its slope while h1 < 0, after the map changed under the vehicle
-                         # (README, "Recovery"); null: alpha1, the paper's
+                         # (docs/design.md, "Recovery"); null: alpha1, the paper's
   recovery_below_h1: -0.5  # ... on the part of h1 below this (<= 0)
   gamma: 40.0            # tanh saturation of (15)
   kappa: 100.0           # softmin sharpness of (15); the paper's 20 creeps in corridors
-                         # (README, "One kappa" and "Sectors")
-  # Beyond the paper (README, "Obstacles that appear to move"): every obstacle taken as
+                         # (docs/design.md, "One kappa" and "Sectors")
+  # Beyond the paper (docs/design.md, "Obstacles that appear to move"): every obstacle taken as
   # approaching at this speed and acceleration (estimate drift, model error). 0: static.
   # 0.3 for PX4 SITL's SIH, whose EKF drifts 0.3-0.5 m/s from the truth on a busy machine
   # (the chaos test's hull touched its wall once in four runs without); on a vehicle, set
@@ -29,7 +29,7 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   obstacle_speed_margin_m_s: 0.3
   obstacle_accel_margin_m_s2: 0.0
   sectors: 6             # one composite per face of the cube around the vehicle, each a row
-                         # of the QP (README, "Sectors"); 1: the paper's single h1
+                         # of the QP (docs/design.md, "Sectors"); 1: the paper's single h1
 
 thrust_barrier:          # h2 = T - eps_T, eqs. (18)-(19)
   alpha2: 5.0
@@ -43,12 +43,12 @@ filter:                  # the QP (23)
   thrust_limits_n: null           # e.g. [2.0, 50.0] on the next commanded thrust
   constraint_tolerance: 1.0e-6    # the answer meets every kept constraint to this margin
   max_qp_iterations: 1000        # per OSQP solve; a stopped solve is repaired or its least
-                                  # critical row given up (README, "The QP")
+                                  # critical row given up (docs/design.md, "The QP")
   # Beyond the paper: when the filter acts, the QP also weighs the change from its last
-  # answer, smoothing * (u - u_prev)^T P (u - u_prev) (README, "The QP"). 0: the paper's (23).
+  # answer, smoothing * (u - u_prev)^T P (u - u_prev) (docs/design.md, "The QP"). 0: the paper's (23).
   smoothing: 4.0
   # Roll/pitch rate the filter may ask beyond the reference's own before it gives up the
-  # least critical sector (README, "Sectors"); null: unlimited (the paper's QP).
+  # least critical sector (docs/design.md, "Sectors"); null: unlimited (the paper's QP).
   max_rate_rad_s: 8.0
   enabled: true                   # false (simulation on the loopback only): u_ref unfiltered
 
@@ -91,7 +91,7 @@ px4:
                                   # dead time: decide on the state it will act on (0: the
                                   # paper's model). 0.07: PX4 SITL's SIH, measured. A vehicle
                                   # with a faster rate loop must set its own, smaller value:
-                                  # `companion actuation-lag ULOG` (README, "Actuation lag")
+                                  # `companion actuation-lag ULOG` (docs/px4.md, "Actuation lag")
   rate_lag_s: 0.04                # of that, the rate loop's first-order lag (dead time =
                                   # actuation_lag_s - rate_lag_s / 2): the prediction lags
                                   # the body's rates from PX4's measured ones. 0.04: SIH.
@@ -99,7 +99,7 @@ px4:
 operator:                         # local JSON-over-UDP channel: engage, velocity commands
   bind_address: 127.0.0.1
   port: 0                         # 0: disabled
-  max_speed_m_s: 1.5              # any teleop source: the filter's tested envelope (README)
+  max_speed_m_s: 1.5              # any teleop source: the filter's tested envelope (docs/limits.md)
   max_descent_m_s: 1.0            # descending apart, as PX4's MPC_Z_VEL_MAX_DN
   max_yaw_rate_rad_s: 2.0         # every teleop source's yaw rate (PX4's MPC_MAN_Y_MAX: 150 deg/s)
   allow_fault_injection: false    # drills only: {"cmd": "inject_stall"} freezes the loop

@@ -4,7 +4,7 @@
 #
 #   sudo bash scripts/install-vehicle.sh
 #
-# Then: put the certificates in /etc/companion/tls (README, "On the vehicle"), edit
+# Then: put the certificates in /etc/companion/tls (docs/vehicle.md, "On the vehicle"), edit
 # /etc/companion/orin.yaml, `companion check-config /etc/companion/orin.yaml`, and
 # `systemctl start companion`.
 #

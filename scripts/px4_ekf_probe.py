@@ -6,7 +6,7 @@ Starts PX4 SITL (``Px4Sitl``), takes off with ``commander takeoff`` to 3 m, hold
 reads the ULog (pyulog): per axis the true and estimated std and the estimate's error, the
 velocity error, the heading error, and the GPS's own error (its std and how fast it
 decorrelates). PARAM=VALUE pairs are set at the end of PX4's startup (EKF2_* tuning).
-A development tool for the README's "Flying PX4" figures; the product never runs it.
+A development tool for the docs/px4.md, "Flying PX4" figures; the product never runs it.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from companion.sim.px4_sitl import Px4Sitl, find_px4_sitl
 from .harness import AppProcess, MockPx4Process, free_udp_port, wait_until
 
 NO_PX4 = (
-    "no PX4 SITL found (../shared/px4-sitl, or set COMPANION_PX4_SITL; README 'PX4 SITL'): "
+    "no PX4 SITL found (../shared/px4-sitl, or set COMPANION_PX4_SITL; docs/px4.md): "
     "the PX4 half of the flight tests is skipped"
 )
 

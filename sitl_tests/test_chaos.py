@@ -166,8 +166,8 @@ def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path):
             "operator": {"allow_fault_injection": True},
             "flight_log": {"directory": str(tmp_path / "log"), "min_free_mb": 20},
             # PX4 SITL's EKF drifts up to 0.4 m/s from SIH's truth on a busy machine: the
-            # wall then approaches in the estimate's frame (README, "Obstacles that appear to
-            # move"); without the margin the hull touched it once in four runs.
+            # wall then approaches in the estimate's frame (docs/design.md, "Obstacles that
+            # appear to move"); without the margin the hull touched it once in four runs.
             "cbf": {"obstacle_speed_margin_m_s": autopilot.obstacle_speed_margin_m_s},
         },
         port=autopilot.app_port,

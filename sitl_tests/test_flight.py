@@ -4,7 +4,7 @@ Same assertions on both, judged on the simulator's truth (the mock's physics; SI
 HIL_STATE_QUATERNION). Where a judgement compares the truth with what the app was told
 (odometry), the target's ``estimator_error_m`` (``estimator_height_error_m`` for heights) is
 the allowance: PX4's EKF on SIH, in PX4's own Hold, was 0.1-0.5 m from the truth, its height
-in flight on a busy machine up to about 0.7 m (README, "Flying PX4", "Known limits").
+in flight on a busy machine up to about 0.7 m (docs/px4.md, "Flying PX4", "Known limits").
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def test_auto_engage_waits_for_px4_then_hovers_at_the_altitude_asked(flying):
     # the truth beside it, within what the estimator may be off. The mock's estimate is
     # consistent: 1.31-1.34 m. PX4's on SIH is not (its position and its velocity disagree by
     # up to 0.15 m/s vertically, and the hold flies both): on a loaded machine the app's own
-    # altitude swung +-0.1-0.15 m about 4 s means of 1.23-1.48 m in 14 runs (README, "Known
+    # altitude swung +-0.1-0.15 m about 4 s means of 1.23-1.48 m in 14 runs (docs/limits.md, "Known
     # limits"), so the mean is held to 0.2 m there.
     mean_tolerance_m = 0.1 if isinstance(target, MockPx4Process) else 0.2
     assert abs(np.mean(estimates) - 1.3) < mean_tolerance_m, estimates
@@ -69,7 +69,7 @@ def test_tracks_1_m_s_velocity_steps(autopilot, start_app, tmp_path):
     for ned in ([1.0, 0.0, 0.0], [0.0, -1.0, 0.0]):
         samples = sample(autopilot, 5.0, app=app, ned=ned)
         settled = np.array([s["velocity_ned"] for s in samples[-40:]])  # the last 2 s
-        # The truth: PX4's EKF velocity on SIH is off it by 0.25-0.5 m/s rms (README).
+        # The truth: PX4's EKF velocity on SIH is off it by 0.25-0.5 m/s rms (docs/px4.md).
         tolerance = 0.12 + autopilot.estimator_velocity_error_m_s
         np.testing.assert_allclose(settled.mean(axis=0), ned, atol=tolerance)
         altitudes = np.array([-s["position_ned"][2] for s in samples])
@@ -106,7 +106,7 @@ def test_stops_in_front_of_a_static_wall(autopilot, start_app, tmp_path):
     flown = [m for m in control if m["state"] == "flying"]
     # The configured wall in every tick of the flight: PX4 resets its attitude as its heading
     # aligns on the ground (reset_counter counts it), and that once dropped the static
-    # points, so the vehicle flew on through the wall (CI; README, "Estimator resets").
+    # points, so the vehicle flew on through the wall (CI; docs/reliability.md, "Estimator resets").
     assert flown, "no flying tick logged"
     assert {m["n_obstacles"] for m in flown} == {len(wall)}
     # The wall is in PX4's frame, so the app keeps eps plus three of the EKF's reported
@@ -133,7 +133,7 @@ def test_stops_in_front_of_a_static_wall(autopilot, start_app, tmp_path):
     # eps itself). PX4's EKF on SIH is another matter: over 25 such approaches its heading was
     # 1-24 deg off the truth's (median 15; the app flies that heading, and a windless SIH then
     # showed up to 0.7 m/s^2 of disturbance towards the wall) and the own view's nearest was
-    # 0.33-0.64 m without the margin (README, "Flying PX4"), so it is held to the estimator's
+    # 0.33-0.64 m without the margin (docs/px4.md, "Flying PX4"), so it is held to the estimator's
     # allowance in the app's own view as on the truth.
     own_m = nearest_in_own_view(control, wall, [1.0, 0.0, 0.0])
     allowance = 0.01 if mock else autopilot.estimator_error_m

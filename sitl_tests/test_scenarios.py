@@ -44,12 +44,12 @@ def test_the_adversary_in_the_forest_cannot_make_it_collide(tmp_path) -> None:
     # lagged like PX4 SITL's.) With SIH's lag (0.05 s dead time), predicted over 0.07 s:
     # 0.46-0.51 m, a slow sink toward the ground while held against a trunk; with the QP's
     # smoothing (filter.smoothing 4) 0.69 m, and the rate lag predicted too (px4.rate_lag_s)
-    # 0.84 m. Below eps would be a known limit (README):
+    # 0.84 m. Below eps would be a known limit (docs/limits.md):
     # recorded as such, not passed; the collision above stays a hard failure.
     if s["min_distance_m"] < EPS_M:
         pytest.xfail(
             f"known limit: {s['min_distance_m']:.3f} m < eps {EPS_M} m with SIH's rate-loop "
-            "lag (README, Known limits)"
+            "lag (docs/limits.md)"
         )
 
 
@@ -133,6 +133,6 @@ def test_a_scenario_that_starts_elsewhere_flies_on_px4_sitl(tmp_path) -> None:
     ahead = truth[np.argmax(truth[:, 1]), 1:3]
     assert ahead[0] > 1.5, ahead
     # North, not east or west (a start's heading not turned would be 90 deg off); PX4's
-    # heading on SIH is up to 24 deg off the truth's (README, "Flying PX4").
+    # heading on SIH is up to 24 deg off the truth's (docs/px4.md, "Flying PX4").
     assert abs(ahead[1]) < ahead[0], ahead
     assert s["min_distance_m"] >= EPS_M - Px4Sitl.estimator_error_m

@@ -1,5 +1,5 @@
 """``companion bench soak`` as a user runs it, briefly: the app flown with garbage thrown at
-it, memory and descriptors sampled (the long run is the README's figure)."""
+it, memory and descriptors sampled (the long run is docs/performance.md's figure)."""
 
 from __future__ import annotations
 

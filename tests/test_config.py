@@ -15,7 +15,7 @@ from companion.core.params import CBFParams, ControllerGains, FilterParams
 def test_default_file_is_table_ii_and_the_paper_vehicle():
     params = load_settings(DEFAULT_CONFIG_PATH)
     # Table II but p1 -1.5 (the paper's -2), kappa 100 (the paper's 20) and a row per sector
-    # (the paper's one h1): README, "Gains for 3 m/s", "One kappa" and "Sectors"; and PX4
+    # (the paper's one h1): docs/design.md, "Gains for 3 m/s", "One kappa" and "Sectors"; and PX4
     # SITL's obstacle speed margin ("Obstacles that appear to move").
     assert params.cbf == CBFParams(2.58, 9.81, 0.5, -3.0, -1.5, 40.0, 100.0, sectors=6, delta_v=0.3)
     f = params.filter

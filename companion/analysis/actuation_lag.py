@@ -16,7 +16,7 @@ a 4 ms grid). The filter's prediction approximates that as one dead time
 
 which is what closed-loop runs on a simulated clock preferred (the forest's dive against a
 mock with d = 0.05 s, tau = 0.04 s held eps with L = 0.05-0.07 s and broke it with 0 and with
-0.09 s; README "Actuation lag"). Roll and pitch tilt the thrust, which is what the filter
+0.09 s; docs/px4.md, "Actuation lag"). Roll and pitch tilt the thrust, which is what the filter
 brakes with: the larger of their two L is the recommendation.
 """
 

@@ -26,7 +26,7 @@ The same difference gives the static points a margin the LiDAR's do not need. Th
 measures a surface from the vehicle, so the map is right relative to it whatever the estimate's
 error; a point in PX4's frame is only as near as the estimate says: with PX4's EKF on SIH
 0.2 m (1 sigma) off, a vehicle stopped at eps = 0.5 m from a static wall by its estimate was
-0.07-0.34 m from it in the truth in six approaches (0.49-0.73 m with k = 3, README). So
+0.07-0.34 m from it in the truth in six approaches (0.49-0.73 m with k = 3, docs/px4.md). So
 while the static points are in force the filter keeps ``eps + k sigma`` from them
 (``eps_margin_m``; sigma the largest of the EKF's reported position standard deviations, k
 ``obstacles.estimate_sigmas``), capped.

@@ -47,14 +47,14 @@ class CBFSection(_Section):
     recovery_below_h1: Num = -0.5
     gamma: Num = CBFParams.gamma
     # The paper's 20 crept down corridors; with a row per sector 50 still held the vehicle at
-    # the tunnel's mouth (README, "Sectors").
+    # the tunnel's mouth (docs/design.md, "Sectors").
     kappa: Num = 100.0
     # Robustness (core/cbf.py): the speed and acceleration at which any obstacle may appear
     # to approach, from estimator drift and model error. 0 and 0: the paper's static chain.
     obstacle_speed_margin_m_s: Num = CBFParams.delta_v
     obstacle_accel_margin_m_s2: Num = CBFParams.delta_a
     # One composite per face of the NED cube around the vehicle, each a row of the QP
-    # (core/cbf.py, sector_cbfs): h1's gradient cancelled in a window (README, "Sectors").
+    # (core/cbf.py, sector_cbfs): h1's gradient cancelled in a window (docs/design.md, "Sectors").
     # 1 is the paper's single h1.
     sectors: int = 6
 
@@ -71,11 +71,11 @@ class FilterSection(_Section):
     constraint_tolerance: Num = FilterParams.constraint_tolerance
     max_qp_iterations: StrictInt = FilterParams.max_qp_iterations
     # Beyond the paper (core/filter.py): the QP also weighs the change from its last answer
-    # (README, "The QP"); 0 is the paper's (23).
+    # (docs/design.md, "The QP"); 0 is the paper's (23).
     smoothing: Num = 4.0
     # Roll/pitch rates the filter may ask (beyond the reference's own) before it gives up the
     # least critical sector's row: in a window and at a hand-over the rows were met only at
-    # 18-390 rad/s (README, "Sectors"). null: unlimited, the paper's QP.
+    # 18-390 rad/s (docs/design.md, "Sectors"). null: unlimited, the paper's QP.
     max_rate_rad_s: Num | None = 8.0
     # Simulation only: false sends u_ref unfiltered (the filter still runs and is logged), for
     # the "same runs without the filter" of `companion campaign`. The app refuses it unless
@@ -146,7 +146,7 @@ class OperatorSection(_Section):
     bind_address: str = "127.0.0.1"
     port: Annotated[StrictInt, Field(ge=0, le=65535)] = 0  # 0: no operator channel
     # The reference speed of every teleop source. 1.5 m/s is what the filter's gains were
-    # tested to hold: a forest campaign at 1.8-2.0 m/s collided in 9 of 50 runs (README).
+    # tested to hold: a forest campaign at 1.8-2.0 m/s collided in 9 of 50 runs (docs/limits.md).
     max_speed_m_s: Annotated[Num, Field(gt=0.0, le=20.0)] = 1.5
     # Descent apart, as PX4's MPC_Z_VEL_MAX_DN (1 m/s): the campaign's fast draws that still
     # collided all went into the ground while the operator steered down at it.

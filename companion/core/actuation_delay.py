@@ -3,7 +3,7 @@
 The paper's model (9) takes the body rates and the thrust rate, ``u = [Omega, tau]``, as
 acting at once. A real autopilot does not: PX4's rate loop and the motors put a dead time and
 a lag between a setpoint and the body's rates (on PX4 SITL's SIH a first-order lag of 0.04 s
-after 0.05 s of dead time, README "Flying PX4"; a real airframe has 20-100 ms). A filter that
+after 0.05 s of dead time, docs/px4.md, "Flying PX4"; a real airframe has 20-100 ms). A filter that
 decides on the state *now* decides too late by that much: the command it sends acts on a
 state that has already moved on with the commands still in flight, and its braking comes that
 much late. Against SIH this showed as a 1-2 Hz attitude oscillation in hover and constraints

@@ -27,7 +27,7 @@ in Lf h1; it is low-passed over 0.4 s and bounded).
 
 Obstacles that appear to move (beyond the paper). The map is registered with PX4's estimate,
 and the estimate drifts: in the estimate's frame a static trunk moves at the estimate's
-velocity error (0.1-0.4 m/s rms on SIH, README "Flying PX4"), and the model's acceleration
+velocity error (0.1-0.4 m/s rms on SIH, docs/px4.md, "Flying PX4"), and the model's acceleration
 is off by the wind, the mass and the thrust curve. The paper's chain takes every x_i as
 static, so an error of 0.3 m/s towards a surface is flown straight through eps. Each
 obstacle is therefore taken as approaching along ``n_i = d_i / |d_i|`` at ``delta_v`` and

@@ -10,7 +10,7 @@ north, the EKF's position went 0.6 m/s east while its velocity said 0.0; 0.48 m/
 the truth). A controller holding a position and a velocity that disagree settles with
 ``K_v b = -K_x e``: a steady climb or drift; a barrier reading ``d . v`` misjudges the
 approach by ``b``. With tau 0.5 s the error to the truth fell to 0.21 m/s rms on the same
-flight (README, "Flying PX4"). Where the estimator is consistent (a good EKF, the mock),
+flight (docs/px4.md, "Flying PX4"). Where the estimator is consistent (a good EKF, the mock),
 ``b`` stays near zero and this changes nothing.
 
 A sample whose position jumped (an estimator reset: ``reset_counter`` changed, or the rate

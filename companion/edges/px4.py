@@ -1,8 +1,8 @@
 """The PX4 edge: MAVSDK (the ``mavsdk`` 4.x native binding) to and from core types.
 
-Frames (DESIGN.md): position local NED, quaternion body FRD -> NED, velocity NED although
-MAVSDK calls the field ``velocity_body``, angular velocity body FRD. MAVSDK reports the frame
-ids as UNDEF, so they are not read.
+Frames (docs/design.md, "Conventions"): position local NED, quaternion body FRD -> NED,
+velocity NED although MAVSDK calls the field ``velocity_body``, angular velocity body FRD.
+MAVSDK reports the frame ids as UNDEF, so they are not read.
 
 Telemetry arrives on MAVSDK's own thread through callbacks; each callback only replaces one
 immutable "latest" value (a slow consumer never builds a queue) and, for odometry, wakes the

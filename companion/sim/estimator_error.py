@@ -2,7 +2,7 @@
 fast mode (the simulated LiDAR keeps scanning at the true pose, so the map the app builds is
 registered with the drifting estimate, as it is against PX4).
 
-Measured against SIH's truth in PX4's own Hold (``scripts/px4_ekf_probe.py``, README "Flying
+Measured against SIH's truth in PX4's own Hold (``scripts/px4_ekf_probe.py``, docs/px4.md, "Flying
 PX4"): the EKF's horizontal velocity was off by 0.12-0.37 m/s rms, correlated over about 3 s
 (autocorrelation 0.45-0.74 at 3 s), and up to 0.9 m/s at times; its position by 0.14-0.41 m
 rms, decorrelating within 5-10 s. The two are *not* one consistent error: the position

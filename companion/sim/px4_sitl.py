@@ -2,7 +2,7 @@
 ``companion sim --autopilot px4``: started, isolated, watched and stopped from here.
 
 Which PX4: ``COMPANION_PX4_SITL`` names a folder holding ``run-sih.sh`` and ``bin/px4-client``
-(a prebuilt copy, or a PX4 build laid out the same way, see the README); otherwise the
+(a prebuilt copy, or a PX4 build laid out the same way, see docs/px4.md); otherwise the
 project's sibling ``../shared/px4-sitl`` is used when it exists.
 
 Isolation: each PX4 gets an instance number of its own (1-9: PX4 sends to one fixed port
@@ -192,7 +192,7 @@ class Px4Sitl:
     """One PX4 SITL with SIH, on an instance of its own, with its truth and its shell."""
 
     # How far PX4's EKF may be from SIH's truth: measured in PX4's own Hold on this SIH
-    # (README, "Flying PX4"): horizontal std 0.2-0.3 m, height 0.1-0.2 m off, peaks ~0.5 m.
+    # (docs/px4.md, "Flying PX4"): horizontal std 0.2-0.3 m, height 0.1-0.2 m off, peaks ~0.5 m.
     estimator_error_m = 0.5
     # Its height in the app's flights, on a machine busy with a campaign: 0.19-0.54 m below
     # the truth's in six runs of 1 m/s steps (the app's own altitude within 1.12-1.43 m all
@@ -221,7 +221,7 @@ class Px4Sitl:
     ):
         self.sitl = sitl or find_px4_sitl()
         if self.sitl is None:
-            raise FileNotFoundError("no PX4 SITL: set COMPANION_PX4_SITL (see the README)")
+            raise FileNotFoundError("no PX4 SITL: set COMPANION_PX4_SITL (see docs/px4.md)")
         self.instance, self._lock = _claim_instance()
         self.work_dir = Path(work_dir)
         self.work_dir.mkdir(parents=True, exist_ok=True)

@@ -27,7 +27,7 @@ class VehicleConfig:
     # the same f, there to undo it): scaled so that ``hover_throttle`` still gives m g.
     thrust_curve_factor: float = 0.3
     # PX4's rate loop as identified on PX4 SITL's SIH (ULog vehicle_rates_setpoint against
-    # vehicle_angular_velocity, README "Flying PX4"): a first-order lag of 0.04 s after a
+    # vehicle_angular_velocity, docs/px4.md, "Flying PX4"): a first-order lag of 0.04 s after a
     # dead time of 0.05 s (roll/pitch); SIH's motors lag 0.05 s (SIH_T_TAU).
     rate_time_constant_s: float = 0.04
     rate_delay_s: float = 0.05

@@ -30,7 +30,7 @@ DT = 0.01
 
 
 def class_k(fp: FilterParams, h1: float) -> float:
-    """(16)'s class-K function as README "Recovery" writes it."""
+    """(16)'s class-K function as docs/design.md, "Recovery" writes it."""
     if fp.alpha1_recovery is None or h1 >= fp.recovery_below_h1:
         return fp.alpha1 * h1
     return fp.alpha1 * h1 + (fp.alpha1_recovery - fp.alpha1) * (h1 - fp.recovery_below_h1)

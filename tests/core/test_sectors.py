@@ -2,7 +2,7 @@
 
 The failure they answer: in a window (sill below, lintel above) the paper's single h1 has
 Lg h1 ~ 0, the singular set of Prop. 1, and the QP's answer there flew the vehicle into the
-lintel (README, "Sectors").
+lintel (docs/design.md, "Sectors").
 """
 
 from __future__ import annotations

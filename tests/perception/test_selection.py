@@ -66,7 +66,7 @@ def test_over_a_floor_the_nearest_point_is_kept_and_kappa_sets_the_offset() -> N
     """Hovering 1.3 m over a floor: the binned set keeps the nearest floor point, and sinks
     h1 by (gamma/kappa) ln N_eff no more than the 400 nearest voxels did. The offset is set
     by kappa (a floor covers the whole lower hemisphere, so binning removes only a tenth of
-    it): about 6 at the paper's 20, under 2 at 50 (README, "One kappa")."""
+    it): about 6 at the paper's 20, under 2 at 50 (docs/design.md, "One kappa")."""
     vmap = VoxelMap()
     here = np.array([0.0, 0.0, -1.3])
     scan_into(vmap, Scene([{"type": "plane", "z": 0.0, "size": 40}]), position=here)

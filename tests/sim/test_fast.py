@@ -147,7 +147,7 @@ def test_the_forest_dive_keeps_eps_through_px4s_actuation_lag_only_when_predicte
 
 
 def test_the_hallway_with_an_estimate_that_drifts_like_px4s(tmp_path):
-    """No collision, and eps kept or the shortfall recorded (a known limit, README): with
+    """No collision, and eps kept or the shortfall recorded (a known limit, docs/limits.md): with
     PX4's EKF drift the surfaces the map holds move against the vehicle by the estimate's
     position error, and the velocity flown on is off by a quarter m/s."""
     hallway = load_scenario("hallway")  # all of it: the drift grows over the flight
