@@ -9,8 +9,10 @@ tests); where no PX4 SITL is found, the PX4 half is skipped with one line saying
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -80,15 +82,42 @@ def px4_holder(tmp_path_factory):
     holder.close()
 
 
+MOCK_TWIN_SKIP = (
+    "proved on PX4 SITL by its [px4] twin, the same assertions on the real autopilot "
+    "(COMPANION_FLY_MOCK_TWINS=1 flies both)"
+)
+
+
+def _fly_mock_twins() -> bool:
+    """Whether an ``autopilot`` test flies its mock half too. Where PX4 SITL runs, the mock
+    half proves what its PX4 twin proves (the app's behaviour, on a stand-in) at the same
+    cost again, so it is skipped; without PX4 it is the flight that runs."""
+    return find_px4_sitl() is None or os.environ.get("COMPANION_FLY_MOCK_TWINS") == "1"
+
+
 @pytest.fixture(params=["mock", "px4"])
 def autopilot(request, tmp_path):
     """The mock on a free port, or this module's PX4 SITL on the ground and disarmed."""
     if request.param == "mock":
+        if not _fly_mock_twins():
+            pytest.skip(MOCK_TWIN_SKIP)
         mock = MockPx4Process(tmp_path, free_udp_port())
         yield mock
         mock.stop()
     else:
         yield request.getfixturevalue("px4_holder").get()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test here flies (``flight``); those that need PX4 SITL are ``px4`` too."""
+    here = Path(__file__).resolve().parent
+    for item in items:
+        if here not in Path(item.fspath).resolve().parents:
+            continue
+        item.add_marker(pytest.mark.flight)
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        if params.get("autopilot") == "px4" or "px4_sitl" in item.name:
+            item.add_marker(pytest.mark.px4)
 
 
 @pytest.fixture

@@ -16,6 +16,7 @@ from .conftest import NO_PX4
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.px4
 def test_a_source_build_is_laid_out_and_flies(tmp_path, monkeypatch):
     prebuilt = find_px4_sitl()
     if prebuilt is None:

@@ -74,6 +74,7 @@ def test_the_wall_stops_it_with_the_filter_and_not_without(tmp_path) -> None:
     assert 3.9 <= virtual[0] <= 4.5  # the wall's face is at north 4.0
 
 
+@pytest.mark.flight
 def test_a_fast_campaign_from_the_command_line(tmp_path) -> None:
     path = tmp_path / "wall.yaml"
     path.write_text(yaml.safe_dump(_wall(8.0).model_dump(mode="json")))
@@ -123,6 +124,7 @@ def test_a_coarser_lidar_changes_the_cloud_the_app_maps(tmp_path) -> None:
     assert all(v >= 0.0 for c in cpu.values() for v in c.values())
 
 
+@pytest.mark.flight
 def test_the_forest_dive_keeps_eps_through_px4s_actuation_lag_only_when_predicted(tmp_path):
     """The mock's rate loop lags like PX4 SITL's (a 0.05 s dead time, then 0.04 s, motors
     0.05 s): deciding on the state now (the paper's model, ``actuation_lag_s: 0``) lets the
@@ -146,6 +148,7 @@ def test_the_forest_dive_keeps_eps_through_px4s_actuation_lag_only_when_predicte
     assert unpredicted["min_distance_m"] < EPS_M
 
 
+@pytest.mark.flight
 def test_the_hallway_with_an_estimate_that_drifts_like_px4s(tmp_path):
     """No collision, and eps kept or the shortfall recorded (a known limit, docs/limits.md): with
     PX4's EKF drift the surfaces the map holds move against the vehicle by the estimate's
@@ -159,6 +162,7 @@ def test_the_hallway_with_an_estimate_that_drifts_like_px4s(tmp_path):
         pytest.xfail(f"known limit: {s['min_distance_m']:.3f} m < eps with PX4-like drift")
 
 
+@pytest.mark.flight
 @pytest.mark.parametrize("speed_m_s", [1.5, 3.0])
 def test_the_corner_corridors_end_wall_stops_it_at_up_to_3_m_s(tmp_path, speed_m_s) -> None:
     """A corridor 2.5 m wide with floor and ceiling, flown into its end wall: with the 400
@@ -179,6 +183,7 @@ def test_the_corner_corridors_end_wall_stops_it_at_up_to_3_m_s(tmp_path, speed_m
         assert off["collision"]
 
 
+@pytest.mark.flight
 def test_the_forest_adversary_at_3_m_s_keeps_eps(tmp_path) -> None:
     """The adversary at 3 m/s (descent 1.5 m/s): at the nearest trunk, the ground, then up at
     the canopy, which the OS0 sees only at its blind cone's edge. With the paper's p1 = -2 the
@@ -202,6 +207,7 @@ LOW_ROOM = [
 
 # The mass matters to model (9) only through the hover throttle (drag and wind aside), so the
 # two ends of the thrust error: 25% too much (0.4 for 0.5) and 17% too little (0.6).
+@pytest.mark.flight
 @pytest.mark.parametrize(("mass_factor", "true_hover"), [(1.4, 0.4), (0.7, 0.6)])
 def test_an_unknown_vehicle_keeps_eps_from_the_hand_over_on(tmp_path, mass_factor, true_hover):
     """The app believes 2.58 kg and PX4's MPC_THR_HOVER 0.5; the vehicle is 0.7-1.4x as heavy
@@ -227,6 +233,7 @@ def test_an_unknown_vehicle_keeps_eps_from_the_hand_over_on(tmp_path, mass_facto
     assert first["hover_throttle"] == pytest.approx(true_hover, abs=0.03)
 
 
+@pytest.mark.flight
 def test_a_wall_off_the_grid_is_kept_at_eps_whatever_its_offset(tmp_path) -> None:
     """Issue 12, item 2: a wall's face 0.00-0.20 m off the 0.2 m voxel grid in 0.01 m steps,
     flown at at 3 m/s and held against: the true minimum distance is >= eps - 0.02 m in every
@@ -253,6 +260,7 @@ def test_a_wall_off_the_grid_is_kept_at_eps_whatever_its_offset(tmp_path) -> Non
     assert max(kept.values()) - min(kept.values()) <= 0.05, kept
 
 
+@pytest.mark.flight
 def test_the_flight_is_served_live_to_a_foxglove_client(tmp_path) -> None:
     """``foxglove_live`` from the configuration, as ``companion sim --foxglove-live`` sets it:
     a client that connects during the flight receives its frames and its control records."""

@@ -67,6 +67,7 @@ def test_a_constant_operator_in_the_open_flies_at_something_it_reaches() -> None
     assert aimed > 10
 
 
+@pytest.mark.flight
 def test_a_world_campaign_writes_every_draw_and_one_re_flies_alone(tmp_path) -> None:
     out = tmp_path / "c"
     cmd = [sys.executable, "-m", "companion.cli", "campaign", "--worlds", "random", "--runs", "2",
