@@ -36,6 +36,7 @@ if [ ! -x "$PREFIX/.venv/bin/companion" ]; then
   "$PREFIX/.venv/bin/pip" install -q .
 fi
 cp README.md "$PREFIX/README.md"
+rm -rf "$PREFIX/docs" && cp -R docs "$PREFIX/docs"  # the unit's Documentation=
 
 install -d -m 0750 -g "$group" "$ETC_DIR" "$ETC_DIR/zenoh" "$ETC_DIR/tls"
 # The shipped files name /etc/companion; an ETC_DIR elsewhere gets its own paths.
