@@ -99,7 +99,7 @@ def _fly_mock_twins() -> bool:
 def autopilot(request, tmp_path):
     """The mock on a free port, or this module's PX4 SITL on the ground and disarmed."""
     if request.param == "mock":
-        if not _fly_mock_twins():
+        if getattr(request.node, "has_px4_twin", False) and not _fly_mock_twins():
             pytest.skip(MOCK_TWIN_SKIP)
         mock = MockPx4Process(tmp_path, free_udp_port())
         yield mock
@@ -111,6 +111,7 @@ def autopilot(request, tmp_path):
 def pytest_collection_modifyitems(config, items):
     """Every test here flies (``flight``); those that need PX4 SITL are ``px4`` too."""
     here = Path(__file__).resolve().parent
+    flown_on: dict[tuple, set] = {}
     for item in items:
         if here not in Path(item.fspath).resolve().parents:
             continue
@@ -118,6 +119,18 @@ def pytest_collection_modifyitems(config, items):
         params = getattr(getattr(item, "callspec", None), "params", {})
         if params.get("autopilot") == "px4" or "px4_sitl" in item.name:
             item.add_marker(pytest.mark.px4)
+        if "autopilot" in params:
+            flown_on.setdefault(_twin_key(item, params), set()).add(params["autopilot"])
+    for item in items:
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        if params.get("autopilot") == "mock":
+            # Only a test also flown on PX4 has a twin; a mock-only one always flies.
+            item.has_px4_twin = "px4" in flown_on.get(_twin_key(item, params), set())
+
+
+def _twin_key(item, params: dict) -> tuple:
+    others = tuple(sorted((k, repr(v)) for k, v in params.items() if k != "autopilot"))
+    return (str(item.fspath), item.originalname, others)
 
 
 @pytest.fixture

@@ -189,11 +189,12 @@ def test_a_config_that_says_simulator_refuses_to_fly_a_px4_that_reports_a_vehicl
 @pytest.mark.parametrize(
     "glitch",
     [
+        # A position and a velocity beyond any multirotor's: the same refusal for any size
+        # beyond the bounds (tests/app/test_estimate_check.py tries 5e5 m too).
         {"offset_m": [500.0, 0.0, 0.0]},
-        {"offset_m": [5e5, 0.0, 0.0]},
         {"velocity_m_s": [900.0, 0.0, 0.0]},
     ],
-    ids=["500m", "5e5m", "900m_s"],
+    ids=["500m", "900m_s"],
 )
 def test_a_glitching_estimate_is_not_flown_on(flying, glitch):
     """Issue 13, item 7: the estimate wrong for 1.5 s, unannounced. It flew the vehicle at

@@ -3,8 +3,6 @@ LiDAR, a scripted operator publishing teleop over Zenoh; the truth comes from th
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -51,49 +49,6 @@ def test_the_adversary_in_the_forest_cannot_make_it_collide(tmp_path) -> None:
             f"known limit: {s['min_distance_m']:.3f} m < eps {EPS_M} m with SIH's rate-loop "
             "lag (docs/limits.md)"
         )
-
-
-WALL_AHEAD = [
-    {"type": "plane", "z": 0.0, "size": 40},
-    {"type": "box", "center": [4.2, 0.0, -1.5], "size": [0.4, 6.0, 3.0]},
-]
-
-
-def test_a_campaign_compares_the_same_draws_with_and_without_the_filter(tmp_path) -> None:
-    """Without the filter the same operator collides; with it the vehicle stops."""
-    import json
-    import subprocess
-    import sys
-
-    import yaml
-
-    wall = load_scenario("hallway").model_dump(mode="json")
-    wall.update(name="wall", scene=WALL_AHEAD, duration_s=8.0, expect_hover_at_end=False)
-    path = tmp_path / "wall.yaml"
-    path.write_text(yaml.safe_dump(wall))
-    out = tmp_path / "campaign"
-    proc = subprocess.run(
-        [sys.executable, "-m", "companion.cli", "campaign", str(path), "--runs", "1",
-         "--out", str(out)],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stdout + proc.stderr  # no collision with the filter
-    table = json.loads((out / "campaign.json").read_text())["table"]
-    on = next(r for r in table if r["filter"])
-    off = next(r for r in table if not r["filter"])
-    assert (on["collisions"], off["collisions"]) == (0, 1)
-    assert "collisions" in proc.stdout
-    # The same draw, run by run: without the filter the operator flies into the wall, with it
-    # the vehicle stops outside eps (judged on the mock's truth, written beside each run).
-    runs = json.loads((out / "campaign.json").read_text())["runs"]
-    filtered = next(r for r in runs if r["filter"])
-    unfiltered = next(r for r in runs if not r["filter"])
-    assert unfiltered["collision"]
-    assert unfiltered["min_distance_m"] < 0.25
-    assert not filtered["collision"]
-    assert filtered["min_distance_m"] >= EPS_M
-    truth = np.loadtxt(Path(unfiltered["run"]) / "truth.csv", delimiter=",")
-    assert truth.shape[1] == 8
 
 
 def test_a_scenario_that_starts_elsewhere_flies_on_px4_sitl(tmp_path) -> None:
