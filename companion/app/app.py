@@ -1,11 +1,9 @@
 """The asyncio orchestrator: the composition root, the lifecycle and the tick.
 
-Per tick, data flows one way on one snapshot of the odometry: VehicleState predicted to when
-the command acts -> reference -> controller u_ref -> safety filter (latest obstacle set) ->
-u_safe -> thrust integration and normalisation -> AttitudeRate setpoint -> bookkeeping after
-the setpoint is out. The pieces live in their own modules: connection (connect.py), status
-(status.py), perception (perception_link.py), hover learning (hover_learning.py), the
-watchdog (watchdog.py), the log records (flightlog/records.py).
+Per tick, data flows one way on one snapshot of the odometry (command_flow.py): the state
+predicted to when the command acts -> reference -> u_ref -> safety filter (latest obstacles)
+-> u_safe -> throttle -> AttitudeRate setpoint -> bookkeeping once it is out. Beside it:
+connect.py, status.py, perception_link.py, hover_learning.py, watchdog.py, transitions.py.
 """
 
 from __future__ import annotations
