@@ -5,7 +5,7 @@ top-level or inside a function), so a lazy import counts as much as any other.
     core                              the mathematics: no I/O, no clocks, no asyncio
     config  safety  native_threads  security  analysis
     edges                             PX4, the operator channel, systemd, the Zenoh session
-    perception  flightlog  teleop  host_checks
+    perception  flightlog  teleop  host_checks  odometry
     app                               the composition root and the tick
     sim                               the mocked PX4, physics, the simulated LiDAR, scenes
     bench                             benchmarks
@@ -25,7 +25,7 @@ LAYERS = [
     {"core"},
     {"config", "safety", "native_threads", "security", "analysis"},
     {"edges"},
-    {"perception", "flightlog", "teleop", "host_checks"},
+    {"perception", "flightlog", "teleop", "host_checks", "odometry"},
     {"app"},
     {"sim"},
     {"bench"},

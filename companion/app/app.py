@@ -25,8 +25,8 @@ from ..edges.px4 import Px4Link
 from ..edges.service import ServiceNotifier
 from ..flightlog.log import FlightLog, open_flight_log
 from ..teleop.mapping import stick_mapping
+from . import external_odometry, transitions
 from . import state_machine as sm
-from . import transitions
 from .command_flow import CommandFlow, TickPass
 from .connect import connect_px4
 from .drills import run_tick_drills
@@ -129,6 +129,9 @@ class CompanionApp:
         self.flow = CommandFlow(self)
         self._offboard_seen_off = False
         self._offboard_left_since_stop = False
+        self.external_odometry = None  # OdometryForwarder, when configured (external_odometry.py)
+        self.odometry_source_lost = False
+        self.engage_blocked: str | None = None  # why PX4's setup allows no engage, if so
 
     @property
     def fault(self) -> str | None:
@@ -163,6 +166,9 @@ class CompanionApp:
         try:
             if await connect_px4(self):
                 self.state = sm.State.WAITING_ODOMETRY
+                if self.settings.external_odometry.enabled:
+                    self.external_odometry = external_odometry.start_forwarder(self)
+                    tasks.append(loop.create_task(external_odometry.set_ekf_origin(self)))
                 if self.settings.perception.enabled:
                     self.perception.start(self.flight_log)
                 self.watchdog.start()
@@ -207,6 +213,8 @@ class CompanionApp:
         self.watchdog.stop()
         self.stats.log_summary()
         self.perception.stop()
+        if self.external_odometry is not None:
+            self.external_odometry.stop()
         if self.teleop.subscriber is not None:
             self.teleop.subscriber.close()
         if self.flight_log is not None:
@@ -252,6 +260,13 @@ class CompanionApp:
         if self.stats.ticks % SWEEP_TICKS == 0:
             sweep_new_threads(self.settings.loop.realtime_priority)
 
+    def block_engage(self, reason: str) -> None:
+        """PX4's setup does not fit the app's: no auto or operator engage (estimator_setup.py)."""
+        if self.engage_blocked is None:
+            self.engage_blocked = reason
+            log.error("event=engage_blocked reason=%r", reason)
+            self.notifier.status(f"not engaging: {reason}")
+
     def raise_fault(self, kind: FaultKind, reason: str) -> None:
         if self.faults.raise_fault(kind, reason):
             log.error("event=fault reason=%r state=%s", reason, self.state.value)
@@ -273,6 +288,7 @@ class CompanionApp:
             self.raise_fault(FaultKind.ODOMETRY, odometry_problem(odo, tracked))
         elif self.state == sm.State.FLYING and tracked.sample_age_s > ODOMETRY_GAP_NOTICE_S:
             self.notices.odometry_gap(now, tracked.sample_age_s)
+        external_odometry.tell_ground(self, now)
         if self.watchdog.tripped.is_set():
             self.raise_fault(FaultKind.STALL, "control loop stalled (watchdog)")
         if self.state == sm.State.ENGAGING:
@@ -296,6 +312,7 @@ class CompanionApp:
             offboard_seen_off=self._offboard_seen_off,
             fault_cause_present=self.faults.cause_present(health),
             offboard_left_since_stop=self._offboard_left_since_stop,
+            engage_blocked=self.engage_blocked,
         )
         result = sm.step(self.state, self.mode, inputs)
         if result.consumed_engage:

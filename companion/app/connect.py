@@ -8,6 +8,7 @@ import asyncio
 import contextlib
 import logging
 
+from .estimator_setup import PARAMETERS, estimator_setup_problem
 from .simulation import reports_simulation
 
 log = logging.getLogger("companion.app")
@@ -40,7 +41,21 @@ async def connect_px4(app) -> bool:
     log.info("event=connected odometry_rate_hz=%g", px4.odometry_rate_hz)
     if px4.hover_throttle_from_px4:
         await _hover_throttle_from_px4(app)
+    await _check_estimator_setup(app)
     return not app.stop_event.is_set()
+
+
+async def _check_estimator_setup(app) -> None:
+    """PX4's EKF2 parameters against the configured odometry source (estimator_setup.py)."""
+    values = {}
+    for name in PARAMETERS:
+        values[name] = await asyncio.to_thread(app.link.read_param_int, name)
+    external = app.settings.external_odometry.enabled
+    log.info("event=estimator_setup external_odometry=%s %s", external,
+             " ".join(f"{k}={v}" for k, v in values.items()))  # fmt: skip
+    problem = estimator_setup_problem(values, external)
+    if problem is not None:
+        app.block_engage(problem)
 
 
 async def _px4_agrees_it_is_a_simulator(app) -> bool:

@@ -9,6 +9,7 @@ MAVLink forwarding). Severities are MAVLink's MAV_SEVERITY, used as PX4 uses the
   yielded to the pilot           NOTICE (5)    PX4 (or the pilot's switch) took over
   braking near an obstacle       WARNING (4)   "CBF: braking, obstacle 0.8 m ahead"
   LiDAR stale, odometry gap      WARNING (4)   the filter brakes to a hover / predicts
+  external odometry lost / back  WARNING (4)   PX4 dead-reckons / fuses it again
   Hold and why                   CRITICAL (2)  the app asked PX4 to hold: a fault
 
 Rate limits: a notice of one kind is sent at most once per its ``min_interval_s`` (braking 3 s,
@@ -57,6 +58,7 @@ BRAKING = Kind("braking", WARNING, 3.0)
 PERCEPTION_STALE = Kind("perception_stale", WARNING, 5.0)
 PERCEPTION_BACK = Kind("perception_back", INFO, 5.0)
 ODOMETRY_GAP = Kind("odometry_gap", WARNING, 5.0)
+ODOMETRY_SOURCE = Kind("odometry_source", WARNING, 2.0)
 
 
 def direction_word(offset_ned: np.ndarray, yaw_rad: float) -> str:
@@ -106,6 +108,11 @@ class GroundNotices:
 
     def odometry_gap(self, now: float, age_s: float) -> None:
         self.notify(now, ODOMETRY_GAP, f"odometry gap {age_s * 1e3:.0f} ms, predicting")
+
+    def odometry_source(self, now: float, lost: bool) -> None:
+        """A change of the external odometry (odometry/forwarder.py): lost or back."""
+        text = "ext. odometry lost, PX4 dead-reckons" if lost else "ext. odometry back"
+        self.notify(now, ODOMETRY_SOURCE, text)
 
     def filter_step(self, now: float, collision_active: bool, deviation: float,
                     nearest_offset_ned: Callable[[], np.ndarray | None],

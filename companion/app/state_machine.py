@@ -69,6 +69,8 @@ class Inputs:
     # HOLDING or ENGAGE_FAILED): PX4 in Offboard now is the pilot's switch, not a Hold that
     # has not yet taken effect.
     offboard_left_since_stop: bool = True
+    # PX4's setup does not fit the app's (app/estimator_setup.py): no auto or operator engage.
+    engage_blocked: str | None = None
 
 
 @dataclass(frozen=True)
@@ -119,6 +121,9 @@ def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
             if inp.px4_offboard:
                 return Step(State.FLYING, Action.NONE, "pilot switched to Offboard")
             return Step(state, Action.NONE, "waiting for the pilot's Offboard switch")
+        if inp.engage_blocked is not None and mode != EngageMode.PILOT:
+            return Step(state, Action.NONE, f"no engage: {inp.engage_blocked}",
+                        inp.engage_requested)  # fmt: skip
         if mode == EngageMode.AUTO:
             if inp.px4_armed or inp.px4_in_air:
                 # Auto engage only starts a flight from the ground; finding the vehicle already
@@ -161,6 +166,8 @@ def step(state: State, mode: EngageMode, inp: Inputs) -> Step:
             return Step(state, Action.NONE, f"engage refused: {persisting}", True)
         if not inp.odometry_fresh:
             return Step(state, Action.NONE, "engage refused: no healthy odometry", True)
+        if inp.engage_blocked is not None:
+            return Step(state, Action.NONE, f"engage refused: {inp.engage_blocked}", True)
         cleared = "" if inp.fault is None else f" (fault {inp.fault!r}: its cause is gone)"
         return Step(State.ENGAGING, Action.BEGIN_ENGAGE, "operator re-engage" + cleared, True)
     return Step(state, Action.NONE, "waiting for the operator")

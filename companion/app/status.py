@@ -20,6 +20,10 @@ def status_report(app) -> dict:
         "mode": app.mode.value,
         "fault": app.fault,
         "engage_failed": app.engage_failure,
+        "engage_blocked": app.engage_blocked,
+        "external_odometry": None
+        if app.external_odometry is None
+        else app.external_odometry.report(),
         "odometry_gaps": app.odometry.stats.gaps,
         "odometry_longest_gap_s": app.odometry.stats.longest_s,
         "predicted_ticks": app.odometry.stats.predicted_ticks,

@@ -18,6 +18,7 @@ from . import (
     run,
     sim,
     sim_lidar,
+    sim_odometry,
     teleop,
 )
 
@@ -29,6 +30,7 @@ COMMANDS = (
     bench,
     mock_px4,
     sim_lidar,
+    sim_odometry,
     teleop,
     plot,
     actuation_lag,

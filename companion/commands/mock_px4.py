@@ -36,10 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--odometry-height-bias-m", type=float, default=0.0)
     parser.add_argument(
         "--estimator",
-        choices=("none", "sih"),
+        choices=("none", "sih", "external"),
         default="none",
-        help="sih: the estimate drifts as PX4's EKF did on SIH (sim/estimator_error.py)",
+        help="sih: the estimate drifts as PX4's EKF did on SIH (sim/estimator_error.py); "
+        "external: it follows the companion's ODOMETRY (sim/vision_estimator.py)",
     )
+    parser.add_argument("--ev-delay-s", type=float, default=0.03, help="EKF2_EV_DELAY")
     parser.add_argument("--thrust-curve-factor", type=float, default=0.3)
     parser.add_argument(
         "--start", type=float, nargs=2, default=(0.0, 0.0), metavar=("NORTH", "EAST")
@@ -95,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
         stall_s=args.stall_s,
         odometry_height_bias_m=args.odometry_height_bias_m,
         estimator=args.estimator,
+        ev_delay_s=args.ev_delay_s,
     )
     mock = MockPX4(config)
     import os

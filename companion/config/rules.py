@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.frames import rotation_problem
 from .schema import PerceptionSection, Settings
 
 
@@ -24,8 +25,10 @@ def cross_field_errors(s: Settings) -> list[str]:
         [
             ("perception.zenoh_config_file", s.perception.zenoh_config_file),
             ("teleop.zenoh.config_file", s.teleop.zenoh.config_file),
+            ("external_odometry.zenoh_config_file", s.external_odometry.zenoh_config_file),
         ]
     )
+    errors += _external_odometry_errors(s.external_odometry)
     if "/" not in s.teleop.zenoh.key.strip("/") or "*" in s.teleop.zenoh.key:
         errors.append(
             f"teleop.zenoh.key {s.teleop.zenoh.key!r}: give the ground station's own key "
@@ -151,6 +154,8 @@ def _endpoint_errors(s: Settings) -> list[str]:
         ("perception.connect", s.perception.connect),
         ("teleop.zenoh.listen", s.teleop.zenoh.listen),
         ("teleop.zenoh.connect", s.teleop.zenoh.connect),
+        ("external_odometry.listen", s.external_odometry.listen),
+        ("external_odometry.connect", s.external_odometry.connect),
     ):
         for i, endpoint in enumerate(endpoints):
             why = _endpoint_problem(endpoint, listening=name.endswith("listen"))
@@ -215,3 +220,20 @@ def is_simulator(s: Settings) -> bool:
 
 def _is_loopback_udp(url: str) -> bool:
     return url.startswith(("udpin://127.0.0.1:", "udp://127.0.0.1:", "udpout://127.0.0.1:"))
+
+
+def _external_odometry_errors(eo) -> list[str]:
+    errors = []
+    problem = rotation_problem(eo.body_rotation)
+    if problem is not None:
+        errors.append(f"external_odometry.body_rotation is {problem}: give PX4's body axes "
+                      "of the odometry's (rows)")  # fmt: skip
+    if eo.reset_jump_m >= eo.max_jump_m:
+        errors.append(
+            f"external_odometry.reset_jump_m = {eo.reset_jump_m!r}: must be below max_jump_m "
+            f"({eo.max_jump_m!r}); a jump between them is a relocalisation, beyond is refused"
+        )
+    if eo.enabled and eo.key is None and eo.ros2_topic is None:
+        errors.append("external_odometry.enabled with neither key nor ros2_topic: nothing "
+                      "to subscribe")  # fmt: skip
+    return errors

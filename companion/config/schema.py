@@ -210,6 +210,43 @@ class PerceptionSection(_Section):
     blind_cone_half_fov_deg: Annotated[Num, Field(gt=0.0, lt=90.0)] | None = 45.0
 
 
+class ExternalOdometrySection(_Section):
+    """The vehicle's own LiDAR-inertial or visual odometry (ROS 2 nav_msgs/Odometry over
+    Zenoh), handed to PX4's EKF2 as MAVLink ODOMETRY; docs/px4.md, "Flying without GPS"."""
+
+    enabled: StrictBool = False
+    zenoh_mode: Literal["peer", "client"] = "peer"
+    listen: list[str] = []
+    connect: list[str] = []
+    zenoh_config_file: str = ""  # Zenoh JSON5: TLS (mutual) and access control; config/zenoh/
+    # zenoh-bridge-ros2dds: the ROS 2 topic's name as the key; null: not subscribed.
+    key: str | None = "odometry"
+    # ROS 2 over rmw_zenoh: <domain>/<topic>/nav_msgs::msg::dds_::Odometry_/<any type hash>.
+    ros2_topic: str | None = None
+    ros2_domain: Annotated[StrictInt, Field(ge=0, le=232)] = 0
+    # The odometry's body axes (FRD, after ROS's FLU) to PX4's body axes, and the odometry's
+    # body origin in PX4's body (FRD, m): the sensor's mounting (odometry/frames.py).
+    body_rotation: tuple[Vec3, Vec3, Vec3] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    body_translation_m: Vec3 = (0.0, 0.0, 0.0)
+    # false: the source's twist is not sent (FAST-LIO leaves it zero); PX4 fuses the pose only.
+    use_twist: StrictBool = True
+    # Carried to PX4 when the source's covariance is all zeros (ROS: unknown); the log says so.
+    position_std_m: Annotated[Num, Field(gt=0.0, le=10.0)] = 0.02
+    rotation_std_rad: Annotated[Num, Field(gt=0.0, le=1.0)] = 0.01
+    velocity_std_m_s: Annotated[Num, Field(gt=0.0, le=10.0)] = 0.05
+    rate_std_rad_s: Annotated[Num, Field(gt=0.0, le=10.0)] = 0.05
+    # A position this far from the last one carried on is refused (odometry/gate.py) ...
+    max_jump_m: Annotated[Num, Field(gt=0.0, le=100.0)] = 1.0
+    # ... and one beyond this is the source's relocalisation: passed on as a reset.
+    reset_jump_m: Annotated[Num, Field(gt=0.0, le=100.0)] = 0.1
+    quaternion_tolerance: Annotated[Num, Field(gt=0.0, le=0.1)] = 1e-3
+    lost_after_s: Annotated[Num, Field(gt=0.0, le=10.0)] = 0.2
+    # The EKF origin the app sets once the odometry flows (SET_GPS_GLOBAL_ORIGIN), always at
+    # altitude 0: at a real altitude a gap in the odometry resets the EKF's height by it.
+    origin_latitude_deg: Annotated[Num, Field(ge=-90.0, le=90.0)] = 47.397742
+    origin_longitude_deg: Annotated[Num, Field(ge=-180.0, le=180.0)] = 8.545594
+
+
 class AxisSection(_Section):
     code: str  # evdev axis name, e.g. ABS_RY
     sign: Literal[1.0, -1.0] = 1.0
@@ -283,6 +320,7 @@ class Settings(_Section):
     operator: OperatorSection = OperatorSection()
     obstacles: ObstaclesSection = ObstaclesSection()
     perception: PerceptionSection = PerceptionSection()
+    external_odometry: ExternalOdometrySection = ExternalOdometrySection()
     teleop: TeleopSection = TeleopSection()
     flight_log: FlightLogSection = FlightLogSection()
     foxglove_live: FoxgloveLiveSection = FoxgloveLiveSection()

@@ -83,3 +83,15 @@ def quat_from_rot(R: np.ndarray) -> np.ndarray:
         q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
     q = np.array(q)
     return q / np.linalg.norm(q)
+
+
+def rotation_problem(R: np.ndarray, tolerance: float = 1e-6) -> str | None:
+    """Why ``R`` is no rotation (not 3x3, not orthonormal, a reflection), or None."""
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        return "not a finite 3x3 matrix"
+    if np.max(np.abs(R @ R.T - np.eye(3))) > tolerance:
+        return "not orthonormal (R R^T != I)"
+    if np.linalg.det(R) < 0.0:
+        return "a reflection (det -1), not a rotation"
+    return None

@@ -22,10 +22,14 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.frames import rotation_from_quaternion
+
+if TYPE_CHECKING:
+    from ..odometry.frames import VisionOdometry
 
 log = logging.getLogger("companion.px4")
 
@@ -98,6 +102,28 @@ def odometry_from_mavlink_json(fields_json: str, received_s: float) -> Odometry 
         return None
 
 
+def estimator_flags_from_json(fields_json: str) -> int | None:
+    """ESTIMATOR_STATUS's ``flags`` (ESTIMATOR_STATUS_FLAGS), None if it is not one."""
+    try:
+        return int(json.loads(fields_json)["flags"])
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
+def origin_from_json(fields_json: str) -> tuple[float, float, float] | None:
+    """GPS_GLOBAL_ORIGIN as (latitude deg, longitude deg, altitude m), None if not one."""
+    try:
+        f = json.loads(fields_json)
+        return (int(f["latitude"]) * 1e-7, int(f["longitude"]) * 1e-7, int(f["altitude"]) * 1e-3)
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
+def upper_triangle(C: np.ndarray) -> list[float]:
+    """MAVLink's row-major upper triangle (21 numbers) of a 6x6 covariance."""
+    return [float(C[i, j]) for i in range(6) for j in range(i, 6)]
+
+
 # Where x, y and z's variances sit in MAVLink's row-major upper triangle of a 6x6 covariance.
 _POSE_VARIANCE_INDICES = (0, 6, 11)
 
@@ -165,6 +191,12 @@ class Px4Link:
         # PX4's own collective thrust setpoint (ATTITUDE_TARGET, ~10 Hz on the API link):
         # (received_s, thrust 0..1), what PX4 commands while it flies the vehicle itself.
         self.px4_thrust: tuple[float, float] | None = None
+        # ESTIMATOR_STATUS's flags (PX4's EKF: which of its outputs are valid), with the
+        # monotonic time they came; None until PX4 sends one (the mock and PX4 both do).
+        self.estimator_flags: tuple[float, int] | None = None
+        # GPS_GLOBAL_ORIGIN as PX4 reports it: (lat deg, lon deg, alt m), None until it does.
+        self.ekf_origin: tuple[float, float, float] | None = None
+        self._mocap = None
         # STATUSTEXT for the ground station (app/ground_notices.py), sent from a thread of
         # its own: MAVSDK's call blocks, the loop must not.
         self._status_out: queue.Queue[tuple[int, str] | None] = queue.Queue(maxsize=32)
@@ -304,8 +336,18 @@ class Px4Link:
         def on_odometry(message: object, _ud: object) -> None:
             self._on_odometry(odometry_from_mavlink_json(message.fields_json, time.monotonic()))
 
+        def on_estimator(message: object, _ud: object) -> None:
+            flags = estimator_flags_from_json(message.fields_json)
+            if flags is not None:
+                self.estimator_flags = (time.monotonic(), flags)
+
+        def on_origin(message: object, _ud: object) -> None:
+            self.ekf_origin = origin_from_json(message.fields_json)
+
         self._direct.subscribe_message("ATTITUDE_TARGET", on_target)
         self._direct.subscribe_message("ODOMETRY", on_odometry)
+        self._direct.subscribe_message("ESTIMATOR_STATUS", on_estimator)
+        self._direct.subscribe_message("GPS_GLOBAL_ORIGIN", on_origin)
         return True
 
     def set_wake(self, wake: Callable[[], None]) -> None:
@@ -339,6 +381,60 @@ class Px4Link:
         except Exception as exc:
             log.info("event=param_unavailable name=%s error=%s", name, exc)
             return None
+
+    def read_param_int(self, name: str) -> int | None:
+        """One of PX4's integer parameters (blocking), or None if PX4 did not give it."""
+        try:
+            return int(self.param.get_param_int(name))
+        except Exception as exc:
+            log.info("event=param_unavailable name=%s error=%s", name, exc)
+            return None
+
+    # -- external odometry (odometry/forwarder.py) -------------------------------------------
+    def send_vision_odometry(self, vision: VisionOdometry) -> None:
+        """One external odometry sample to PX4's EKF2: MAVSDK's mocap plugin sends MAVLink
+        ODOMETRY, frame LOCAL_FRD (checked on PX4 SITL: its MOCAP_NED reaches EKF2 without a
+        position), child BODY_FRD, estimator type VISION; stamped by PX4 on arrival."""
+        from mavsdk.plugins.mocap import mocap as m
+
+        if self._mocap is None:
+            self._mocap = m.Mocap(self._system)
+        q = vision.q_px4_to_ned_wxyz
+        p, v, w = vision.position_ned_m, vision.velocity_frd_m_s, vision.rates_frd_rad_s
+        self._mocap.set_odometry(
+            m.Odometry(
+                time_usec=0,
+                frame_id=m.Odometry.MavFrame.LOCAL_FRD,
+                position_body=m.PositionBody(*map(float, p)),
+                q=m.Quaternion(*map(float, q)),
+                speed_body=m.SpeedBody(*map(float, v)),
+                angular_velocity_body=m.AngularVelocityBody(*map(float, w)),
+                pose_covariance=m.Covariance(upper_triangle(vision.pose_covariance_ned)),
+                velocity_covariance=m.Covariance(
+                    upper_triangle(vision.velocity_covariance_frd)
+                    if np.all(np.isfinite(vision.velocity_covariance_frd))
+                    else [math.nan]
+                ),
+                reset_counter=int(vision.reset_counter),
+                estimator_type=m.Odometry.MavEstimatorType.VISION,
+                quality_percent=100,
+            )
+        )
+
+    def set_ekf_origin(self, latitude_deg: float, longitude_deg: float) -> None:
+        """SET_GPS_GLOBAL_ORIGIN at altitude 0 (blocking); PX4 answers GPS_GLOBAL_ORIGIN."""
+        from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkMessage
+
+        target = int(self._system.get_system_id())
+        fields = {
+            "target_system": target, "latitude": round(latitude_deg * 1e7),
+            "longitude": round(longitude_deg * 1e7), "altitude": 0, "time_usec": 0,
+        }  # fmt: skip
+        message = MavlinkMessage(
+            message_name="SET_GPS_GLOBAL_ORIGIN", target_system_id=target,
+            target_component_id=1, fields_json=json.dumps(fields),
+        )  # fmt: skip
+        self._direct.send_message(message)
 
     def autopilot_identity(self, timeout_s: float) -> AutopilotIdentity:
         """AUTOPILOT_VERSION's USB ids and SYS_HITL (blocking; MAVSDK asks for the version

@@ -29,6 +29,14 @@ def zenoh_config(
     return config
 
 
+def rmw_zenoh_key(domain_id: int, topic: str, dds_type: str) -> str:
+    """The key expression rmw_zenoh publishes a ROS 2 topic of ``dds_type`` on, any type
+    hash: ``<ROS_DOMAIN_ID>/<topic>/<DDS type name>/<type hash>`` (rmw_zenoh's design, "Topic
+    and Service name mapping"). The hash differs between ROS 2 releases (RIHS01_... since
+    Iron, ``TypeHashNotSupported`` on Humble), so that chunk alone is a wildcard."""
+    return f"{int(domain_id)}/{topic.strip('/')}/{dds_type}/*"
+
+
 class NewestSample:
     """One slot: the newest payload from any of the subscribers; ``take`` waits for one."""
 

@@ -15,7 +15,8 @@ POINTCLOUD2_DDS_TYPE = "sensor_msgs::msg::dds_::PointCloud2_"
 
 
 def rmw_zenoh_key(domain_id: int, topic: str) -> str:
-    """The key expression rmw_zenoh publishes a PointCloud2 topic on, any type hash."""
+    """The key expression rmw_zenoh publishes a PointCloud2 topic on, any type hash (the
+    rule of edges/zenoh_session.rmw_zenoh_key, kept here free of the zenoh import)."""
     return f"{int(domain_id)}/{topic.strip('/')}/{POINTCLOUD2_DDS_TYPE}/*"
 
 

@@ -25,7 +25,14 @@ Copied from PX4 SITL (upstream main with SIH, measured; ``../shared/px4-sitl/REA
 - the rate loop as identified on SIH: a 0.05 s dead time, then a 0.04 s first-order lag,
   motors 0.05 s; and a nonlinear thrust curve (``vehicle.py``);
 - optionally (``estimator="sih"``, ``--estimator sih``) an estimate that drifts as PX4's EKF
-  did on SIH: velocity 0.3 m/s, heading 6 deg, tilt 1.5 deg (``estimator_error.py``).
+  did on SIH: velocity 0.3 m/s, heading 6 deg, tilt 1.5 deg (``estimator_error.py``);
+- or (``estimator="external"``) an EKF fed the companion's ODOMETRY (estimator type VISION),
+  with GPS and magnetometer off: it follows that odometry, resets to it, dead-reckons through
+  its gaps and loses its position after 5 s without it (``vision_estimator.py``); no
+  arming before it has fused some, and Takeoff ends in Hold only once an EKF origin is set
+  (SET_GPS_GLOBAL_ORIGIN, answered with GPS_GLOBAL_ORIGIN), as on PX4 SITL;
+- ESTIMATOR_STATUS's flags as PX4 sends them (511 with a position, 229 without), and the
+  EKF2 parameters of the profile (EKF2_EV_CTRL, EKF2_GPS_CTRL, ...) as INT32.
 
 Not copied: PX4's EKF itself (the mock's estimate is the truth plus what is asked for), its
 attitude and position controllers (Hold and
@@ -66,6 +73,7 @@ from .autopilot_control import hold_position
 from .estimator_error import EstimatorDrift, EstimatorDriftConfig
 from .scene import yaw_matrix
 from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot, rot_to_quat
+from .vision_estimator import VisionEstimator
 
 # PX4 custom modes: custom_mode = main << 16 | sub << 24.
 MAIN_MANUAL, MAIN_POSCTL, MAIN_AUTO, MAIN_OFFBOARD = 1, 3, 4, 6
@@ -90,7 +98,15 @@ DEFAULT_INTERVALS_S = {
     mav.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
     # PX4 SITL's API link streams ATTITUDE_TARGET at about 10 Hz (79 in 8 s, measured).
     mav.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.1,
+    mav.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 0.5,
 }
+# ESTIMATOR_STATUS flags as PX4 SITL sent them: with a position (all of bits 0-8), and
+# without one (attitude, vertical velocity and position, constant-position mode).
+FLAGS_WITH_POSITION = 511
+FLAGS_WITHOUT_POSITION = 229
+# PX4's EKF2 defaults (this build), and the external-odometry profile (docs/px4.md).
+EKF2_DEFAULTS = {"EKF2_EV_CTRL": 15, "EKF2_GPS_CTRL": 7, "EKF2_MAG_TYPE": 0, "EKF2_HGT_REF": 1}
+EKF2_EXTERNAL = {"EKF2_EV_CTRL": 15, "EKF2_GPS_CTRL": 0, "EKF2_MAG_TYPE": 5, "EKF2_HGT_REF": 3}
 SO_TIMESTAMPNS = 35  # Linux; not exported by Python's socket module
 ALL_SENSORS = 0x3FFFFFFF  # every MAV_SYS_STATUS_SENSOR bit, MAV_SYS_STATUS_PREARM_CHECK included
 PREARM_CHECK = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
@@ -122,7 +138,10 @@ class MockConfig:
     stall_every_s: float | None = None  # mean time between stalls of the whole simulator
     stall_s: float = 0.1  # a stall's length: nothing is sent, simulated time stands still
     odometry_height_bias_m: float = 0.0  # the estimate's height minus the truth (NED z)
-    estimator: str = "none"  # sih: the estimate drifts as PX4's EKF did (estimator_error.py)
+    # sih: the estimate drifts as PX4's EKF did (estimator_error.py); external: it follows
+    # the companion's ODOMETRY (vision_estimator.py)
+    estimator: str = "none"
+    ev_delay_s: float = 0.03  # EKF2_EV_DELAY, with estimator external
     # AUTOPILOT_VERSION's USB (vendor, product) ids: PX4 SITL reports (0, 0), as measured;
     # a flight controller its board's (a Pixhawk 6X: 0x3185, 0x0035). app/simulation.py.
     usb_ids: tuple[int, int] = (0, 0)
@@ -160,7 +179,11 @@ class MockPX4:
             # PX4's belief, not the truth (``vehicle.hover_throttle``): its default.
             "MPC_THR_HOVER": 0.5,
             "NAV_MC_ALT_RAD": config.takeoff_acceptance_m,
+            **(EKF2_EXTERNAL if config.estimator == "external" else EKF2_DEFAULTS),
+            "EKF2_EV_DELAY": config.ev_delay_s * 1e3,
         }
+        self.vision = VisionEstimator(config.ev_delay_s) if config.estimator == "external" else None
+        self.ekf_origin: tuple[int, int, int] | None = None
         self.reset_counter = 0
         self._heading_aligned = self.config.heading_alignment_deg == 0.0
         # The estimator_glitch drill: (until, position offset, velocity offset), unannounced.
@@ -270,6 +293,9 @@ class MockPX4:
         if self.drift is not None:
             pos, vel, R = self.drift.apply(pos, vel, p.R)
             q = rot_to_quat(R)
+        if self.vision is not None:
+            pos, vel, R = self.vision.estimate(self.now(), pos, vel, p.R)
+            q = rot_to_quat(R)
         if not self.estimator_ready:
             misaligned = yaw_matrix(math.radians(self.config.heading_alignment_deg))
             q = rot_to_quat(misaligned @ quat_to_rot(q))
@@ -298,8 +324,8 @@ class MockPX4:
             *map(float, p.rates_frd),
             pose_cov,
             nan_cov,
-            self.reset_counter % 256,
-            mav.MAV_ESTIMATOR_TYPE_VIO,
+            (self.reset_counter + (0 if self.vision is None else self.vision.resets)) % 256,
+            mav.MAV_ESTIMATOR_TYPE_AUTOPILOT,  # what PX4 SITL reports (8)
             100,
         )
 
@@ -334,6 +360,11 @@ class MockPX4:
             self._queue_odometry()
         elif msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:
             self._send_home()
+        elif msg_id == mav.MAVLINK_MSG_ID_ESTIMATOR_STATUS:
+            flags = FLAGS_WITH_POSITION if self.has_position else FLAGS_WITHOUT_POSITION
+            self.send(self.mav.estimator_status_encode(
+                int(self.now() * 1e6), flags, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01, 0.01,
+            ))  # fmt: skip
         elif msg_id == mav.MAVLINK_MSG_ID_ATTITUDE_TARGET:
             # What the controller in charge commands (PX4's own, or the offboard setpoint).
             rates, throttle = self._last_control
@@ -400,6 +431,16 @@ class MockPX4:
                     send()
         elif kind == "SET_ATTITUDE_TARGET":
             self._setpoint(msg, arrival)
+        elif kind == "ODOMETRY":
+            self._vision_odometry(msg)
+        elif kind == "SET_GPS_GLOBAL_ORIGIN":
+            if msg.target_system in (0, 1):
+                self.ekf_origin = (int(msg.latitude), int(msg.longitude), int(msg.altitude))
+                self.event("ekf_origin", latitude=msg.latitude, longitude=msg.longitude,
+                           altitude_mm=msg.altitude)  # fmt: skip
+                self.send(
+                    self.mav.gps_global_origin_encode(*self.ekf_origin, int(self.now() * 1e6))
+                )
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:
                 self.send(self.mav.timesync_encode(int(time.monotonic() * 1e9), msg.ts1))
@@ -416,19 +457,38 @@ class MockPX4:
         elif kind == "PARAM_SET":
             name = msg.param_id.rstrip("\x00")
             if name in self.params:
-                self.params[name] = float(msg.param_value)
+                if isinstance(self.params[name], int):
+                    self.params[name] = struct.unpack("<i", struct.pack("<f", msg.param_value))[0]
+                else:
+                    self.params[name] = float(msg.param_value)
                 self._send_param(name, list(self.params).index(name))
 
+    def _vision_odometry(self, msg: mav.MAVLink_message) -> None:
+        """The companion's external odometry, as EKF2 takes it: VISION (or VIO, MOCAP...) in
+        LOCAL_FRD or LOCAL_NED; the rest (PX4's own type) is not fused."""
+        if self.vision is None or msg.estimator_type == mav.MAV_ESTIMATOR_TYPE_AUTOPILOT:
+            return
+        if msg.frame_id not in (mav.MAV_FRAME_LOCAL_FRD, mav.MAV_FRAME_LOCAL_NED):
+            self.event("odometry_frame_refused", frame_id=int(msg.frame_id))
+            return
+        R = quat_to_rot(np.array(msg.q, dtype=float))
+        self.vision.on_vision(self.now(), np.array([msg.x, msg.y, msg.z]), R, msg.reset_counter)
+
+    @property
+    def has_position(self) -> bool:
+        """Whether the EKF has a position (local_position valid): converged, and with
+        external odometry also aided by it."""
+        if not self.estimator_ready:
+            return False
+        return self.vision is None or self.vision.aided(self.now())
+
     def _send_param(self, name: str, index: int) -> None:
-        self.send(
-            self.mav.param_value_encode(
-                name.encode(),
-                float(self.params[name]),
-                mav.MAV_PARAM_TYPE_REAL32,
-                len(self.params),
-                index,
-            )
-        )
+        value = self.params[name]
+        if isinstance(value, int):  # PX4 sends INT32 bytewise (MAVLink's param encoding)
+            kind, wire = mav.MAV_PARAM_TYPE_INT32, struct.unpack("<f", struct.pack("<i", value))[0]
+        else:
+            kind, wire = mav.MAV_PARAM_TYPE_REAL32, float(value)
+        self.send(self.mav.param_value_encode(name.encode(), wire, kind, len(self.params), index))
 
     def _receive_forever(self) -> None:
         """Read the link on a thread of its own. Each datagram carries the kernel's arrival
@@ -513,7 +573,9 @@ class MockPX4:
 
     @property
     def estimator_ready(self) -> bool:
-        return self.now() >= self.config.estimator_ready_s
+        """Converged (PX4: "Ready for takeoff"); with external odometry, once it is fused."""
+        ready = self.now() >= self.config.estimator_ready_s
+        return ready and (self.vision is None or self.vision.aided(self.now()))
 
     def status_text(self, severity: int, text: str) -> None:
         self.send(self.mav.statustext_encode(severity, text.encode()[:50]))
@@ -722,6 +784,9 @@ class MockPX4:
         p = self.physics
         if not self.armed:
             return np.zeros(3), 0.0
+        landing = self.main_mode == MAIN_AUTO and self.sub_mode == SUB_LAND
+        if self.vision is not None and not p.on_ground and not self.has_position and not landing:
+            self.set_mode(MAIN_AUTO, SUB_LAND, "failsafe: no position estimate")
         if self.main_mode == MAIN_OFFBOARD:
             age = math.inf if self.setpoint_time is None else now - self.setpoint_time
             if age > self.params["COM_OF_LOSS_T"]:
@@ -734,7 +799,11 @@ class MockPX4:
             if p.on_ground:
                 self.hold_target = p.position_ned.copy()
                 self.hold_yaw = self._yaw()
-            if abs(p.position_ned[2] - target[2]) < self.params["NAV_MC_ALT_RAD"]:
+            # Without GPS, PX4 holds a position only with an EKF origin; until one is set
+            # its Takeoff never ends (PX4 SITL, docs/px4.md).
+            has_origin = self.vision is None or self.ekf_origin is not None
+            near = abs(p.position_ned[2] - target[2]) < self.params["NAV_MC_ALT_RAD"]
+            if near and has_origin:
                 self.set_mode(MAIN_AUTO, SUB_LOITER, "takeoff complete")
             return hold_position(p, target, self.hold_yaw)
         if self.main_mode == MAIN_AUTO and self.sub_mode == SUB_LAND:
@@ -777,6 +846,8 @@ class MockPX4:
             rates, throttle = self._flight_control(now)
             self._last_control = (rates, throttle)
             self.physics.step(dt, np.asarray(rates, float), throttle, self.armed)
+            if self.vision is not None:
+                self.vision.record_truth(self.now(), self.physics.position_ned, self.physics.R)
             if self.drift is not None and self.armed:
                 self.drift.step(dt)
             if self.main_mode == MAIN_OFFBOARD:

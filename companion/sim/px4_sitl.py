@@ -218,7 +218,10 @@ class Px4Sitl:
         sitl: Path | None = None,
         params: dict | None = None,
         extra_log_topics: tuple[str, ...] = (),
+        start_params: dict | None = None,
     ):
+        """``params`` are set at the end of PX4's startup (``extras.txt``); ``start_params``
+        before any module starts (``PX4_PARAM_<NAME>``: what EKF2 and the sensors read once)."""
         self.sitl = sitl or find_px4_sitl()
         if self.sitl is None:
             raise FileNotFoundError("no PX4 SITL: set COMPANION_PX4_SITL (see docs/px4.md)")
@@ -246,6 +249,10 @@ class Px4Sitl:
             stdout=self._log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
+            env={
+                **os.environ,
+                **{f"PX4_PARAM_{k}": str(v) for k, v in (start_params or {}).items()},
+            },
             start_new_session=True,  # its own process group: stopped as one
         )
         self.app_port = 14540 + i  # where PX4 sends its offboard/API link
