@@ -119,9 +119,36 @@ def origin_from_json(fields_json: str) -> tuple[float, float, float] | None:
         return None
 
 
-def upper_triangle(C: np.ndarray) -> list[float]:
-    """MAVLink's row-major upper triangle (21 numbers) of a 6x6 covariance."""
-    return [float(C[i, j]) for i in range(6) for j in range(i, 6)]
+def upper_triangle(C: np.ndarray) -> list[float | None]:
+    """MAVLink's row-major upper triangle (21 numbers) of a 6x6 covariance; NaN as null
+    (mavlink_direct's JSON: MAVLink's "unknown" NaN)."""
+    return [_json_float(C[i, j]) for i in range(6) for j in range(i, 6)]
+
+
+def _json_float(value: float) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def odometry_json(vision: VisionOdometry) -> str:
+    """ODOMETRY's fields for mavlink_direct (send_vision_odometry)."""
+    from pymavlink.dialects.v20 import common as mav
+
+    p, v, w = vision.position_ned_m, vision.velocity_frd_m_s, vision.rates_frd_rad_s
+    fields = {
+        "time_usec": 0, "frame_id": mav.MAV_FRAME_LOCAL_NED,
+        "child_frame_id": mav.MAV_FRAME_BODY_FRD,
+        "x": float(p[0]), "y": float(p[1]), "z": float(p[2]),
+        "q": [float(c) for c in vision.q_px4_to_ned_wxyz],
+        "vx": _json_float(v[0]), "vy": _json_float(v[1]), "vz": _json_float(v[2]),
+        "rollspeed": _json_float(w[0]), "pitchspeed": _json_float(w[1]),
+        "yawspeed": _json_float(w[2]),
+        "pose_covariance": upper_triangle(vision.pose_covariance_ned),
+        "velocity_covariance": upper_triangle(vision.velocity_covariance_frd),
+        "reset_counter": int(vision.reset_counter) % 256,
+        "estimator_type": mav.MAV_ESTIMATOR_TYPE_VISION, "quality": 100,
+    }  # fmt: skip
+    return json.dumps(fields)
 
 
 # Where x, y and z's variances sit in MAVLink's row-major upper triangle of a 6x6 covariance.
@@ -196,7 +223,6 @@ class Px4Link:
         self.estimator_flags: tuple[float, int] | None = None
         # GPS_GLOBAL_ORIGIN as PX4 reports it: (lat deg, lon deg, alt m), None until it does.
         self.ekf_origin: tuple[float, float, float] | None = None
-        self._mocap = None
         # STATUSTEXT for the ground station (app/ground_notices.py), sent from a thread of
         # its own: MAVSDK's call blocks, the loop must not.
         self._status_out: queue.Queue[tuple[int, str] | None] = queue.Queue(maxsize=32)
@@ -392,34 +418,18 @@ class Px4Link:
 
     # -- external odometry (odometry/forwarder.py) -------------------------------------------
     def send_vision_odometry(self, vision: VisionOdometry) -> None:
-        """One external odometry sample to PX4's EKF2: MAVSDK's mocap plugin sends MAVLink
-        ODOMETRY, frame LOCAL_FRD (checked on PX4 SITL: its MOCAP_NED reaches EKF2 without a
-        position), child BODY_FRD, estimator type VISION; stamped by PX4 on arrival."""
-        from mavsdk.plugins.mocap import mocap as m
+        """One external odometry sample to PX4's EKF2: MAVLink ODOMETRY, frame LOCAL_NED,
+        child BODY_FRD, estimator type VISION, stamped by PX4 on arrival; sent through
+        MAVSDK's mavlink_direct. Not MAVSDK's mocap plugin: of its two frames, MOCAP_NED
+        reaches EKF2 without a position and LOCAL_FRD never passes PX4's heading preflight
+        check ("heading estimate not stable"; both measured on PX4 SITL, docs/px4.md)."""
+        from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkMessage
 
-        if self._mocap is None:
-            self._mocap = m.Mocap(self._system)
-        q = vision.q_px4_to_ned_wxyz
-        p, v, w = vision.position_ned_m, vision.velocity_frd_m_s, vision.rates_frd_rad_s
-        self._mocap.set_odometry(
-            m.Odometry(
-                time_usec=0,
-                frame_id=m.Odometry.MavFrame.LOCAL_FRD,
-                position_body=m.PositionBody(*map(float, p)),
-                q=m.Quaternion(*map(float, q)),
-                speed_body=m.SpeedBody(*map(float, v)),
-                angular_velocity_body=m.AngularVelocityBody(*map(float, w)),
-                pose_covariance=m.Covariance(upper_triangle(vision.pose_covariance_ned)),
-                velocity_covariance=m.Covariance(
-                    upper_triangle(vision.velocity_covariance_frd)
-                    if np.all(np.isfinite(vision.velocity_covariance_frd))
-                    else [math.nan]
-                ),
-                reset_counter=int(vision.reset_counter),
-                estimator_type=m.Odometry.MavEstimatorType.VISION,
-                quality_percent=100,
-            )
-        )
+        message = MavlinkMessage(
+            message_name="ODOMETRY", target_system_id=0, target_component_id=0,
+            fields_json=odometry_json(vision),
+        )  # fmt: skip
+        self._direct.send_message(message)
 
     def set_ekf_origin(self, latitude_deg: float, longitude_deg: float) -> None:
         """SET_GPS_GLOBAL_ORIGIN at altitude 0 (blocking); PX4 answers GPS_GLOBAL_ORIGIN."""

@@ -105,7 +105,7 @@ DEFAULT_INTERVALS_S = {
 FLAGS_WITH_POSITION = 511
 FLAGS_WITHOUT_POSITION = 229
 # PX4's EKF2 defaults (this build), and the external-odometry profile (docs/px4.md).
-EKF2_DEFAULTS = {"EKF2_EV_CTRL": 15, "EKF2_GPS_CTRL": 7, "EKF2_MAG_TYPE": 0, "EKF2_HGT_REF": 1}
+EKF2_DEFAULTS = {"EKF2_EV_CTRL": 0, "EKF2_GPS_CTRL": 7, "EKF2_MAG_TYPE": 0, "EKF2_HGT_REF": 1}
 EKF2_EXTERNAL = {"EKF2_EV_CTRL": 15, "EKF2_GPS_CTRL": 0, "EKF2_MAG_TYPE": 5, "EKF2_HGT_REF": 3}
 SO_TIMESTAMPNS = 35  # Linux; not exported by Python's socket module
 ALL_SENSORS = 0x3FFFFFFF  # every MAV_SYS_STATUS_SENSOR bit, MAV_SYS_STATUS_PREARM_CHECK included
@@ -363,7 +363,7 @@ class MockPX4:
         elif msg_id == mav.MAVLINK_MSG_ID_ESTIMATOR_STATUS:
             flags = FLAGS_WITH_POSITION if self.has_position else FLAGS_WITHOUT_POSITION
             self.send(self.mav.estimator_status_encode(
-                int(self.now() * 1e6), flags, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01, 0.01,
+                int(self.now() * 1e6), flags, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01, 0.01,
             ))  # fmt: skip
         elif msg_id == mav.MAVLINK_MSG_ID_ATTITUDE_TARGET:
             # What the controller in charge commands (PX4's own, or the offboard setpoint).

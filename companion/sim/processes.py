@@ -121,6 +121,28 @@ def _may_realtime() -> bool:
     return False
 
 
+class SimOdometryProcess(Process):
+    """The simulated LiDAR-inertial odometry (``companion sim-odometry``) of a simulator whose
+    truth answers on ``truth_control_port``: it listens for Zenoh on a free TCP port, where
+    the app connects (``app_overrides``), and takes drills on a control socket."""
+
+    def __init__(self, tmp: Path, truth_control_port: int, *extra: str) -> None:
+        self.zenoh_endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+        self.control_port = free_udp_port()
+        super().__init__(
+            ["sim-odometry", "--truth-control-port", str(truth_control_port),
+             "--listen", self.zenoh_endpoint, "--control-port", str(self.control_port), *extra],
+            tmp / "odometry.log",
+        )  # fmt: skip
+        wait_until(lambda: self.request({"cmd": "status"})["ok"], 15, "the odometry to start")
+
+    def request(self, request: dict) -> dict:
+        return udp_request(self.control_port, request)
+
+    def app_overrides(self) -> dict:
+        return {"external_odometry": {"enabled": True, "connect": [self.zenoh_endpoint]}}
+
+
 class MockPx4Process(Process):
     # How far its odometry may be from its truth (the tests' allowance on truth judgements):
     # the mock's estimator is exact but for the noise it is asked to add.
@@ -129,9 +151,16 @@ class MockPx4Process(Process):
     obstacle_speed_margin_m_s = 0.0  # the mock's estimate is its truth
     estimator_velocity_error_m_s = 0.05
 
-    def __init__(self, tmp: Path, mavlink_port: int, *extra: str) -> None:
+    def __init__(
+        self, tmp: Path, mavlink_port: int, *extra: str, external_odometry: bool = False
+    ) -> None:
+        """``external_odometry``: the mock's EKF follows a simulated LiDAR-inertial odometry
+        that the app forwards (sim/vision_estimator.py), started here beside it."""
         self.app_port = mavlink_port
         self.control_port = free_udp_port()
+        self.odometry: SimOdometryProcess | None = None
+        if external_odometry:
+            extra = (*extra, "--estimator", "external")
         super().__init__(
             [
                 "mock-px4",
@@ -147,12 +176,24 @@ class MockPx4Process(Process):
             tmp / "mock.log",
         )
         wait_until(lambda: self.request({"cmd": "status"})["ok"], 15, "the mock PX4 to start")
+        if external_odometry:
+            self.odometry = SimOdometryProcess(tmp, self.control_port)
+
+    @property
+    def app_overrides(self) -> dict:
+        """What the app's config needs for this autopilot (the odometry to forward)."""
+        return {} if self.odometry is None else self.odometry.app_overrides()
 
     def request(self, request: dict) -> dict:
         return udp_request(self.control_port, request)
 
     def status(self) -> dict:
         return self.request({"cmd": "status"})
+
+    def stop(self) -> None:
+        if self.odometry is not None:
+            self.odometry.stop()
+        super().stop()
 
     def fault(self, name: str, on: bool = True) -> None:
         if name == "kill":  # the autopilot dies

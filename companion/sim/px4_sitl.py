@@ -188,8 +188,31 @@ class Truth:
         self.conn.close()
 
 
+EXTERNAL_ODOMETRY_PARAMS = ROOT / "config" / "px4" / "external_odometry.params"
+# SIH's own GPS and magnetometer, switched off for the external-odometry profile (a vehicle
+# has none to switch off: SYS_HAS_GPS/MAG in the parameter file say so).
+SIH_SENSORS_OFF = {"SENS_EN_GPSSIM": 0, "SENS_EN_MAGSIM": 0}
+
+
+def read_params_file(path: Path) -> dict[str, str]:
+    """NAME -> value of a QGroundControl parameter file (tab-separated, # comments)."""
+    params = {}
+    for line in path.read_text().splitlines():
+        fields = line.split("\t")
+        if line.startswith("#") or len(fields) != 5:
+            continue
+        params[fields[2]] = fields[3]
+    return params
+
+
 class Px4Sitl:
-    """One PX4 SITL with SIH, on an instance of its own, with its truth and its shell."""
+    """One PX4 SITL with SIH, on an instance of its own, with its truth and its shell.
+
+    ``profile``: ``external_odometry`` (the default, as the paper's vehicle flies) starts PX4
+    with config/px4/external_odometry.params and SIH's GPS and magnetometer off, and beside
+    it the simulated LiDAR-inertial odometry (``companion sim-odometry``) that the app
+    forwards (``app_overrides``); ``gps`` is SIH's GPS and magnetometer, the outdoor profile.
+    """
 
     # How far PX4's EKF may be from SIH's truth: measured in PX4's own Hold on this SIH
     # (docs/px4.md, "Flying PX4"): horizontal std 0.2-0.3 m, height 0.1-0.2 m off, peaks ~0.5 m.
@@ -219,12 +242,22 @@ class Px4Sitl:
         params: dict | None = None,
         extra_log_topics: tuple[str, ...] = (),
         start_params: dict | None = None,
+        profile: str = "external_odometry",
     ):
         """``params`` are set at the end of PX4's startup (``extras.txt``); ``start_params``
         before any module starts (``PX4_PARAM_<NAME>``: what EKF2 and the sensors read once)."""
         self.sitl = sitl or find_px4_sitl()
         if self.sitl is None:
             raise FileNotFoundError("no PX4 SITL: set COMPANION_PX4_SITL (see docs/px4.md)")
+        if profile not in ("external_odometry", "gps"):
+            raise ValueError(f"unknown PX4 SITL profile {profile!r}")
+        self.profile = profile
+        if profile == "external_odometry":
+            start_params = {
+                **read_params_file(EXTERNAL_ODOMETRY_PARAMS), **SIH_SENSORS_OFF,
+                **(start_params or {}),
+            }  # fmt: skip
+        self.odometry = None
         self.instance, self._lock = _claim_instance()
         self.work_dir = Path(work_dir)
         self.work_dir.mkdir(parents=True, exist_ok=True)
@@ -273,6 +306,10 @@ class Px4Sitl:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"PX4 SITL exited at start:\n{self.log()[-3000:]}")
             if self.truth.samples > 0 and "Startup script returned" in self.log():
+                if self.profile == "external_odometry" and self.odometry is None:
+                    from .processes import SimOdometryProcess
+
+                    self.odometry = SimOdometryProcess(self.work_dir, self.control_port)
                 return
             time.sleep(0.1)
         raise TimeoutError(f"PX4 SITL did not start in {timeout_s} s:\n{self.log()[-3000:]}")
@@ -285,6 +322,11 @@ class Px4Sitl:
                 continue
             with contextlib.suppress(OSError):
                 self._status_sock.sendto(json.dumps(self.status()).encode(), addr)
+
+    @property
+    def app_overrides(self) -> dict:
+        """What the app's config needs for this PX4 (the odometry to forward)."""
+        return {} if self.odometry is None else self.odometry.app_overrides()
 
     def status(self) -> dict:
         t = self.truth
@@ -342,6 +384,9 @@ class Px4Sitl:
         return self.proc.poll() is None
 
     def stop(self) -> None:
+        if self.odometry is not None:
+            self.odometry.stop()
+            self.odometry = None
         if self.proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.proc.pid, signal.SIGTERM)
