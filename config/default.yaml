@@ -1,7 +1,7 @@
 # The configuration for PX4 SITL on this machine, every setting shown with the schema's
-# default (companion/config.py; the paper's Table II values come from core/params.py) except
-# three set for SITL: px4.engage, px4.simulation and cbf.obstacle_speed_margin_m_s
-# (tests/test_defaults.py checks it). The vehicle's: config/orin.yaml.
+# default (companion/config/schema.py; the paper's Table II values come from core/params.py)
+# except two set for SITL: px4.engage and px4.simulation (tests/test_defaults.py checks it).
+# The vehicle's: config/orin.yaml.
 # SI units everywhere (m, s, rad, N, kg). Every key is checked at start-up:
 # `companion check-config FILE` explains any error.
 
@@ -23,10 +23,9 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
                          # (docs/design.md, "One kappa" and "Sectors")
   # Beyond the paper (docs/design.md, "Obstacles that appear to move"): every obstacle taken as
   # approaching at this speed and acceleration (estimate drift, model error). 0: static.
-  # 0.3 for PX4 SITL's SIH, whose EKF drifts 0.3-0.5 m/s from the truth on a busy machine
-  # (the chaos test's hull touched its wall once in four runs without); on a vehicle, set
-  # it from the estimator's velocity error.
-  obstacle_speed_margin_m_s: 0.3
+  # 0 on external odometry (EKF2 within centimetres); 0.3 on PX4's GPS profile, whose EKF
+  # drifts 0.3-0.5 m/s from the truth (docs/px4.md, "Two profiles").
+  obstacle_speed_margin_m_s: 0.0
   obstacle_accel_margin_m_s2: 0.0
   sectors: 6             # one composite per face of the cube around the vehicle, each a row
                          # of the QP (docs/design.md, "Sectors"); 1: the paper's single h1
@@ -137,6 +136,30 @@ perception:                       # Ouster PointCloud2 (CDR) over Zenoh -> voxel
                                   # brakes); normal
   blind_cone_half_fov_deg: 45.0   # half the vertical FOV: surfaces seen at the edge of the blind
                                   # cones above/below are assumed to continue across them
+
+external_odometry:                # the vehicle's LIO/VIO (nav_msgs/Odometry over Zenoh) to EKF2
+  enabled: false                  # docs/px4.md, "Flying without GPS"; PX4 set up with
+                                  # config/px4/external_odometry.params (checked at connect)
+  zenoh_mode: peer
+  listen: []
+  connect: []
+  zenoh_config_file: ""
+  key: odometry                   # zenoh-bridge-ros2dds: the topic's name
+  ros2_topic: null                # rmw_zenoh: the fully qualified topic (+ ros2_domain)
+  ros2_domain: 0
+  body_rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # odometry body -> PX4's
+  body_translation_m: [0.0, 0.0, 0.0]  # the odometry's body origin in PX4's body (FRD)
+  use_twist: true                 # false for a source that leaves its twist zero (FAST-LIO)
+  position_std_m: 0.02            # carried when the source sends no covariance (logged)
+  rotation_std_rad: 0.01
+  velocity_std_m_s: 0.05
+  rate_std_rad_s: 0.05
+  max_jump_m: 1.0                 # farther from the pose carried on: refused
+  reset_jump_m: 0.1               # farther: the source's relocalisation, passed on as a reset
+  quaternion_tolerance: 0.001
+  lost_after_s: 0.2
+  origin_latitude_deg: 47.397742  # the EKF origin the app sets, always at altitude 0
+  origin_longitude_deg: 8.545594
 
 teleop:                           # the operator's velocity commands
   source: operator                # operator (the local UDP channel) | zenoh | joystick

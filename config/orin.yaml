@@ -34,6 +34,16 @@ perception:
   self_box_min_m: [-0.35, -0.35, -0.25]
   self_box_max_m: [0.35, 0.35, 0.15]
 
+external_odometry:                # the LiDAR-inertial odometry (FAST-LIO2 on the Orin) to EKF2;
+  enabled: true                   # PX4 set up with config/px4/external_odometry.params
+  zenoh_mode: peer
+  listen: ["tls/127.0.0.1:7461"]  # the odometry node's bridge on this computer
+  key: Odometry                   # FAST-LIO2's topic /Odometry through zenoh-bridge-ros2dds
+  zenoh_config_file: /etc/companion/zenoh/vehicle-perception.json5
+  use_twist: false                # FAST-LIO2 leaves its twist zero: PX4 fuses the pose only
+  # The OS0-64's IMU frame (FAST-LIO2's body) in PX4's body: measure the lever arm.
+  body_translation_m: [0.0, 0.0, -0.1]
+
 teleop:
   source: joystick                # the pilot's gamepad on this computer (USB or Bluetooth)
   timeout_s: 0.5

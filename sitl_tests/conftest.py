@@ -60,11 +60,13 @@ class Px4Holder:
         self.px4: Px4Sitl | None = None
         self.starts = 0
 
-    def get(self) -> Px4Sitl:
+    def get(self, profile: str = "external_odometry") -> Px4Sitl:
+        """A fresh PX4: on the simulated LiDAR-inertial odometry (the paper's vehicle, and
+        every PX4 flight test's), or on SIH's GPS and magnetometer (``gps``)."""
         if self.px4 is not None:
             self.px4.stop()
         self.starts += 1
-        self.px4 = Px4Sitl(self.factory.mktemp(f"px4-{self.starts}"))
+        self.px4 = Px4Sitl(self.factory.mktemp(f"px4-{self.starts}"), profile=profile)
         self.px4.wait_started()
         return self.px4
 
@@ -153,6 +155,8 @@ def fly(autopilot, start_app, overrides: dict | None = None, log_dir=None):
     """The app in auto engage on ``autopilot``, flying in Offboard at 1.3 m (its flight log
     in ``log_dir``, if given)."""
     base = {"operator": {"allow_fault_injection": True}}
+    for section, values in getattr(autopilot, "app_overrides", {}).items():
+        base.setdefault(section, {}).update(values)
     if log_dir is not None:
         base["flight_log"] = {"directory": str(log_dir), "min_free_mb": 20}
     for section, values in (overrides or {}).items():

@@ -57,7 +57,7 @@ def test_a_scenario_that_starts_elsewhere_flies_on_px4_sitl(tmp_path) -> None:
     truth: here a wall 4.2 m east of a start at (3, -2) facing east, the operator flying east."""
     import yaml
 
-    from companion.sim.px4_sitl import Px4Sitl, find_px4_sitl
+    from companion.sim.px4_sitl import PROFILES, find_px4_sitl
 
     from .conftest import NO_PX4
 
@@ -78,16 +78,17 @@ def test_a_scenario_that_starts_elsewhere_flies_on_px4_sitl(tmp_path) -> None:
     })  # fmt: skip
     s = run_scenario(scenario, tmp_path, progress=None, figures=False, autopilot="px4")
     assert not s["void_reasons"], s["void_reasons"]
-    # flown with the SITL configuration's margin for SIH's EKF (config/default.yaml)
+    # flown on the external-odometry profile, with its margin (none: docs/px4.md)
+    profile = PROFILES["external_odometry"]
     app_config = yaml.safe_load((tmp_path / "app.yaml").read_text())
-    assert app_config["cbf"]["obstacle_speed_margin_m_s"] == Px4Sitl.obstacle_speed_margin_m_s
+    assert app_config["external_odometry"]["enabled"]
+    assert app_config["cbf"]["obstacle_speed_margin_m_s"] == profile.obstacle_speed_margin_m_s
     assert not s["collision"], s["min_distance_m"]
     # SIH's truth in the start's frame: the wall is 4.2 m north of the origin, its face at
     # 4.0 m. The vehicle flew at it (north), and kept the estimator's allowance of eps.
     truth = np.loadtxt(tmp_path / "truth.csv", delimiter=",")
     ahead = truth[np.argmax(truth[:, 1]), 1:3]
     assert ahead[0] > 1.5, ahead
-    # North, not east or west (a start's heading not turned would be 90 deg off); PX4's
-    # heading on SIH is up to 24 deg off the truth's (docs/px4.md, "Flying PX4").
+    # North, not east or west (a start's heading not turned would be 90 deg off).
     assert abs(ahead[1]) < ahead[0], ahead
-    assert s["min_distance_m"] >= EPS_M - Px4Sitl.estimator_error_m
+    assert s["min_distance_m"] >= EPS_M - 0.02, s["min_distance_m"]

@@ -17,7 +17,6 @@ from companion.core.params import CBFParams, ControllerGains, FilterParams
 SITL_OVERRIDES = {
     "px4.engage": "operator",  # the schema's is the pilot's Offboard switch
     "px4.simulation": True,  # simulator-only features; PX4 must confirm it (app/connect.py)
-    "cbf.obstacle_speed_margin_m_s": 0.3,  # SIH's EKF drift (sim/px4_sitl.py)
 }
 
 

@@ -3,9 +3,9 @@ the simulation. Read from the source (every ``import`` and ``from`` of ``compani
 top-level or inside a function), so a lazy import counts as much as any other.
 
     core                              the mathematics: no I/O, no clocks, no asyncio
-    config  safety  native_threads  security  analysis
+    config  safety  native_threads  security  analysis  odometry
     edges                             PX4, the operator channel, systemd, the Zenoh session
-    perception  flightlog  teleop  host_checks  odometry
+    perception  flightlog  teleop  host_checks
     app                               the composition root and the tick
     sim                               the mocked PX4, physics, the simulated LiDAR, scenes
     bench                             benchmarks
@@ -23,9 +23,9 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "companion"
 LAYERS = [
     {"core"},
-    {"config", "safety", "native_threads", "security", "analysis"},
+    {"config", "safety", "native_threads", "security", "analysis", "odometry"},
     {"edges"},
-    {"perception", "flightlog", "teleop", "host_checks", "odometry"},
+    {"perception", "flightlog", "teleop", "host_checks"},
     {"app"},
     {"sim"},
     {"bench"},

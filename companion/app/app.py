@@ -129,7 +129,7 @@ class CompanionApp:
         self.flow = CommandFlow(self)
         self._offboard_seen_off = False
         self._offboard_left_since_stop = False
-        self.external_odometry = None  # OdometryForwarder, when configured (external_odometry.py)
+        self.external_odometry = None  # ExternalOdometry, when configured
         self.odometry_source_lost = False
         self.engage_blocked: str | None = None  # why PX4's setup allows no engage, if so
 
@@ -167,7 +167,7 @@ class CompanionApp:
             if await connect_px4(self):
                 self.state = sm.State.WAITING_ODOMETRY
                 if self.settings.external_odometry.enabled:
-                    self.external_odometry = external_odometry.start_forwarder(self)
+                    self.external_odometry = external_odometry.ExternalOdometry(self)
                     tasks.append(loop.create_task(external_odometry.set_ekf_origin(self)))
                 if self.settings.perception.enabled:
                     self.perception.start(self.flight_log)

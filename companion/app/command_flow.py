@@ -25,6 +25,7 @@ from . import state_machine as sm
 from .faults import FaultKind
 from .ground_notices import braking_obstacle_offset
 from .odometry_timing import TrackedState
+from .perception_link import pose_unvouched
 from .setpoint_guard import guard_setpoint
 
 
@@ -152,8 +153,13 @@ class CommandFlow:
             a.hover.from_own_throttle(received_s, t, p.throttle_integrated)
         if a.flight_log is not None:
             self.log_tick(p)
-        if t.new_sample:
-            a.perception.hand_pose(p.odo)
+        if t.new_sample and a.perception.process is not None:
+            status = a.link.status()
+            unvouched = pose_unvouched(
+                getattr(a.link, "estimator_flags", None), p.now, status.armable,
+                status.armed,
+            )  # fmt: skip
+            a.perception.hand_pose(p.odo, unvouched)
 
     def log_tick(self, p: TickPass) -> None:
         """One /control record (flightlog/records.py), the obstacles now and then."""

@@ -15,7 +15,7 @@ import logging
 
 import numpy as np
 
-from ..edges.zenoh_session import rmw_zenoh_key, zenoh_config
+from ..edges.zenoh_session import NewestSample, rmw_zenoh_key, zenoh_config
 from ..odometry import covariance
 from ..odometry.forwarder import ForwarderSettings, OdometryForwarder
 from ..odometry.frames import Extrinsic
@@ -49,12 +49,31 @@ def build_forwarder(section, send) -> OdometryForwarder:
     return OdometryForwarder(settings, send)
 
 
-def start_forwarder(app) -> OdometryForwarder:
-    s = app.settings.external_odometry
-    forwarder = build_forwarder(s, app.link.send_vision_odometry)
-    config = zenoh_config(s.zenoh_mode, s.listen, s.connect, s.zenoh_config_file)
-    forwarder.start(config, odometry_keys(s))
-    return forwarder
+class ExternalOdometry:
+    """The Zenoh subscription and the forwarder's thread, started and stopped together."""
+
+    def __init__(self, app) -> None:
+        import zenoh
+
+        s = app.settings.external_odometry
+        self.forwarder = build_forwarder(s, app.link.send_vision_odometry)
+        self.samples = NewestSample()
+        self.keys = odometry_keys(s)
+        self.session = zenoh.open(
+            zenoh_config(s.zenoh_mode, s.listen, s.connect, s.zenoh_config_file)
+        )
+        self.subscribers = [
+            self.session.declare_subscriber(key, self.samples.put) for key in self.keys
+        ]
+        self.forwarder.start(self.samples)
+        log.info("event=odometry_forwarding keys=%s listen=%s connect=%s",
+                 self.keys, s.listen, s.connect)  # fmt: skip
+
+    def stop(self) -> None:
+        for subscriber in self.subscribers:
+            subscriber.undeclare()
+        self.session.close()
+        self.forwarder.stop()
 
 
 def _origin_matches(reported, latitude_deg: float, longitude_deg: float) -> bool:
@@ -69,7 +88,7 @@ def _origin_matches(reported, latitude_deg: float, longitude_deg: float) -> bool
 async def set_ekf_origin(app) -> None:
     """Once the odometry flows: the EKF origin at altitude 0, until PX4 confirms it."""
     s = app.settings.external_odometry
-    forwarder = app.external_odometry
+    forwarder = app.external_odometry.forwarder
     while forwarder.forwarded < ORIGIN_AFTER_FORWARDED:
         if app.stop_event.is_set():
             return
@@ -99,7 +118,9 @@ async def set_ekf_origin(app) -> None:
 
 def tell_ground(app, now: float) -> None:
     """Once per change: the ground station hears the source lost or back."""
-    forwarder = app.external_odometry
-    if forwarder is not None and forwarder.lost != app.odometry_source_lost:
+    if app.external_odometry is None:
+        return
+    forwarder = app.external_odometry.forwarder
+    if forwarder.lost != app.odometry_source_lost:
         app.odometry_source_lost = forwarder.lost
         app.notices.odometry_source(now, forwarder.lost)

@@ -21,6 +21,39 @@ from .obstacle_source import ObstacleSource
 
 log = logging.getLogger("companion.app")
 
+# ESTIMATOR_STATUS flags (MAVLink ESTIMATOR_STATUS_FLAGS) a pose must come with to place a
+# scan: attitude, horizontal velocity, relative horizontal and absolute vertical position;
+# and none of the faults.
+ESTIMATOR_ATTITUDE, ESTIMATOR_VELOCITY_HORIZ, ESTIMATOR_POS_HORIZ_REL = 1, 2, 8
+ESTIMATOR_POS_VERT_ABS, ESTIMATOR_GPS_GLITCH, ESTIMATOR_ACCEL_ERROR = 32, 1024, 2048
+VOUCHED_FLAGS = (
+    ESTIMATOR_ATTITUDE | ESTIMATOR_VELOCITY_HORIZ | ESTIMATOR_POS_HORIZ_REL | ESTIMATOR_POS_VERT_ABS
+)
+FAULT_FLAGS = ESTIMATOR_GPS_GLITCH | ESTIMATOR_ACCEL_ERROR
+ESTIMATOR_STATUS_MAX_AGE_S = 5.0  # PX4 sends it at 1-2 Hz on the API link
+
+
+def pose_unvouched(
+    flags: tuple[float, int] | None, now: float, armable: bool, armed: bool
+) -> str | None:
+    """Why PX4 does not vouch for its pose now, or None. A pose is vouched for when its
+    estimator says position and attitude are valid and faultless (ESTIMATOR_STATUS), and
+    PX4 would let the vehicle arm or has (its preflight checks, the heading's among them,
+    pass): a scan placed with a heading the EKF has not yet found puts the hallway ahead
+    behind the vehicle (issue 30, item 7)."""
+    if flags is None:
+        return "no ESTIMATOR_STATUS from PX4"
+    received_s, value = flags
+    if now - received_s > ESTIMATOR_STATUS_MAX_AGE_S:
+        return f"ESTIMATOR_STATUS {now - received_s:.1f} s old"
+    if value & VOUCHED_FLAGS != VOUCHED_FLAGS:
+        return f"estimator flags {value}: position or attitude not valid"
+    if value & FAULT_FLAGS:
+        return f"estimator flags {value}: a glitch or an accelerometer error"
+    if not (armable or armed):
+        return "PX4's preflight checks fail (heading not yet found?)"
+    return None
+
 
 class PerceptionLink:
     def __init__(
@@ -34,6 +67,8 @@ class PerceptionLink:
         self.stale = False
         self.flight_log = None
         self._last_pose_stamp: float | None = None
+        self.withheld_because: str | None = None  # why poses are not handed over now
+        self.poses_withheld = 0
 
     @property
     def clouds(self) -> int | None:
@@ -72,10 +107,21 @@ class PerceptionLink:
                 self.notices.perception(now, not fresh, age if self.process.clouds else None)
         return fresh
 
-    def hand_pose(self, odo) -> None:
+    def hand_pose(self, odo, unvouched: str | None = None) -> None:
         """A new odometry sample to the map's pose history (after the setpoint is out:
-        handing it over wakes a queue-feeder thread)."""
+        handing it over wakes a queue-feeder thread), unless PX4 does not vouch for it
+        (``unvouched``: why; pose_unvouched). Without poses no scan is placed: perception
+        goes stale and the vehicle brakes, rather than fly on a map built on a wrong pose."""
         if self.process is None:
+            return
+        if unvouched != self.withheld_because:
+            if unvouched is None:
+                log.warning("event=perception_poses_resumed withheld=%d", self.poses_withheld)
+            else:
+                log.warning("event=perception_poses_withheld reason=%r", unvouched)
+            self.withheld_because = unvouched
+        if unvouched is not None:
+            self.poses_withheld += 1
             return
         stamp = odo.time_usec * 1e-6
         # The history's own rule: a clock that jumped back starts it again.

@@ -23,7 +23,7 @@ def status_report(app) -> dict:
         "engage_blocked": app.engage_blocked,
         "external_odometry": None
         if app.external_odometry is None
-        else app.external_odometry.report(),
+        else app.external_odometry.forwarder.report(),
         "odometry_gaps": app.odometry.stats.gaps,
         "odometry_longest_gap_s": app.odometry.stats.longest_s,
         "predicted_ticks": app.odometry.stats.predicted_ticks,

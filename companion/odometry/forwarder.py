@@ -1,11 +1,12 @@
-"""The external-odometry edge: Zenoh in, PX4 out, one sample at a time, as it arrives.
+"""The external-odometry forwarder: one sample at a time, as it arrives, to PX4.
 
-A Zenoh callback only stores the newest payload (edges/zenoh_session.NewestSample); this
-module's thread takes it, decodes it (message.py), checks it (gate.py), converts it
-(frames.py) and hands it to ``send`` (Px4Link.send_vision_odometry: MAVSDK's mocap plugin,
-MAVLink ODOMETRY). It runs beside the control loop, not in it: the loop ticks on PX4's
-estimate, and EKF2 wants the odometry at its own rate and with as little delay as can be
-(``EKF2_EV_DELAY`` must cover all of it: PX4 stamps the message on arrival).
+A Zenoh callback only stores the newest payload (edges/zenoh_session.NewestSample, which
+app/external_odometry.py subscribes); this module's thread takes it, decodes it
+(message.py), checks it (gate.py), converts it (frames.py) and hands it to ``send``
+(Px4Link.send_vision_odometry: MAVLink ODOMETRY). It runs beside the control loop, not in
+it: the loop ticks on PX4's estimate, and EKF2 wants the odometry at its own rate and with
+as little delay as can be (``EKF2_EV_DELAY`` must cover all of it: PX4 stamps the message
+on arrival).
 
 A source that stops sending (``lost_after_s`` without a forwarded sample) is logged once
 and shown in the status; forwarding resumes with its next good sample. PX4 meanwhile
@@ -65,7 +66,6 @@ class OdometryForwarder:
         # Source stamp to forwarding, on the wall clock (ROS stamps are the system's time):
         # meaningful where the source and this computer share a clock.
         self.latency_s: deque[float] = deque(maxlen=2000)
-        self._session = None
         self._samples = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -148,19 +148,12 @@ class OdometryForwarder:
         }
 
     # -- the thread and the subscription ----------------------------------------------------
-    def start(self, zenoh_config, keys: list[str]) -> None:
-        import zenoh
-
-        from ..edges.zenoh_session import NewestSample
-
-        self._samples = NewestSample()
-        self._session = zenoh.open(zenoh_config)
-        self._subscribers = [
-            self._session.declare_subscriber(key, self._samples.put) for key in keys
-        ]
+    def start(self, samples) -> None:
+        """Forward on a thread of its own what ``samples`` (a NewestSample the Zenoh
+        subscribers fill: app/external_odometry.py) hands over, until ``stop``."""
+        self._samples = samples
         self._thread = threading.Thread(target=self._run, name="odometry-forwarder", daemon=True)
         self._thread.start()
-        log.info("event=odometry_forwarding keys=%s", keys)
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -180,10 +173,5 @@ class OdometryForwarder:
             self._samples.close()
         if self._thread is not None:
             self._thread.join(1.0)
-        if self._session is not None:
-            for sub in self._subscribers:
-                sub.undeclare()
-            self._session.close()
-            self._session = None
         log.info("event=odometry_forwarder_stopped %s",
                  " ".join(f"{k}={v}" for k, v in self.report().items()))  # fmt: skip

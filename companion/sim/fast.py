@@ -115,6 +115,17 @@ class SimLink:
         landed = "ON_GROUND" if self.physics.on_ground else "IN_AIR"
         return Px4Status(True, self.mode, self.armed, landed, True, True, True)
 
+    @property
+    def estimator_flags(self) -> tuple[float, int]:
+        """ESTIMATOR_STATUS as PX4 sends it with a position (every output valid)."""
+        return (self.clock[0], 511)
+
+    def read_param_int(self, name: str) -> int | None:
+        """PX4's EKF2 defaults (GPS, no external odometry)."""
+        return {"EKF2_EV_CTRL": 0, "EKF2_GPS_CTRL": 7, "EKF2_MAG_TYPE": 0, "EKF2_HGT_REF": 1}.get(
+            name
+        )
+
     def arm(self) -> None:
         self.armed = True
         self.mode = "HOLD"

@@ -31,6 +31,7 @@ import tempfile
 import threading
 import time
 from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -188,6 +189,32 @@ class Truth:
         self.conn.close()
 
 
+@dataclass(frozen=True)
+class EstimatorAllowance:
+    """How far PX4's EKF may be from SIH's truth in a profile: the tests' allowances on
+    truth judgements, and the margin the app's filter needs for it (docs/px4.md)."""
+
+    estimator_error_m: float
+    estimator_height_error_m: float
+    estimator_velocity_error_m_s: float
+    # The app's cbf.obstacle_speed_margin_m_s for this profile.
+    obstacle_speed_margin_m_s: float
+
+
+PROFILES = {
+    # On the simulated LiDAR-inertial odometry: EKF2 within 1-3 cm of the truth hovering
+    # (docs/px4.md, "Flying without GPS"); the odometry's own drift is 0.3% of the distance
+    # flown (6 cm over a 20 m hallway).
+    "external_odometry": EstimatorAllowance(0.1, 0.1, 0.1, 0.0),
+    # SIH's GPS and magnetometer, measured in PX4's own Hold: horizontal std 0.2-0.3 m,
+    # height 0.1-0.2 m, peaks ~0.5 m; in the app's flights on a busy machine its height
+    # 0.19-0.54 m below the truth (about 0.7 m in a CI run); its velocity 0.25 m/s rms in
+    # Hold, 0.48 flying steps. The margin: flying at a wall beside a campaign the LiDAR saw
+    # the wall approach at about 0.4 m/s while the EKF said the vehicle stood still; with
+    # 0.3 three of three runs kept 0.47-0.90 m, without it one in four touched.
+    "gps": EstimatorAllowance(0.5, 0.8, 0.7, 0.3),
+}
+
 EXTERNAL_ODOMETRY_PARAMS = ROOT / "config" / "px4" / "external_odometry.params"
 # SIH's own GPS and magnetometer, switched off for the external-odometry profile (a vehicle
 # has none to switch off: SYS_HAS_GPS/MAG in the parameter file say so).
@@ -214,21 +241,6 @@ class Px4Sitl:
     forwards (``app_overrides``); ``gps`` is SIH's GPS and magnetometer, the outdoor profile.
     """
 
-    # How far PX4's EKF may be from SIH's truth: measured in PX4's own Hold on this SIH
-    # (docs/px4.md, "Flying PX4"): horizontal std 0.2-0.3 m, height 0.1-0.2 m off, peaks ~0.5 m.
-    estimator_error_m = 0.5
-    # Its height in the app's flights, on a machine busy with a campaign: 0.19-0.54 m below
-    # the truth's in six runs of 1 m/s steps (the app's own altitude within 1.12-1.43 m all
-    # the while), about 0.7 m in a CI run of them (true altitude 0.47 m, 1.3 m asked).
-    estimator_height_error_m = 0.8
-    # Its velocity: 0.25 m/s rms from the truth in PX4's own Hold, 0.48 while flying steps.
-    estimator_velocity_error_m_s = 0.7
-    # The app's cbf.obstacle_speed_margin_m_s for this PX4: flying at a wall beside a
-    # campaign (chaos test), the LiDAR saw the wall approach at about 0.4 m/s for a second
-    # while the EKF said the vehicle stood still, and without a margin the hull touched it
-    # (one run in four); with 0.3 three of three kept 0.47-0.90 m.
-    obstacle_speed_margin_m_s = 0.3
-
     LOG_TOPICS = (
         "vehicle_local_position_groundtruth", "vehicle_local_position", "vehicle_odometry",
         "vehicle_status", "vehicle_rates_setpoint", "vehicle_thrust_setpoint",
@@ -252,6 +264,11 @@ class Px4Sitl:
         if profile not in ("external_odometry", "gps"):
             raise ValueError(f"unknown PX4 SITL profile {profile!r}")
         self.profile = profile
+        allowance = PROFILES[profile]
+        self.estimator_error_m = allowance.estimator_error_m
+        self.estimator_height_error_m = allowance.estimator_height_error_m
+        self.estimator_velocity_error_m_s = allowance.estimator_velocity_error_m_s
+        self.obstacle_speed_margin_m_s = allowance.obstacle_speed_margin_m_s
         if profile == "external_odometry":
             start_params = {
                 **read_params_file(EXTERNAL_ODOMETRY_PARAMS), **SIH_SENSORS_OFF,

@@ -48,8 +48,7 @@ def _mock_args(s: Scenario) -> list[str]:
         "--gust-std", str(s.gust_std_m_s),
         "--start", *(str(c) for c in s.start.north_east_m),
         "--start-yaw-deg", str(s.start.yaw_deg),
-        "--odometry-noise-m", "0.002",
-        "--estimator", s.truth.estimator,
+        *(["--estimator", "sih"] if s.truth.estimator == "sih" else []),
     ]  # fmt: skip
 
 
@@ -59,14 +58,14 @@ def _app_overrides(
     teleop_endpoint: str,
     out: Path,
     filt: bool,
-    obstacle_speed_margin_m_s: float,
+    autopilot,
 ):
-    """The app's configuration for the run. Against PX4 SITL it is the SITL configuration's
-    (``config/default.yaml``): every obstacle taken as approaching at the speed SIH's EKF
-    drifts (``Px4Sitl.obstacle_speed_margin_m_s``), as the product ships it for SIH; the
-    scenario's own ``app:`` overrides win over both."""
+    """The app's configuration for the run: what the autopilot's profile needs (the odometry
+    to forward, the margin its estimator's error asks: ``obstacle_speed_margin_m_s``), then
+    the run's; the scenario's own ``app:`` overrides win over both."""
     base: dict = {
-        "cbf": {"obstacle_speed_margin_m_s": obstacle_speed_margin_m_s},
+        **autopilot.app_overrides,
+        "cbf": {"obstacle_speed_margin_m_s": autopilot.obstacle_speed_margin_m_s},
         "px4": {"takeoff_altitude_m": s.altitude_m},
         "perception": {"enabled": True, "listen": [lidar_endpoint]},
         "teleop": {"source": "zenoh", "zenoh": {"listen": [teleop_endpoint], "key": TELEOP_KEY}},
@@ -79,8 +78,11 @@ def _app_overrides(
 def _start_autopilot(kind: str, scenario: Scenario, out: Path, say):
     """The mocked PX4 flying the scenario's vehicle, or PX4 SITL flying SIH's own (1 kg,
     no wind: the scenario's truth, wind and gusts are the mock's)."""
-    if kind == "mock":
-        return MockPx4Process(out, free_udp_port(), *_mock_args(scenario))
+    if kind == "mock":  # its EKF on the simulated LIO, unless the scenario asks for SIH's drift
+        external = scenario.truth.estimator != "sih"
+        return MockPx4Process(
+            out, free_udp_port(), *_mock_args(scenario), external_odometry=external
+        )
     from .px4_sitl import Px4Sitl
 
     say(f"{scenario.name}: starting PX4 SITL (SIH; the scenario's wind and mass do not apply)")
@@ -130,7 +132,7 @@ def run_scenario(
                 teleop_endpoint,
                 out,
                 filter_enabled,
-                mock.obstacle_speed_margin_m_s,
+                mock,
             ),
         )
         lidar = SimLidarProcess(

@@ -51,8 +51,10 @@ class TruthSpec(_Spec):
 
     mass_kg: Annotated[float, Field(gt=0.0)] = 2.58
     hover_throttle: Annotated[float, Field(gt=0.05, lt=0.95)] = 0.5
-    # none: the autopilot's estimate is the truth (plus 2 mm noise); sih: it drifts as PX4's
-    # EKF did on SIH (sim/estimator_error.py), and the map is registered with it
+    # none: no estimator error of its own; the estimate is the truth in fast mode, and in
+    # full mode (processes) PX4's EKF fed the simulated LiDAR-inertial odometry that the app
+    # forwards (sim/odometry_publisher.py, sim/vision_estimator.py). sih: it drifts as PX4's
+    # EKF did on SIH's GPS (sim/estimator_error.py), and the map is registered with it
     estimator: Literal["none", "sih"] = "none"
 
 

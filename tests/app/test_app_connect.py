@@ -38,6 +38,9 @@ class FlakyLink:
     def read_param_float(self, name: str) -> float | None:
         return None
 
+    def read_param_int(self, name: str) -> int | None:  # PX4's EKF2 defaults (GPS)
+        return {"EKF2_EV_CTRL": 0, "EKF2_GPS_CTRL": 7, "EKF2_MAG_TYPE": 0, "EKF2_HGT_REF": 1}[name]
+
     def close(self) -> None:
         self.closed += 1
 
