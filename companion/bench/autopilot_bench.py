@@ -9,8 +9,9 @@ filter computing every tick), settle, then
     loop's compute time, odometry gaps and predicted ticks (the app's own count), faults;
   - a 1 m/s step north for 6 s: the true velocity's rms error from 2 s after the step, and
     the app's estimate's (its flight log).
-PX4 SITL runs the same way as in the tests (``sim/px4_sitl.py``); the mock with 2 mm of
-odometry noise.
+Both fly on the simulated LiDAR-inertial odometry the app forwards (sim/odometry_publisher.py)
+as in the tests: PX4 SITL with its external-odometry profile (``sim/px4_sitl.py``), the mock
+with its EKF on that odometry; ``px4-gps`` is PX4 SITL on SIH's GPS and magnetometer.
 """
 
 from __future__ import annotations
@@ -36,11 +37,15 @@ def _side_wall() -> list[list[float]]:
 
 def _start(kind: str, tmp: Path):
     if kind == "mock":
-        return MockPx4Process(tmp, free_udp_port(), "--odometry-noise-m", "0.002")
+        return MockPx4Process(tmp, free_udp_port(), external_odometry=True)
     from ..sim.px4_sitl import Px4Sitl
 
-    px4 = Px4Sitl(tmp / "px4")
-    px4.wait_started()
+    px4 = Px4Sitl(tmp / "px4", profile="gps" if kind == "px4-gps" else "external_odometry")
+    try:
+        px4.wait_started()
+    except Exception:
+        px4.stop()
+        raise
     return px4
 
 
@@ -67,6 +72,8 @@ def measure(kind: str, seconds: float, tmp: Path) -> dict:
             tmp,
             target.app_port,
             {
+                **target.app_overrides,
+                "cbf": {"obstacle_speed_margin_m_s": target.obstacle_speed_margin_m_s},
                 "obstacles": {"static_points_ned": wall},
                 "flight_log": {"directory": str(tmp / "log"), "min_free_mb": 20},
             },
@@ -122,6 +129,7 @@ def measure(kind: str, seconds: float, tmp: Path) -> dict:
         "odometry_longest_gap_s": status["odometry_longest_gap_s"],
         "predicted_ticks": status["predicted_ticks"],
         "fault": faults,
+        "external_odometry": status.get("external_odometry"),
     }
 
 

@@ -56,10 +56,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     loop.add_argument(
         "--autopilot",
         action="append",
-        choices=["mock", "px4"],
+        choices=["mock", "px4", "px4-gps"],
         default=None,
-        help="fly this autopilot (repeat for both, side by side): hover, step, latency on the "
-        "wire, judged on the simulator's truth; --seconds is the hover",
+        help="fly this autopilot (repeat, side by side; px4-gps: SIH's GPS profile): hover, "
+        "step, latency on the wire, judged on the simulator's truth; --seconds is the hover",
     )
     loop.add_argument("--rates", type=float, nargs="+", default=[100.0, 250.0])
     loop.add_argument("--seconds", type=float, default=20.0, help="measurement window per rate")
