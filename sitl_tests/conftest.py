@@ -139,10 +139,19 @@ def _twin_key(item, params: dict) -> tuple:
 def start_app(tmp_path, request):
     apps: list[AppProcess] = []
 
-    def start(overrides: dict | None = None, port: int | None = None) -> AppProcess:
+    def start(overrides: dict | None = None, port: int | None = None, autopilot=None) -> AppProcess:
+        """The app on ``port`` (or ``autopilot``'s, with what its profile needs: the odometry
+        to forward), with ``overrides`` on top."""
+        merged: dict = {}
+        if autopilot is not None:
+            port = autopilot.app_port
+            for section, values in getattr(autopilot, "app_overrides", {}).items():
+                merged.setdefault(section, {}).update(values)
+        for section, values in (overrides or {}).items():
+            merged.setdefault(section, {}).update(values)
         if port is None:
             port = request.getfixturevalue("mavlink_port")
-        app = AppProcess(tmp_path, port, overrides)
+        app = AppProcess(tmp_path, port, merged)
         apps.append(app)
         return app
 
@@ -155,13 +164,11 @@ def fly(autopilot, start_app, overrides: dict | None = None, log_dir=None):
     """The app in auto engage on ``autopilot``, flying in Offboard at 1.3 m (its flight log
     in ``log_dir``, if given)."""
     base = {"operator": {"allow_fault_injection": True}}
-    for section, values in getattr(autopilot, "app_overrides", {}).items():
-        base.setdefault(section, {}).update(values)
     if log_dir is not None:
         base["flight_log"] = {"directory": str(log_dir), "min_free_mb": 20}
     for section, values in (overrides or {}).items():
         base.setdefault(section, {}).update(values)
-    app = start_app(base, port=autopilot.app_port)
+    app = start_app(base, autopilot=autopilot)
     try:
         wait_until(lambda: app.status()["state"] == "flying", 90, "the app to fly in Offboard")
         wait_until(lambda: autopilot.status()["mode"] == "OFFBOARD", 5, "PX4 in OFFBOARD")

@@ -170,7 +170,7 @@ def test_chaos_while_flying_at_a_wall(autopilot, start_app, tmp_path):
             # appear to move"); without the margin the hull touched it once in four runs.
             "cbf": {"obstacle_speed_margin_m_s": autopilot.obstacle_speed_margin_m_s},
         },
-        port=autopilot.app_port,
+        autopilot=autopilot,
     )
     lidar = SimLidarProcess(tmp_path / "lidar", SCENE, autopilot.control_port, endpoint)
     chaos = Chaos(app, autopilot, endpoint, random.Random(SEED))

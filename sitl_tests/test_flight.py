@@ -110,13 +110,14 @@ def test_stops_in_front_of_a_static_wall(autopilot, start_app, tmp_path):
     assert flown, "no flying tick logged"
     assert {m["n_obstacles"] for m in flown} == {len(wall)}
     # The wall is in PX4's frame, so the app keeps eps plus three of the EKF's reported
-    # position sd from it (obstacle_source.py): PX4 says 0.2 m on SIH, the mock its noise
-    # (none).
+    # position sd from it (obstacle_source.py): PX4 says about 3 mm on external odometry
+    # (0.2 m on SIH's GPS), the mock its noise (none).
     margin_m = min(m["eps_margin_m"] for m in flown)
     assert "event=estimate_margin_unknown" not in app.log()  # both send the EKF's variance
     mock = isinstance(autopilot, MockPx4Process)
     if not mock:
-        assert 0.3 <= margin_m <= 1.0, margin_m
+        low, high = (0.3, 1.0) if autopilot.profile == "gps" else (0.0, 0.1)
+        assert low <= margin_m <= high, margin_m
     positions = np.array([s["position_ned"] for s in samples])
     distances = np.min(np.linalg.norm(positions[:, None, :] - wall[None, :, :], axis=2), axis=1)
     assert positions[:, 0].max() > start[0] + 1.0  # it did fly towards the wall
@@ -173,7 +174,7 @@ def test_operator_engage_needs_an_explicit_request(autopilot, start_app):
     app = fly(autopilot, start_app)  # airborne (auto engage), then handed back to PX4
     app.stop()
     wait_until(lambda: autopilot.status()["mode"] == "AUTO.LOITER", 5, "PX4 in Hold")
-    op = start_app({"px4": {"engage": "operator"}}, port=autopilot.app_port)
+    op = start_app({"px4": {"engage": "operator"}}, autopilot=autopilot)
     wait_until(lambda: op.status()["state"] == "streaming", 30, "streaming setpoints")
     time.sleep(2.0)
     assert autopilot.status()["mode"] != "OFFBOARD"  # nothing happens without the request
@@ -188,7 +189,7 @@ def test_pilot_mode_flies_only_on_the_pilots_switch(autopilot, start_app):
     app = fly(autopilot, start_app)
     app.stop()
     wait_until(lambda: autopilot.status()["mode"] == "AUTO.LOITER", 5, "PX4 in Hold")
-    pilot = start_app({"px4": {"engage": "pilot"}}, port=autopilot.app_port)
+    pilot = start_app({"px4": {"engage": "pilot"}}, autopilot=autopilot)
     wait_until(lambda: pilot.status()["state"] == "streaming", 30, "streaming setpoints")
     time.sleep(2.0)
     assert autopilot.status()["mode"] != "OFFBOARD"

@@ -15,9 +15,8 @@ from companion.core.params import CBFParams, ControllerGains, FilterParams
 def test_default_file_is_table_ii_and_the_paper_vehicle():
     params = load_settings(DEFAULT_CONFIG_PATH)
     # Table II but p1 -1.5 (the paper's -2), kappa 100 (the paper's 20) and a row per sector
-    # (the paper's one h1): docs/design.md, "Gains for 3 m/s", "One kappa" and "Sectors"; and PX4
-    # SITL's obstacle speed margin ("Obstacles that appear to move").
-    assert params.cbf == CBFParams(2.58, 9.81, 0.5, -3.0, -1.5, 40.0, 100.0, sectors=6, delta_v=0.3)
+    # (the paper's one h1): docs/design.md, "Gains for 3 m/s", "One kappa" and "Sectors".
+    assert params.cbf == CBFParams(2.58, 9.81, 0.5, -3.0, -1.5, 40.0, 100.0, sectors=6)
     f = params.filter
     assert (f.alpha1, f.alpha2, f.eps_T_n) == (1.0, 5.0, 7.5)
     assert params.control_period_s == pytest.approx(0.01)
@@ -26,8 +25,7 @@ def test_default_file_is_table_ii_and_the_paper_vehicle():
 def test_default_file_agrees_with_code_defaults():
     """The YAML and the dataclass defaults must not drift apart."""
     params = load_settings(DEFAULT_CONFIG_PATH)
-    # ... and the obstacle speed margin of PX4 SITL's drifting estimate (the code's is 0)
-    assert params.cbf == replace(CBFParams(), p1=-1.5, kappa=100.0, sectors=6, delta_v=0.3)
+    assert params.cbf == replace(CBFParams(), p1=-1.5, kappa=100.0, sectors=6)
     # The app smooths the QP's answer by default; the library's default is the paper's (23).
     assert params.filter == replace(
         FilterParams(),
@@ -37,12 +35,9 @@ def test_default_file_agrees_with_code_defaults():
         recovery_below_h1=-0.5,
     )
     assert params.controller == ControllerGains()
-    # Three keys apart: the file is for PX4 SITL (a simulator, engaged on the operator's
+    # Two keys apart: the file is for PX4 SITL (a simulator, engaged on the operator's
     # request); the code's defaults are a vehicle's (the pilot's switch).
-    sitl = {
-        "px4": {"simulation": True, "engage": "operator"},
-        "cbf": {"obstacle_speed_margin_m_s": 0.3},
-    }
+    sitl = {"px4": {"simulation": True, "engage": "operator"}}
     assert parse_settings(sitl).settings == params.settings
     code = parse_settings({}).settings.px4
     assert (code.simulation, code.engage) == (False, "pilot")
