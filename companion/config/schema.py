@@ -169,8 +169,8 @@ class ObstaclesSection(_Section):
     max_estimate_margin_m: Annotated[Num, Field(ge=0.0, le=5.0)] = 1.0
 
 
-class PerceptionSection(_Section):
-    """LiDAR over Zenoh into the voxel map; when enabled it replaces the static obstacles."""
+class _RosTopicOverZenoh(_Section):
+    """A ROS 2 topic subscribed over Zenoh: the session, and the topic in either key style."""
 
     enabled: StrictBool = False
     zenoh_mode: Literal["peer", "client"] = "peer"
@@ -178,11 +178,17 @@ class PerceptionSection(_Section):
     connect: list[str] = []
     zenoh_config_file: str = ""  # Zenoh JSON5: TLS (mutual) and access control; config/zenoh/
     # zenoh-bridge-ros2dds: the ROS 2 topic's name as the key; null: not subscribed.
-    key: str | None = "ouster/points"
+    key: str | None = None
     # ROS 2 over rmw_zenoh: the fully qualified topic and ROS_DOMAIN_ID, subscribed as
-    # <domain>/<topic>/sensor_msgs::msg::dds_::PointCloud2_/<any type hash>; null: not.
+    # <domain>/<topic>/<the message's DDS type>/<any type hash>; null: not.
     ros2_topic: str | None = None
     ros2_domain: Annotated[StrictInt, Field(ge=0, le=232)] = 0
+
+
+class PerceptionSection(_RosTopicOverZenoh):
+    """LiDAR over Zenoh into the voxel map; when enabled it replaces the static obstacles."""
+
+    key: str | None = "ouster/points"  # a sensor_msgs/PointCloud2
     sensor_rotation_body: tuple[Vec3, Vec3, Vec3] = (
         (1.0, 0.0, 0.0),
         (0.0, 1.0, 0.0),
@@ -210,20 +216,11 @@ class PerceptionSection(_Section):
     blind_cone_half_fov_deg: Annotated[Num, Field(gt=0.0, lt=90.0)] | None = 45.0
 
 
-class ExternalOdometrySection(_Section):
+class ExternalOdometrySection(_RosTopicOverZenoh):
     """The vehicle's own LiDAR-inertial or visual odometry (ROS 2 nav_msgs/Odometry over
     Zenoh), handed to PX4's EKF2 as MAVLink ODOMETRY; docs/px4.md, "Flying without GPS"."""
 
-    enabled: StrictBool = False
-    zenoh_mode: Literal["peer", "client"] = "peer"
-    listen: list[str] = []
-    connect: list[str] = []
-    zenoh_config_file: str = ""  # Zenoh JSON5: TLS (mutual) and access control; config/zenoh/
-    # zenoh-bridge-ros2dds: the ROS 2 topic's name as the key; null: not subscribed.
-    key: str | None = "odometry"
-    # ROS 2 over rmw_zenoh: <domain>/<topic>/nav_msgs::msg::dds_::Odometry_/<any type hash>.
-    ros2_topic: str | None = None
-    ros2_domain: Annotated[StrictInt, Field(ge=0, le=232)] = 0
+    key: str | None = "odometry"  # a nav_msgs/Odometry
     # The odometry's body axes (FRD, after ROS's FLU) to PX4's body axes, and the odometry's
     # body origin in PX4's body (FRD, m): the sensor's mounting (odometry/frames.py).
     body_rotation: tuple[Vec3, Vec3, Vec3] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))

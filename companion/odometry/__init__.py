@@ -4,5 +4,6 @@ without GPS").
 
 ``message`` decodes the ROS message, ``frames`` converts ROS ENU/FLU to PX4's NED/FRD through
 the configured extrinsic, ``gate`` refuses what must not reach the EKF and counts the
-source's relocalisations as resets; ``forwarder`` is the edge that runs them on each sample.
+source's relocalisations as resets, ``mavlink`` writes ODOMETRY's fields; ``forwarder``
+runs them on each sample, on a thread of its own.
 """

@@ -40,6 +40,7 @@ from .operators import ScriptedOperator
 from .scenario import SIMULATED_APP_BASE, Scenario, app_config
 from .scene import Scene
 from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot
+from .vision_estimator import EKF2_DEFAULTS
 
 PHYSICS_RATE_HZ = 500.0
 SETPOINT_LOSS_S = 1.0  # COM_OF_LOSS_T
@@ -122,9 +123,7 @@ class SimLink:
 
     def read_param_int(self, name: str) -> int | None:
         """PX4's EKF2 defaults (GPS, no external odometry)."""
-        return {"EKF2_EV_CTRL": 0, "EKF2_GPS_CTRL": 7, "EKF2_MAG_TYPE": 0, "EKF2_HGT_REF": 1}.get(
-            name
-        )
+        return EKF2_DEFAULTS.get(name)
 
     def arm(self) -> None:
         self.armed = True

@@ -73,7 +73,7 @@ from .autopilot_control import hold_position
 from .estimator_error import EstimatorDrift, EstimatorDriftConfig
 from .scene import yaw_matrix
 from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot, rot_to_quat
-from .vision_estimator import VisionEstimator
+from .vision_estimator import EKF2_DEFAULTS, EKF2_EXTERNAL, VisionEstimator
 
 # PX4 custom modes: custom_mode = main << 16 | sub << 24.
 MAIN_MANUAL, MAIN_POSCTL, MAIN_AUTO, MAIN_OFFBOARD = 1, 3, 4, 6
@@ -104,9 +104,7 @@ DEFAULT_INTERVALS_S = {
 # without one (attitude, vertical velocity and position, constant-position mode).
 FLAGS_WITH_POSITION = 511
 FLAGS_WITHOUT_POSITION = 229
-# PX4's EKF2 defaults (this build), and the external-odometry profile (docs/px4.md).
-EKF2_DEFAULTS = {"EKF2_EV_CTRL": 0, "EKF2_GPS_CTRL": 7, "EKF2_MAG_TYPE": 0, "EKF2_HGT_REF": 1}
-EKF2_EXTERNAL = {"EKF2_EV_CTRL": 15, "EKF2_GPS_CTRL": 0, "EKF2_MAG_TYPE": 5, "EKF2_HGT_REF": 3}
+
 SO_TIMESTAMPNS = 35  # Linux; not exported by Python's socket module
 ALL_SENSORS = 0x3FFFFFFF  # every MAV_SYS_STATUS_SENSOR bit, MAV_SYS_STATUS_PREARM_CHECK included
 PREARM_CHECK = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK

@@ -23,6 +23,11 @@ import numpy as np
 
 from .scene import yaw_matrix
 
+# PX4's EKF2 defaults (this build: `param show`), and the external-odometry profile
+# (config/px4/external_odometry.params), as the mock reports them.
+EKF2_DEFAULTS = {"EKF2_EV_CTRL": 0, "EKF2_GPS_CTRL": 7, "EKF2_MAG_TYPE": 0, "EKF2_HGT_REF": 1}
+EKF2_EXTERNAL = {"EKF2_EV_CTRL": 15, "EKF2_GPS_CTRL": 0, "EKF2_MAG_TYPE": 5, "EKF2_HGT_REF": 3}
+
 GAP_RESET_S = 0.4  # odometry back after a longer gap: EKF2 resets to it
 NO_AID_TIMEOUT_S = 5.0  # EKF2_NOAID_TOUT: no aiding this long, no valid position
 SMOOTHING = 0.3  # the share of each sample's error the estimate takes
@@ -50,8 +55,9 @@ class VisionEstimator:
     def _truth_at(self, t: float) -> tuple[np.ndarray, float] | None:
         if not self._truth:
             return None
-        times = [entry[0] for entry in self._truth]
-        i = min(bisect.bisect_left(times, t), len(times) - 1)
+        i = min(
+            bisect.bisect_left(self._truth, t, key=lambda entry: entry[0]), len(self._truth) - 1
+        )
         return self._truth[i][1], self._truth[i][2]
 
     def on_vision(self, now: float, position_ned: np.ndarray, R: np.ndarray, resets: int) -> None:

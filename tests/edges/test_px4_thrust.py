@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from companion.edges.px4 import px4_thrust_from_json
+from companion.edges.px4_messages import px4_thrust_from_json
 
 
 def test_the_thrust_of_an_attitude_target_is_read_and_nonsense_refused() -> None:

@@ -29,7 +29,7 @@ from companion.app.odometry_timing import OdometryTracker
 from companion.config import ConfigError, load_settings, parse_settings
 from companion.core.obstacles import ObstacleSet
 from companion.edges.operator import OperatorChannel
-from companion.edges.px4 import (
+from companion.edges.px4_messages import (
     odometry_from_mavlink_json,
     odometry_from_mavsdk,
     px4_thrust_from_json,

@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from companion.app.external_odometry import build_forwarder, odometry_keys
 from companion.config import parse_settings
-from companion.edges.px4 import odometry_json
+from companion.odometry.mavlink import odometry_json
 from companion.odometry.message import RosOdometry, encode_odometry
 
 
