@@ -94,6 +94,9 @@ px4:
   rate_lag_s: 0.04                # of that, the rate loop's first-order lag (dead time =
                                   # actuation_lag_s - rate_lag_s / 2): the prediction lags
                                   # the body's rates from PX4's measured ones. 0.04: SIH.
+  velocity_consistency_time_constant_s: 0.3  # fly on PX4's velocity corrected toward the
+                                  # rate of its own position, low-passed this long (null:
+                                  # PX4's velocity as is); docs/px4.md, "Holding position"
 
 operator:                         # local JSON-over-UDP channel: engage, velocity commands
   bind_address: 127.0.0.1

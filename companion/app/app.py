@@ -111,8 +111,9 @@ class CompanionApp:
             self.link, engage, px4.takeoff_altitude_m, lambda fn, *a: self.blocking(fn, *a)
         )
         self.odometry = OdometryTracker(
-            s.px4.odometry_timeout_s, 1.0 / s.px4.odometry_rate_hz, params.cbf.mass, params.cbf.g
-        )
+            s.px4.odometry_timeout_s, 1.0 / s.px4.odometry_rate_hz, params.cbf.mass, params.cbf.g,
+            s.px4.velocity_consistency_time_constant_s,
+        )  # fmt: skip
         self.disturbance = HorizontalDisturbance()
         self.in_flight = CommandsInFlight(s.px4.actuation_lag_s, s.px4.rate_lag_s)
         self.last_tick_end = time.monotonic()

@@ -57,7 +57,10 @@ class GapStats:
 
 
 class OdometryTracker:
-    def __init__(self, gap_limit_s: float, expected_interval_s: float, mass: float, g: float):
+    def __init__(
+        self, gap_limit_s: float, expected_interval_s: float, mass: float, g: float,
+        velocity_time_constant_s: float | None = 0.3,
+    ) -> None:  # fmt: skip
         self.gap_limit_s = gap_limit_s
         # An interval this much longer than PX4's schedule is a gap (logged, counted).
         self.gap_threshold_s = max(3.0 * expected_interval_s, 0.03)
@@ -68,7 +71,7 @@ class OdometryTracker:
         self._state_s = 0.0
         self._predicted_in_gap = 0
         self._u_sent = np.zeros(4)
-        self.velocity = ConsistentVelocity()
+        self.velocity = ConsistentVelocity(velocity_time_constant_s)
         self.check = EstimateCheck()
         self._accepted: Odometry | None = None  # the newest sample flown on
         self._implausible: str | None = None  # the rejection in force, if any

@@ -138,6 +138,10 @@ class Px4Section(_Section):
     # Of that, the rate loop's first-order lag tau (the dead time is actuation_lag_s - tau/2):
     # the prediction lags the rates from PX4's measured ones. 0: a pure dead time. 0.04: SIH.
     rate_lag_s: Annotated[Num, Field(ge=0.0, le=1.0)] = 0.04
+    # The velocity flown on is PX4's plus the difference between its position's rate and
+    # its velocity, low-passed with this time constant (core/velocity_estimate.py); null:
+    # PX4's velocity as it is. 0.3: measured on PX4 SITL on both profiles (docs/px4.md).
+    velocity_consistency_time_constant_s: Annotated[Num, Field(gt=0.0, le=10.0)] | None = 0.3
 
 
 class OperatorSection(_Section):

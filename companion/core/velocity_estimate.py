@@ -28,14 +28,14 @@ import numpy as np
 class ConsistentVelocity:
     def __init__(
         self,
-        time_constant_s: float = 1.0,
+        time_constant_s: float | None = 0.3,
         max_bias_m_s: float = 1.0,
         max_residual_m_s: float = 3.0,
         max_dt_s: float = 0.2,
     ) -> None:
-        if min(time_constant_s, max_bias_m_s, max_residual_m_s, max_dt_s) <= 0.0:
+        if min(time_constant_s or 1.0, max_bias_m_s, max_residual_m_s, max_dt_s) <= 0.0:
             raise ValueError("velocity filter constants must be > 0")
-        self.tau_s = time_constant_s
+        self.tau_s = time_constant_s  # None: off, PX4's velocity as it is
         self.max_bias = max_bias_m_s
         self.max_residual = max_residual_m_s
         self.max_dt = max_dt_s
@@ -54,6 +54,8 @@ class ConsistentVelocity:
         v = velocity_ned.tolist()
         last, self._last = self._last, (t_s, p, reset_counter)
         b = self.bias_ned.tolist()
+        if self.tau_s is None:
+            return velocity_ned.copy()
         if last is not None and last[2] == reset_counter and 1e-4 < t_s - last[0] <= self.max_dt:
             dt = t_s - last[0]
             residual = [(p[i] - last[1][i]) / dt - v[i] for i in range(3)]

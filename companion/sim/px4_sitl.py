@@ -219,6 +219,15 @@ EXTERNAL_ODOMETRY_PARAMS = ROOT / "config" / "px4" / "external_odometry.params"
 # SIH's own GPS and magnetometer, switched off for the external-odometry profile (a vehicle
 # has none to switch off: SYS_HAS_GPS/MAG in the parameter file say so).
 SIH_SENSORS_OFF = {"SENS_EN_GPSSIM": 0, "SENS_EN_MAGSIM": 0}
+# SIH's IMU is far noisier than EKF2's defaults assume: sih.cpp adds white noise of
+# 0.5 / 1.7 / 1.4 m/s^2 (body x/y/z) to each accelerometer sample and 0.14 / 0.07 / 0.03
+# rad/s to each gyro sample, against EKF2_ACC_NOISE 0.35 and EKF2_GYR_NOISE 0.015. Told
+# the truth, EKF2 leans on the odometry instead of integrating that noise: its east error
+# 0.029 -> 0.021 m, and the app's hover (velocity correction at 0.3 s) 0.032 / 0.057 ->
+# 0.028 / 0.043 m (N/E std on the truth; docs/px4.md, "Holding position"). The
+# simulator's IMU, not the vehicle's: a VN-100 is two orders quieter, so these stay out of
+# config/px4/external_odometry.params.
+SIH_IMU_NOISE = {"EKF2_ACC_NOISE": 1.0, "EKF2_GYR_NOISE": 0.03}
 
 
 def read_params_file(path: Path) -> dict[str, str]:
@@ -269,11 +278,12 @@ class Px4Sitl:
         self.estimator_height_error_m = allowance.estimator_height_error_m
         self.estimator_velocity_error_m_s = allowance.estimator_velocity_error_m_s
         self.obstacle_speed_margin_m_s = allowance.obstacle_speed_margin_m_s
-        if profile == "external_odometry":
-            start_params = {
-                **read_params_file(EXTERNAL_ODOMETRY_PARAMS), **SIH_SENSORS_OFF,
-                **(start_params or {}),
-            }  # fmt: skip
+        profile_params = (
+            {**read_params_file(EXTERNAL_ODOMETRY_PARAMS), **SIH_SENSORS_OFF}
+            if profile == "external_odometry"
+            else {}
+        )
+        start_params = {**SIH_IMU_NOISE, **profile_params, **(start_params or {})}
         self.odometry = None
         self.instance, self._lock = _claim_instance()
         self.work_dir = Path(work_dir)

@@ -34,6 +34,15 @@ def test_a_consistent_estimator_is_left_alone_and_a_jump_is_ignored():
     assert est.rejected == 1
 
 
+def test_the_correction_turned_off_flies_the_velocity_as_reported():
+    est = ConsistentVelocity(time_constant_s=None)
+    reported_v = np.array([1.0, 0.0, 0.0])
+    for k in range(300):
+        out = est.update(k / 85.0, np.array([1.0, -0.6, 0.0]) * k / 85.0, reported_v, 0)
+    np.testing.assert_array_equal(out, reported_v)
+    assert not est.bias_ned.any()
+
+
 def test_drag_is_estimated_and_gravity_is_not_a_disturbance():
     obs = HorizontalDisturbance(time_constant_s=0.4)
     drag = np.array([-1.0, 0.3, 0.0])  # what SIH_KDV does at 1 m/s
