@@ -32,7 +32,10 @@ from companion.bench.autopilot_bench import STEP_NED, _side_wall
 from companion.sim.processes import AppProcess, wait_until
 from companion.sim.px4_sitl import Px4Sitl
 
-EXTRA_TOPICS = ("vehicle_visual_odometry", "vehicle_attitude", "vehicle_attitude_groundtruth")
+EXTRA_TOPICS = (
+    "vehicle_visual_odometry", "vehicle_attitude", "vehicle_attitude_groundtruth",
+    "estimator_aid_src_ev_vel", "estimator_aid_src_ev_pos", "sensor_combined",
+)  # fmt: skip
 
 
 def parse_variant(text: str) -> tuple[str, dict]:

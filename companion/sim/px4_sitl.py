@@ -220,14 +220,20 @@ EXTERNAL_ODOMETRY_PARAMS = ROOT / "config" / "px4" / "external_odometry.params"
 # has none to switch off: SYS_HAS_GPS/MAG in the parameter file say so).
 SIH_SENSORS_OFF = {"SENS_EN_GPSSIM": 0, "SENS_EN_MAGSIM": 0}
 # SIH's IMU is far noisier than EKF2's defaults assume: sih.cpp adds white noise of
-# 0.5 / 1.7 / 1.4 m/s^2 (body x/y/z) to each accelerometer sample and 0.14 / 0.07 / 0.03
-# rad/s to each gyro sample, against EKF2_ACC_NOISE 0.35 and EKF2_GYR_NOISE 0.015. Told
-# the truth, EKF2 leans on the odometry instead of integrating that noise: its east error
-# 0.029 -> 0.021 m, and the app's hover (velocity correction at 0.3 s) 0.032 / 0.057 ->
-# 0.028 / 0.043 m (N/E std on the truth; docs/px4.md, "Holding position"). The
-# simulator's IMU, not the vehicle's: a VN-100 is two orders quieter, so these stay out of
+# 0.5 / 1.7 / 1.4 m/s^2 (body x/y/z) to each 250 Hz accelerometer sample and 0.14 / 0.07 /
+# 0.03 rad/s to each gyro sample, against EKF2_ACC_NOISE 0.35 and EKF2_GYR_NOISE 0.015.
+# Told so, EKF2 leans on the odometry instead of integrating that noise, and its output
+# predictor (which carries the fused state forward on the IMU alone, EKF2_TAU_*) tracks the
+# fused state more tightly. Measured with scripts/px4_hold_probe.py (docs/px4.md, "Holding
+# position"): the app's hover std on the truth 0.032 / 0.057 m (N/E) with PX4's defaults,
+# 0.028 / 0.043 with the noises, 0.015 / 0.019 with the output predictor's time constants
+# too (and EKF2_DELAY_MAX 50 from the parameter file); EKF2's velocity error in a 1 m/s
+# step 0.018 / 0.064 / 0.037 -> 0.012 / 0.041 / 0.028 m/s rms (N/E/D). The simulator's
+# IMU, not the vehicle's (a VN-100 is two orders quieter): these stay out of
 # config/px4/external_odometry.params.
-SIH_IMU_NOISE = {"EKF2_ACC_NOISE": 1.0, "EKF2_GYR_NOISE": 0.03}
+SIH_IMU_TUNING = {
+    "EKF2_ACC_NOISE": 1.0, "EKF2_GYR_NOISE": 0.03, "EKF2_TAU_VEL": 0.05, "EKF2_TAU_POS": 0.1,
+}  # fmt: skip
 
 
 def read_params_file(path: Path) -> dict[str, str]:
@@ -283,7 +289,7 @@ class Px4Sitl:
             if profile == "external_odometry"
             else {}
         )
-        start_params = {**SIH_IMU_NOISE, **profile_params, **(start_params or {})}
+        start_params = {**SIH_IMU_TUNING, **profile_params, **(start_params or {})}
         self.odometry = None
         self.instance, self._lock = _claim_instance()
         self.work_dir = Path(work_dir)
