@@ -3,10 +3,10 @@ the simulated LiDAR-inertial odometry published over Zenoh as nav_msgs/Odometry,
 forwarding it to the EKF, against the mock's EKF (sim/vision_estimator.py) and PX4's EKF2 on
 SIH with GPS and magnetometer off. Judged on the simulator's truth.
 
-PX4's own figures (docs/px4.md): EKF2 on this feed is 1.3 / 2.6 / 2-3 cm (std) from the
-truth; the targets of issue 30 on the app's hover are a std of 0.04 m per axis and a drift of
-0.05 m over 60 s (measured: docs/px4.md, "Hold on external odometry"). The tests hold the
-hover to 0.1 m of std and the drift to 0.05 m, on a machine that may be busy.
+The targets of issue 30 on the app's hover are a std of 0.04 m per axis and a drift of 0.05 m
+over 60 s; measured on PX4 0.013 / 0.017 / 0.009 m and 0.014 m (docs/px4.md, "Holding
+position"). The test holds every axis to the target's 0.04 m and the horizontal drift to
+0.05 m over 20 s, on a machine that may be busy.
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ import time
 
 import numpy as np
 import pytest
+
+from companion.sim.px4_sitl import EXTERNAL_ODOMETRY_PARAMS, read_params_file
 
 from .conftest import MOCK_TWIN_SKIP, _fly_mock_twins, fly
 from .harness import AppProcess, MockPx4Process, free_udp_port, wait_until
@@ -55,7 +57,7 @@ def test_hovers_on_the_forwarded_odometry(autopilot, start_app):
     hover = truth_positions(autopilot, 20.0)
     std = hover.std(axis=0)
     drift = hover[-30:].mean(axis=0) - hover[:30].mean(axis=0)
-    assert np.all(std < 0.1), (std, drift)
+    assert np.all(std < 0.04), (std, drift)
     assert np.linalg.norm(drift[:2]) < 0.05, (std, drift)  # horizontal
     altitude = -hover[:, 2].mean()
     assert abs(altitude - 1.3) < 0.15, altitude
@@ -118,3 +120,13 @@ def test_px4_sitl_gps_profile_still_flies(px4_holder, start_app):
     hover = truth_positions(px4, 8.0)
     assert abs(-hover[:, 2].mean() - 1.3) < 0.15 + px4.estimator_height_error_m
     assert app.status()["state"] == "flying"
+
+
+def test_px4_holds_every_parameter_of_the_vehicle_file(px4_holder):
+    """What config/px4/external_odometry.params asks is what PX4 holds once started: EKF2
+    raises EKF2_DELAY_MAX to its largest sensor delay by itself (the airspeed's 100 ms by
+    default), so a file asking 50 alone got 100 (docs/px4.md, "Holding position")."""
+    px4 = px4_holder.get()
+    asked = read_params_file(EXTERNAL_ODOMETRY_PARAMS)
+    held = {name: px4.param(name) for name in asked}
+    assert held == {name: float(value) for name, value in asked.items()}, held

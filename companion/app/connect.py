@@ -8,7 +8,7 @@ import asyncio
 import contextlib
 import logging
 
-from .estimator_setup import DELAY_PARAMETERS, PARAMETERS, estimator_setup_problem
+from .estimator_setup import PARAMETERS, estimator_setup_problem
 from .simulation import reports_simulation
 
 log = logging.getLogger("companion.app")
@@ -47,12 +47,10 @@ async def connect_px4(app) -> bool:
 
 async def _check_estimator_setup(app) -> None:
     """PX4's EKF2 parameters against the configured odometry source (estimator_setup.py)."""
-    external = app.settings.external_odometry.enabled
-    values: dict[str, float | None] = {}
+    values = {}
     for name in PARAMETERS:
         values[name] = await asyncio.to_thread(app.link.read_param_int, name)
-    for name in DELAY_PARAMETERS if external else ():
-        values[name] = await asyncio.to_thread(app.link.read_param_float, name)
+    external = app.settings.external_odometry.enabled
     log.info("event=estimator_setup external_odometry=%s %s", external,
              " ".join(f"{k}={v}" for k, v in values.items()))  # fmt: skip
     problem = estimator_setup_problem(values, external)

@@ -16,15 +16,11 @@ MAG_NONE = 5  # EKF2_MAG_TYPE
 HEIGHT_REFERENCE_VISION = 3  # EKF2_HGT_REF
 
 PARAMETERS = ("EKF2_EV_CTRL", "EKF2_GPS_CTRL", "EKF2_MAG_TYPE", "EKF2_HGT_REF")
-# Floats, in ms: the odometry's delay, and the horizon EKF2 fuses at (its buffers' length).
-DELAY_PARAMETERS = ("EKF2_EV_DELAY", "EKF2_DELAY_MAX")
 
 
-def estimator_setup_problem(params: dict[str, float | None], external_odometry: bool) -> str | None:
-    """Why PX4's EKF2 parameters do not fit the configured odometry source, or None
-    (``params``: PARAMETERS, and DELAY_PARAMETERS with external odometry)."""
-    needed_names = PARAMETERS + (DELAY_PARAMETERS if external_odometry else ())
-    missing = [name for name in needed_names if params.get(name) is None]
+def estimator_setup_problem(params: dict[str, int | None], external_odometry: bool) -> str | None:
+    """Why PX4's EKF2 parameters do not fit the configured odometry source, or None."""
+    missing = [name for name in PARAMETERS if params.get(name) is None]
     if missing:
         return f"PX4 did not report {', '.join(missing)}: its estimator setup is unknown"
     ev, gps = params["EKF2_EV_CTRL"], params["EKF2_GPS_CTRL"]
@@ -39,12 +35,6 @@ def estimator_setup_problem(params: dict[str, float | None], external_odometry: 
             return (
                 f"EKF2_EV_CTRL fuses the odometry's yaw while EKF2_MAG_TYPE is "
                 f"{params['EKF2_MAG_TYPE']}: two headings; set EKF2_MAG_TYPE 5 (none)"
-            )
-        delay, horizon = params["EKF2_EV_DELAY"], params["EKF2_DELAY_MAX"]
-        if delay > horizon:
-            return (
-                f"EKF2_EV_DELAY {delay:g} ms is beyond EKF2_DELAY_MAX {horizon:g} ms: EKF2 "
-                "would fuse the odometry at the wrong time; raise EKF2_DELAY_MAX above it"
             )
         return None
     if gps & GPS_FUSION_BITS == 0 and ev == 0:

@@ -179,8 +179,6 @@ class MockPX4:
             "NAV_MC_ALT_RAD": config.takeoff_acceptance_m,
             **(EKF2_EXTERNAL if config.estimator == "external" else EKF2_DEFAULTS),
             "EKF2_EV_DELAY": config.ev_delay_s * 1e3,
-            # config/px4/external_odometry.params; PX4's default otherwise
-            "EKF2_DELAY_MAX": 50.0 if config.estimator == "external" else 200.0,
         }
         self.vision = VisionEstimator(config.ev_delay_s) if config.estimator == "external" else None
         self.ekf_origin: tuple[int, int, int] | None = None

@@ -11,10 +11,7 @@ from companion.app.estimator_setup import estimator_setup_problem, origin_proble
 from companion.app.perception_link import pose_unvouched
 
 GPS = {"EKF2_EV_CTRL": 0, "EKF2_GPS_CTRL": 7, "EKF2_MAG_TYPE": 0, "EKF2_HGT_REF": 1}
-EXTERNAL = {
-    "EKF2_EV_CTRL": 15, "EKF2_GPS_CTRL": 0, "EKF2_MAG_TYPE": 5, "EKF2_HGT_REF": 3,
-    "EKF2_EV_DELAY": 30.0, "EKF2_DELAY_MAX": 50.0,
-}  # fmt: skip
+EXTERNAL = {"EKF2_EV_CTRL": 15, "EKF2_GPS_CTRL": 0, "EKF2_MAG_TYPE": 5, "EKF2_HGT_REF": 3}
 
 
 @pytest.mark.parametrize(
@@ -22,14 +19,12 @@ EXTERNAL = {
     [
         (GPS, False, None),
         (EXTERNAL, True, None),
-        ({**EXTERNAL, "EKF2_MAG_TYPE": 0}, True, "two headings"),  # EV yaw and the magnetometer
+        ({**GPS, "EKF2_EV_CTRL": 15}, True, "two headings"),  # EV yaw and the magnetometer
         ({**EXTERNAL, "EKF2_EV_CTRL": 0}, True, "does not fuse the odometry's position"),
         ({**EXTERNAL, "EKF2_EV_CTRL": 12}, True, "does not fuse the odometry's position"),
         (EXTERNAL, False, "nothing feeds it"),
         ({**EXTERNAL, "EKF2_EV_CTRL": 0}, False, "neither GPS"),
         ({**GPS, "EKF2_HGT_REF": None}, False, "did not report EKF2_HGT_REF"),
-        ({**EXTERNAL, "EKF2_EV_DELAY": 80.0}, True, "beyond EKF2_DELAY_MAX 50 ms"),
-        ({**EXTERNAL, "EKF2_DELAY_MAX": None}, True, "did not report EKF2_DELAY_MAX"),
     ],
 )
 def test_the_estimator_setup_must_fit_the_odometry_source(params, external, why):
