@@ -1,14 +1,16 @@
 """How far the map a run flew on is from the true surfaces: any ``companion sim`` run, on the
 mock or on PX4 SITL, where the map is built on the autopilot's estimate.
 
-    .venv/bin/python scripts/map_on_truth.py RUN_DIR [RUN_DIR ...] [--json FILE]
+    .venv/bin/python scripts/map_on_truth.py RUN_DIR [RUN_DIR ...] [--channel /cloud] [--json FILE]
 
 RUN_DIR is a ``companion sim SCENARIO --out RUN_DIR`` folder (its ``summary.json`` names the
-scenario and the flight log). Every point of every ``/obstacles`` record (what the filter was
-handed, in the estimate's frame) is measured against the scenario's scene (the simulator's
-truth frame; PX4 SITL starts at its origin facing north, as ``companion sim`` flies it):
-the share within 0.1 m and 0.2 m of a true surface, the median, p95 and max distance, over
-the distinct points (one per voxel of 5 cm, so a wall seen for a minute counts once).
+scenario and the flight log). Every point of every ``/cloud`` record (each scan as the map
+took it: placed in the estimate's frame with the pose perception was given) is measured
+against the scenario's scene (the simulator's truth frame; PX4 SITL starts at its origin
+facing north, as ``companion sim`` flies it): the share within 0.1 m and 0.2 m of a true
+surface, the median, p95 and max distance, over the distinct points (one per 5 cm cell, so
+a wall seen for a minute counts once). ``--channel /obstacles`` measures what the filter was
+handed instead, which also holds the blind cones' assumed surfaces (not on any true one).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from companion.sim.scenario import load_scenario, seen_from_start
 from companion.sim.scene import Scene
 
 
-def measure(run_dir: Path) -> dict:
+def measure(run_dir: Path, channel: str = "/cloud") -> dict:
     summary = json.loads((run_dir / "summary.json").read_text())
     scenario = load_scenario(summary["scenario"])
     if summary.get("autopilot") == "px4" and (
@@ -33,13 +35,14 @@ def measure(run_dir: Path) -> dict:
     ):
         scenario = seen_from_start(scenario)
     scene = Scene(scenario.scene, threads=1)
-    records = read_log(Path(summary["flight_log"]))["/obstacles"]
+    records = read_log(Path(summary["flight_log"]))[channel]
     points = [np.asarray(r["points_ned_m"], dtype=float).reshape(-1, 3) for r in records]
     cloud = np.concatenate([p for p in points if len(p)]) if points else np.zeros((0, 3))
     distinct = np.unique(np.round(cloud / 0.05).astype(np.int64), axis=0) * 0.05
     d = scene.distance(distinct) if len(distinct) else np.zeros(0)
     return {
         "run": str(run_dir),
+        "channel": channel,
         "scenario": summary["scenario"],
         "autopilot": summary.get("autopilot"),
         "verdict": summary.get("verdict"),
@@ -55,9 +58,10 @@ def measure(run_dir: Path) -> dict:
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--channel", default="/cloud", choices=["/cloud", "/obstacles"])
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
-    rows = [measure(run) for run in args.runs]
+    rows = [measure(run, args.channel) for run in args.runs]
     print(f"{'scenario':<10} {'autopilot':<9} {'points':>7} {'<=0.1 m':>8} {'<=0.2 m':>8} "
           f"{'median':>7} {'p95':>6} {'max':>6}")  # fmt: skip
     for r in rows:

@@ -8,6 +8,7 @@ JSON topics (JSON schemas; Foxglove's plot panel reads them, so do ``read_log`` 
   /obstacles  the filter's obstacle set with each point's weight in h1 and its row (sector),
               at ``flight_log.obstacle_rate_hz``
   /cloud      about once a second, the LiDAR scan in the world frame, decimated to 0.4 m
+              (one point a cell: the mean of its points)
   /events     state changes, faults, teleop and perception changes (text)
 
 With a ``FoxgloveScene`` (the app always gives one) the same records are also written as

@@ -37,7 +37,6 @@ from .voxel_map import (
     MapConfig,
     VoxelMap,
     nearest_points,
-    voxel_centers,
     voxel_keys,
 )
 
@@ -57,9 +56,16 @@ LOG_CLOUD_VOXEL_M = 0.4
 
 
 def decimate(points: np.ndarray, voxel_m: float) -> np.ndarray:
-    """One point (the voxel's centre) per occupied voxel of side ``voxel_m``."""
-    keys = np.unique(voxel_keys(points.reshape(-1, 3), voxel_m))
-    return voxel_centers(keys, voxel_m).astype(np.float32)
+    """One point per occupied voxel of side ``voxel_m``: the mean of its points, so that
+    the logged scan stays on the surfaces it saw (a voxel's centre is up to 0.35 m off them,
+    and scripts/map_on_truth.py measures the map's placement on these)."""
+    points = points.reshape(-1, 3)
+    _keys, inverse, counts = np.unique(
+        voxel_keys(points, voxel_m), return_inverse=True, return_counts=True
+    )
+    inverse = inverse.ravel()
+    means = [np.bincount(inverse, weights=points[:, i]) / counts for i in range(3)]
+    return np.column_stack(means).astype(np.float32)
 
 
 def selection_of(bin_deg: float | None, per_bin: int) -> DirectionBins | None:

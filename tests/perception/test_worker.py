@@ -14,7 +14,7 @@ from companion.edges.zenoh_session import zenoh_config
 from companion.perception.pointcloud import CloudFilter, encode_pointcloud2
 from companion.perception.transform import Extrinsics, PoseHistory
 from companion.perception.voxel_map import MapConfig
-from companion.perception.worker import PerceptionWorker
+from companion.perception.worker import PerceptionWorker, decimate
 from companion.sim.lidar import LidarModel, SimulatedLidar
 from companion.sim.processes import free_tcp_port
 from companion.sim.scene import Scene
@@ -222,3 +222,16 @@ def test_resets_that_arrive_while_scans_are_mapped_never_break_the_map():
     assert worker.map_generation > 10  # the resets did arrive among the scans
     sizes = {len(worker.map.keys), len(worker.map.surface), len(worker.map.spread)}
     assert len(sizes) == 1, sizes
+
+
+def test_the_logged_scan_stays_on_the_surfaces_it_saw():
+    """The flight log's decimated scan (one point a 0.4 m cell) is each cell's mean, on a wall
+    where the wall is: a cell's centre would put it up to 0.2 m off it (the map-vs-truth
+    measure of docs/px4.md reads these)."""
+    rng = np.random.default_rng(3)
+    wall = np.column_stack(
+        (np.full(5000, 2.93), rng.uniform(-3, 3, 5000), rng.uniform(-2, 0, 5000))
+    )
+    logged = decimate(wall, 0.4)
+    assert 50 < len(logged) < 200
+    np.testing.assert_allclose(logged[:, 0], 2.93, atol=1e-5)
