@@ -9,7 +9,9 @@ took it: placed in the estimate's frame with the pose perception was given) is m
 against the scenario's scene (the simulator's truth frame; PX4 SITL starts at its origin
 facing north, as ``companion sim`` flies it): the share within 0.1 m and 0.2 m of a true
 surface, the median, p95 and max distance, over the distinct points (one per 5 cm cell, so
-a wall seen for a minute counts once). ``--channel /obstacles`` measures what the filter was
+a wall seen for a minute counts once), and by range from the vehicle (its logged position at
+the record; every point counted): within 5 m (what the filter acts on), 5-10 m, beyond.
+``--channel /obstacles`` measures what the filter was
 handed instead, which also holds the blind cones' assumed surfaces (not on any true one).
 """
 
@@ -35,8 +37,20 @@ def measure(run_dir: Path, channel: str = "/cloud") -> dict:
     ):
         scenario = seen_from_start(scenario)
     scene = Scene(scenario.scene, threads=1)
-    records = read_log(Path(summary["flight_log"]))[channel]
+    log = read_log(Path(summary["flight_log"]))
+    records = log[channel]
     points = [np.asarray(r["points_ned_m"], dtype=float).reshape(-1, 3) for r in records]
+    t_control = np.array([m["t_s"] for m in log["/control"]])
+    at = [np.searchsorted(t_control, r["t_s"]).clip(0, len(t_control) - 1) for r in records]
+    vehicle = [np.asarray(log["/control"][i]["position_ned_m"], dtype=float) for i in at]
+    ranges = np.concatenate(
+        [np.linalg.norm(p - v, axis=1) for p, v in zip(points, vehicle, strict=True)]
+    ) if points else np.zeros(0)  # fmt: skip
+    every = scene.distance(np.concatenate(points)) if points else np.zeros(0)
+    bands = {}
+    for name, lo, hi in (("0-5 m", 0.0, 5.0), ("5-10 m", 5.0, 10.0), ("10+ m", 10.0, np.inf)):
+        inside = (ranges >= lo) & (ranges < hi)
+        bands[name] = float(np.mean(every[inside] <= 0.1)) if inside.any() else None
     cloud = np.concatenate([p for p in points if len(p)]) if points else np.zeros((0, 3))
     distinct = np.unique(np.round(cloud / 0.05).astype(np.int64), axis=0) * 0.05
     d = scene.distance(distinct) if len(distinct) else np.zeros(0)
@@ -52,6 +66,7 @@ def measure(run_dir: Path, channel: str = "/cloud") -> dict:
         "median_m": float(np.median(d)) if len(d) else None,
         "p95_m": float(np.percentile(d, 95)) if len(d) else None,
         "max_m": float(d.max()) if len(d) else None,
+        "within_0.1_m_by_range": bands,
     }
 
 
@@ -63,7 +78,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     rows = [measure(run, args.channel) for run in args.runs]
     print(f"{'scenario':<10} {'autopilot':<9} {'points':>7} {'<=0.1 m':>8} {'<=0.2 m':>8} "
-          f"{'median':>7} {'p95':>6} {'max':>6}")  # fmt: skip
+          f"{'median':>7} {'p95':>6} {'max':>6}   <=0.1 m at 0-5 / 5-10 / 10+ m")  # fmt: skip
     for r in rows:
         if not r["points"]:
             print(f"{r['scenario']:<10} {r['autopilot'] or '':<9} no mapped points")
@@ -71,7 +86,10 @@ def main(argv: list[str]) -> int:
         print(
             f"{r['scenario']:<10} {r['autopilot'] or '':<9} {r['points']:>7} "
             f"{r['within_0.1_m']:>8.1%} {r['within_0.2_m']:>8.1%} {r['median_m']:>7.3f} "
-            f"{r['p95_m']:>6.3f} {r['max_m']:>6.3f}"
+            f"{r['p95_m']:>6.3f} {r['max_m']:>6.3f}   "
+            + " / ".join(
+                "-" if x is None else f"{x:.1%}" for x in r["within_0.1_m_by_range"].values()
+            )
         )
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
