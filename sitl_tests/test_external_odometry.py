@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-from companion.sim.px4_sitl import EXTERNAL_ODOMETRY_PARAMS, read_params_file
+from companion.sim.px4_profiles import EXTERNAL_ODOMETRY_PARAMS, read_params_file
 
 from .conftest import MOCK_TWIN_SKIP, _fly_mock_twins, fly
 from .harness import AppProcess, MockPx4Process, free_udp_port, wait_until

@@ -57,7 +57,8 @@ def test_a_scenario_that_starts_elsewhere_flies_on_px4_sitl(tmp_path) -> None:
     truth: here a wall 4.2 m east of a start at (3, -2) facing east, the operator flying east."""
     import yaml
 
-    from companion.sim.px4_sitl import PROFILES, find_px4_sitl
+    from companion.sim.px4_profiles import PROFILES
+    from companion.sim.px4_sitl import find_px4_sitl
 
     from .conftest import NO_PX4
 
