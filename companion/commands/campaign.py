@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .options import add_lidar_argument, no_px4_sitl_error
+from .options import add_lidar_argument, add_path_arguments, no_px4_sitl_error, path_of
 
 NAME = "campaign"
 HELP = "randomised runs of scenarios, with the filter and without it"
@@ -53,6 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=1.0,
         help="each drawn start's distance from every surface (default %(default)s m)",
     )
+    add_path_arguments(parser)
     add_lidar_argument(parser)
 
 
@@ -64,16 +65,50 @@ def _error(text: str) -> int:
 def _scenarios(args: argparse.Namespace):
     from ..sim.scenario import LidarSpec, load_scenario
 
+    path = path_of(args)
     if args.worlds is not None:
         from ..sim.worlds import generate_world, world_seeds
 
-        scenarios = [generate_world(seed) for seed in world_seeds(args.seed, args.runs)]
+        if path is None:
+            scenarios = [generate_world(seed) for seed in world_seeds(args.seed, args.runs)]
+        else:
+            scenarios = _path_worlds(args.seed, args.runs, *path)
     else:
         scenarios = [load_scenario(name) for name in args.scenarios]
+        if path is not None:
+            scenarios = [_with_path(s, *path) for s in scenarios]
     if args.lidar is not None:
         lidar = LidarSpec.parse(args.lidar)
         scenarios = [s.with_changes(lidar=lidar) for s in scenarios]
     return scenarios
+
+
+def _with_path(scenario, clearance_m: float, speed_m_s: float):
+    from ..sim.planner import NoPathError, path_scenario
+    from ..sim.scenario import ScenarioError
+
+    try:
+        return path_scenario(scenario, clearance_m, speed_m_s)
+    except NoPathError as exc:
+        raise ScenarioError(f"{scenario.name}: no path at {clearance_m} m: {exc}") from None
+
+
+def _path_worlds(seed: int, runs: int, clearance_m: float, speed_m_s: float) -> list:
+    """``runs`` generated worlds that have a path of the clearance, in seed order (a world
+    without one, a 2.2 m corridor at 1.5 m, is passed over; at most 20 x ``runs`` tried)."""
+    from ..sim.planner import NoPathError, path_scenario
+    from ..sim.scenario import ScenarioError
+    from ..sim.worlds import generate_world, world_seeds
+
+    found = []
+    for world_seed in world_seeds(seed, 20 * runs):
+        try:
+            found.append(path_scenario(generate_world(world_seed), clearance_m, speed_m_s))
+        except (NoPathError, ScenarioError):
+            continue
+        if len(found) == runs:
+            return found
+    raise ScenarioError(f"only {len(found)} of {20 * runs} worlds have a path at {clearance_m} m")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -81,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..sim.campaign import (
         Randomisation,
+        format_path_table,
         format_table,
         format_throughput,
         format_worst,
@@ -92,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         return _error("give scenarios or --worlds random, not both or neither")
     try:
         scenarios = _scenarios(args)
-    except ScenarioError as exc:
+    except (ScenarioError, ValueError) as exc:
         return _error(str(exc))
     if args.runs < 1 or args.jobs < 1:
         return _error("--runs and --jobs must be >= 1")
@@ -126,6 +162,9 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         return _error(str(exc))
     print(format_table(result["table"]))
+    if result["path_table"]:
+        print("getting in the way (path operators):")
+        print(format_path_table(result["path_table"]))
     print(format_throughput(result["throughput"]))
     print(format_worst(result["worst"], out / "campaign.json", result["throughput"]["autopilot"]))
     print(f"wrote {out / 'campaign.json'}")

@@ -50,3 +50,25 @@ def no_px4_sitl_error() -> str | None:
     if find_px4_sitl() is None:
         return "no PX4 SITL (../shared/px4-sitl, or COMPANION_PX4_SITL)"
     return None
+
+
+def add_path_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--operator",
+        choices=["own", "path"],
+        default="own",
+        help="own: the scenario's operator; path: a pilot following a planned path that keeps "
+        "--clearance-m from every surface, at up to --speed-m-s, to its end (the benchmark "
+        "of getting in the way, docs/experiments.md)",
+    )
+    parser.add_argument("--clearance-m", type=float, default=1.0, help="the path's clearance")
+    parser.add_argument("--speed-m-s", type=float, default=1.5, help="the path's top speed")
+
+
+def path_of(args: argparse.Namespace) -> tuple[float, float] | None:
+    """``(clearance_m, speed_m_s)`` of ``--operator path``, or None (ValueError if invalid)."""
+    if args.operator != "path":
+        return None
+    if not 0.0 < args.clearance_m <= 10.0 or not 0.0 < args.speed_m_s <= 10.0:
+        raise ValueError("--clearance-m and --speed-m-s must be in (0, 10]")
+    return args.clearance_m, args.speed_m_s

@@ -9,7 +9,14 @@ import json
 import sys
 from pathlib import Path
 
-from .options import add_foxglove_argument, add_lidar_argument, foxglove_live, no_px4_sitl_error
+from .options import (
+    add_foxglove_argument,
+    add_lidar_argument,
+    add_path_arguments,
+    foxglove_live,
+    no_px4_sitl_error,
+    path_of,
+)
 
 NAME = "sim"
 HELP = "fly a scenario: mock PX4, simulated LiDAR, scripted operator, the real app"
@@ -38,6 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--fast", action="store_true", help="one process on a simulated clock (no sockets)"
     )
+    add_path_arguments(parser)
     add_lidar_argument(parser)
     add_foxglove_argument(parser)
 
@@ -63,7 +71,14 @@ def run(args: argparse.Namespace) -> int:
         else:
             scenario = load_scenario(args.scenario)
         lidar = None if args.lidar is None else LidarSpec.parse(args.lidar)
-    except ScenarioError as exc:
+        if (path := path_of(args)) is not None:
+            from ..sim.planner import NoPathError, path_scenario
+
+            try:
+                scenario = path_scenario(scenario, *path)
+            except NoPathError as exc:
+                return _error(f"{scenario.name}: no path at {path[0]} m: {exc}")
+    except (ScenarioError, ValueError) as exc:
         return _error(str(exc))
     if args.duration_s is not None:
         scenario = scenario.with_changes(duration_s=args.duration_s)

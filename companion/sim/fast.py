@@ -36,7 +36,7 @@ from ..perception.settings import perception_settings
 from .autopilot_control import hold_position
 from .estimator_error import EstimatorDrift, EstimatorDriftConfig
 from .lidar import SimulatedLidar, lidar_model_of
-from .operators import ScriptedOperator
+from .operators import GOAL_HOLD_S, ScriptedOperator
 from .scenario import SIMULATED_APP_BASE, Scenario, app_config
 from .scene import Scene
 from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot
@@ -302,12 +302,15 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
                         )
                 if t >= scenario.duration_s or (collided_at is not None and t > collided_at + 1):
                     break
+                if operator.finished_s is not None and t > operator.finished_s + GOAL_HOLD_S:
+                    break
             step += 1
     finally:
         app.flight_log.close()
     summary = summarize_run(
-        scenario, truth, app.flight_log.path, start, {}, collided_at, filter_enabled
-    )
+        scenario, truth, app.flight_log.path, start, {}, collided_at, filter_enabled,
+        path=operator.path_report(),
+    )  # fmt: skip
     summary["mode"] = "fast"
     summary["simulated_s"] = clock[0]
     # What the pilot's ground station was told (STATUSTEXT, app/ground_notices.py).

@@ -23,7 +23,7 @@ from ..analysis.verdict import start_reason, verdict, void_reasons
 from ..config import Settings
 from ..flightlog.log import read_log
 from ..teleop.zenoh_link import TeleopPublisher
-from .operators import ScriptedOperator
+from .operators import GOAL_HOLD_S, ScriptedOperator
 from .processes import (
     AppProcess,
     MockPx4Process,
@@ -179,6 +179,8 @@ def run_scenario(
                 )
             if collided_at is not None and now - start > collided_at + 1.0:
                 break  # no collision physics in the mock: the rest would mean nothing
+            if operator.finished_s is not None and now - start > operator.finished_s + GOAL_HOLD_S:
+                break
             next_tick += period
             time.sleep(max(0.0, next_tick - time.monotonic()))
         loop = app.request({"cmd": "loop_stats"})
@@ -192,7 +194,7 @@ def run_scenario(
         mock.stop()
     summary = summarize_run(
         scenario, truth, log_path, start, loop, collided_at, filter_enabled,
-        [] if failure is None else [failure],
+        [] if failure is None else [failure], operator.path_report(),
     )  # fmt: skip
     summary["autopilot"] = autopilot
     write_run_files(out, summary, truth)
@@ -214,10 +216,11 @@ def write_run_files(out: Path, summary: dict, truth: list[tuple]) -> None:
 
 
 def summarize_run(
-    scenario, truth, log_path, start, loop, collided_at, filter_enabled, failures=()
+    scenario, truth, log_path, start, loop, collided_at, filter_enabled, failures=(), path=None
 ) -> dict:
     """The run's summary: truth (distance, collision, hover at the end) and the flight log's
-    numbers since the operator started; shared by the full and the fast mode."""
+    numbers since the operator started; shared by the full and the fast mode. ``path``: a
+    path operator's report (``ScriptedOperator.path_report``); its run ends at the goal."""
     t = np.array(truth)
     log = read_log(log_path)
     flight = summarize_log(log["/control"], since_s=math.inf if start is None else start)
@@ -233,10 +236,13 @@ def summarize_run(
     # The ticks the scenario's stretch was flown on (the flight log's own clock): a run
     # held or never engaged flies few, whatever the truth shows.
     rate_hz = 1.0 / max(scenario_tick_interval(log["/control"]), 1e-3)
+    duration_s = scenario.duration_s
+    if path is not None and path["reached_goal"]:
+        duration_s = min(duration_s, path["time_to_goal_s"] + GOAL_HOLD_S)
     void = void_reasons(
         [e for e in log.get("/events", []) if start is None or e["t_s"] >= start - 30.0],
         flight["ticks"],
-        scenario.duration_s,
+        duration_s,
         rate_hz,
         collided_at is not None,
     )
@@ -264,6 +270,7 @@ def summarize_run(
         "eps_m": eps_m,
         "final_position_ned_m": t[-1, 1:4].tolist() if t.size else None,
         "hover_at_end": hover,
+        "path": path,
         **flight,
         "loop": {
             "lateness_us": loop.get("lateness_us"),
@@ -313,6 +320,17 @@ def format_summary(summary: dict) -> str:
         f"  speed flown          {f(summary.get('speed_share'), '.0%')} of the commanded "
         "(along the command)",
     ]
+    path = summary.get("path")
+    if path:
+        reached = (
+            f"reached in {path['time_to_goal_s']:.1f} s, {path['time_share']:.0%} of the path's "
+            "planned speed" if path["reached_goal"] else "goal NOT reached"
+        )  # fmt: skip
+        lines.append(
+            f"  path                 {path['length_m']:.1f} m at up to {path['speed_m_s']:g} m/s "
+            f"(clearance {f(path['clearance_m'], '.2f')} m, planned {path['planned_time_s']:.1f} "
+            f"s): {reached}"
+        )
     hover = summary.get("hover_at_end")
     if hover:
         lines.append(

@@ -15,7 +15,7 @@ from typing import Annotated, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..config import ConfigError, parse_settings
 from .scene import Mesh, Scene, SceneError, parse_objects, yaw_matrix
@@ -37,13 +37,24 @@ class StartSpec(_Spec):
 class OperatorSpec(_Spec):
     """constant: one NED velocity throughout (experiment A). adversarial: steers at the
     nearest obstacle surface, then the ground, then the ceiling, switching every
-    ``switch_s`` (experiment B). none: no teleop at all (the vehicle must hover)."""
+    ``switch_s`` (experiment B). path: follows ``path_ned_m`` (NED waypoints, the first
+    where the flight begins) at up to ``speed_m_s`` and stops at its end, as a pilot flying a
+    planner's path would (``path_follower.py``); the run ends a second after the goal. none:
+    no teleop at all (the vehicle must hover)."""
 
-    type: Literal["constant", "adversarial", "none"] = "constant"
+    type: Literal["constant", "adversarial", "path", "none"] = "constant"
     velocity_ned_m_s: Vec3 = (1.0, 0.0, 0.0)
     speed_m_s: Annotated[float, Field(gt=0.0, le=10.0)] = 1.5
     switch_s: Annotated[float, Field(gt=0.0)] = 6.0
     rate_hz: Annotated[float, Field(gt=0.0, le=100.0)] = 20.0
+    path_ned_m: tuple[Vec3, ...] = ()
+    path_clearance_m: float | None = None  # the clearance it was planned with (reported)
+
+    @model_validator(mode="after")
+    def _path_given(self) -> OperatorSpec:
+        if self.type == "path" and len(self.path_ned_m) < 2:
+            raise ValueError("a path operator needs path_ned_m: two or more NED waypoints")
+        return self
 
 
 class TruthSpec(_Spec):
@@ -199,11 +210,15 @@ def seen_from_start(scenario: Scenario) -> Scenario:
     objects = [obj.seen_from(origin, yaw_rad) for obj in parse_objects(scenario.scene)]
     velocity = turn @ np.asarray(scenario.operator.velocity_ned_m_s, dtype=float)
     wind = turn @ np.asarray(scenario.wind_ned_m_s, dtype=float)
+    path = tuple(
+        tuple(float(v) for v in turn @ (np.asarray(p, dtype=float) - origin))
+        for p in scenario.operator.path_ned_m
+    )
     return scenario.with_changes(
         scene=[obj.model_dump(mode="json", exclude_unset=True) for obj in objects],
         start=StartSpec(),
         operator=scenario.operator.model_copy(
-            update={"velocity_ned_m_s": tuple(float(v) for v in velocity)}
+            update={"velocity_ned_m_s": tuple(float(v) for v in velocity), "path_ned_m": path}
         ),
         wind_ned_m_s=tuple(float(v) for v in wind),
     )
