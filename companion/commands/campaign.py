@@ -154,7 +154,8 @@ def run(args: argparse.Namespace) -> int:
             unfiltered=not args.no_unfiltered,
             randomisation=Randomisation(min_start_clearance_m=args.start_clearance_m),
             fast=args.fast,
-            randomise_draws=args.worlds is None,
+            # A path is planned for its draw's start: a named scenario flies it as it is.
+            randomise_draws=args.worlds is None and args.operator != "path",
             scheduler=args.scheduler,
             resume=args.resume,
             autopilot=args.autopilot,

@@ -59,7 +59,8 @@ def add_path_arguments(parser: argparse.ArgumentParser) -> None:
         default="own",
         help="own: the scenario's operator; path: a pilot following a planned path that keeps "
         "--clearance-m from every surface, at up to --speed-m-s, to its end (the benchmark "
-        "of getting in the way, docs/experiments.md)",
+        "of getting in the way, docs/experiments.md); a campaign flies each named scenario "
+        "once with it (a path is planned for its start)",
     )
     parser.add_argument("--clearance-m", type=float, default=1.0, help="the path's clearance")
     parser.add_argument("--speed-m-s", type=float, default=1.5, help="the path's top speed")

@@ -4,6 +4,9 @@ to its end, and the campaign's table says how much the filter changed and slowed
 from __future__ import annotations
 
 import itertools
+import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -128,3 +131,40 @@ def test_the_path_table_compares_each_run_with_its_twin() -> None:
     assert rows["all"]["runs"] == 3
     assert rows["tunnel"]["speed_vs_twin_p50"] == pytest.approx(0.55)
     assert summarise_paths([r for r in results if "path" not in r]) == []
+
+
+def _cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "companion.cli", *args],
+        capture_output=True, text=True, timeout=timeout,
+    )  # fmt: skip
+
+
+def test_a_path_that_cannot_be_planned_is_refused_with_the_reason(tmp_path) -> None:
+    proc = _cli("sim", "tunnel", "--fast", "--operator", "path", "--clearance-m", "1.2",
+                "--out", str(tmp_path))  # fmt: skip
+    assert proc.returncode == 2
+    assert "no path at 1.2 m" in proc.stderr
+    assert "ceiling" in proc.stderr
+
+
+@pytest.mark.flight
+def test_the_tunnel_path_is_flown_to_its_end_and_reported(tmp_path) -> None:
+    """A campaign of one named scenario with a path operator: one draw, flown with the filter
+    and without, to the goal; the path table says how much the filter changed and slowed."""
+    out = tmp_path / "campaign"
+    proc = _cli("campaign", "tunnel", "--operator", "path", "--clearance-m", "0.9", "--fast",
+                "--jobs", "2", "--lidar", "32x512", "--out", str(out))  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "getting in the way" in proc.stdout
+    result = json.loads((out / "campaign.json").read_text())
+    assert len(result["runs"]) == 2  # one draw, as it is: its path is planned for its start
+    for run in result["runs"]:
+        assert run["path"]["reached_goal"], run
+        assert run["verdict"] == "pass"  # ended at the goal, not void for it
+        assert run["flown_s"] < run["path"]["time_to_goal_s"] + 1.5
+    (row,) = result["path_table"]
+    assert row["runs"] == 1
+    assert row["twin_closest_m"] > 0.85  # the pilot keeps the tunnel's axis
+    assert 0.0 < row["speed_vs_twin_p50"] <= 1.05
+    assert row["collision_relaxed_ticks"] == 0
