@@ -20,11 +20,16 @@ import json
 import tempfile
 from pathlib import Path
 
-import numpy as np
 from px4_hold_probe import parse_variant
 
 from companion.commands.campaign import _path_worlds, _with_path
-from companion.sim.campaign import _fast_run, dask_executor, twin_of
+from companion.sim.campaign import (
+    _fast_run,
+    dask_executor,
+    format_path_table,
+    summarise_paths,
+    twin_of,
+)
 from companion.sim.scenario import load_scenario
 
 
@@ -56,49 +61,15 @@ def main() -> None:
                 flown = world.with_changes(app=app)
                 futures[pool.submit(_fast_run, flown, out / f"{name}-{k}", True)] = (name, k)
         results = {key: future.result() for future, key in futures.items()}
-    rows = []
+    # Each variant as a "scenario" of the campaign's path table, its runs against the twins.
+    runs = []
     for name, _ in variants:
-        mine = [results[(name, k)] for k in range(len(worlds))]
-        ratios = [
-            results[("twin", k)]["path"]["time_to_goal_s"] / r["path"]["time_to_goal_s"]
-            for k, r in enumerate(mine)
-            if r["path"]["reached_goal"] and results[("twin", k)]["path"]["reached_goal"]
-        ]
-        changed = [r["intervention_share"] for r in mine]
-        rows.append(
-            {
-                "variant": name,
-                "runs": len(mine),
-                "reached": sum(r["path"]["reached_goal"] for r in mine),
-                "changed_p50": float(np.median(changed)),
-                "changed_p90": float(np.percentile(changed, 90)),
-                "vs_twin_p50": float(np.median(ratios)) if ratios else None,
-                "vs_twin_min": float(min(ratios)) if ratios else None,
-                "closest_m": float(min(r["min_distance_m"] for r in mine)),
-                "below_eps": sum(r["verdict"] in ("below eps", "collision") for r in mine),
-                "rows_given_up": sum(r.get("collision_relaxed_ticks", 0) for r in mine),
-            }
-        )
-    twin_closest = min(results[("twin", k)]["min_distance_m"] for k in range(len(worlds)))
-    print(
-        f"{args.clearance_m} m, {args.speed_m_s} m/s, {len(worlds)} worlds "
-        f"(twin closest {twin_closest:.2f} m)"
-    )
-    print(
-        f"{'variant':>16} | reached | changed p50/p90 | vs twin p50/min | closest | "
-        "below eps | rows"
-    )
-    for r in rows:
-        vs = (
-            "n/a"
-            if r["vs_twin_p50"] is None
-            else f"{r['vs_twin_p50']:.0%} / {r['vs_twin_min']:.0%}"
-        )
-        print(
-            f"{r['variant']:>16} | {r['reached']:>3}/{r['runs']:<3} | "
-            f"{r['changed_p50']:>6.0%} / {r['changed_p90']:<5.0%} | {vs:>15} | "
-            f"{r['closest_m']:7.3f} | {r['below_eps']:>9} | {r['rows_given_up']}"
-        )
+        for k in range(len(worlds)):
+            runs.append({**results[(name, k)], "scenario": name, "filter": True, "draw": k})
+            runs.append({**results[("twin", k)], "scenario": name, "filter": False, "draw": k})
+    rows = [row for row in summarise_paths(runs) if row["scenario"] != "all" or len(variants) == 1]
+    print(f"{args.clearance_m} m, {args.speed_m_s} m/s, {len(worlds)} worlds, one row a variant:")
+    print(format_path_table(rows))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
 
