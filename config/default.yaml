@@ -29,9 +29,6 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   obstacle_accel_margin_m_s2: 0.0
   sectors: 6             # one composite per face of the cube around the vehicle, each a row
                          # of the QP (docs/design.md, "Sectors"); 1: the paper's single h1
-  nu0_knee_m2: null      # the chain's class-K functions P psi (1 + (psi / knee)^2): steeper
-  nu1_knee_m2_s: null    # inside, the paper's slope at the boundary (docs/design.md, "How
-                         # close a pilot may pass"); null: the paper's linear chain
 
 thrust_barrier:          # h2 = T - eps_T, eqs. (18)-(19)
   alpha2: 5.0

@@ -82,7 +82,6 @@ CBF_KEYS = (
     ("p0", "cbf", "p0"), ("p1", "cbf", "p1"), ("gamma", "cbf", "gamma"),
     ("kappa", "cbf", "kappa"), ("delta_v", "cbf", "obstacle_speed_margin_m_s"),
     ("delta_a", "cbf", "obstacle_accel_margin_m_s2"), ("sectors", "cbf", "sectors"),
-    ("knee0", "cbf", "nu0_knee_m2"), ("knee1", "cbf", "nu1_knee_m2_s"),
 )  # fmt: skip
 FILTER_KEYS = (
     ("alpha1", "cbf", "alpha1"), ("alpha1_recovery", "cbf", "alpha1_recovery"),

@@ -57,11 +57,6 @@ class CBFSection(_Section):
     # (core/cbf.py, sector_cbfs): h1's gradient cancelled in a window (docs/design.md, "Sectors").
     # 1 is the paper's single h1.
     sectors: int = 6
-    # Beyond the paper (core/cbf.py, "A shaped chain"): the chain's class-K functions
-    # P psi (1 + (psi / knee)^2), the paper's slope at the boundary and steeper inside. null:
-    # the paper's linear chain (docs/design.md, "How close a pilot may pass").
-    nu0_knee_m2: Num | None = CBFParams.knee0
-    nu1_knee_m2_s: Num | None = CBFParams.knee1
 
 
 class ThrustBarrierSection(_Section):

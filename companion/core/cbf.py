@@ -46,24 +46,6 @@ n_i); it keeps the vehicle where it could still stop if the surface came at it, 
 beside a wall nu1 >= 0 needs ``|d|^2 - eps^2 >= 2 delta_v |d| / (-p0)``: 0.61 m instead of
 0.5 at delta_v = 0.3. delta_v = delta_a = 0 is the paper's chain.
 
-A shaped chain (beyond the paper, ``CBFParams.knee0``/``knee1``). The chain (14) is the
-exponential HOCBF ``nu1 = nu0' + P0 nu0``, ``nu2 = nu1' + P1 nu1`` (``P_k = -p_k``); any
-extended class-K functions may stand for the linear ones (Xiao and Belta's HOCBF):
-
-    psi1 = nu0' + a0(nu0),   psi2 = psi1' + a1(psi1),   a_k(psi) = P_k psi (1 + (psi / knee_k)^2)
-
-with the paper's slope at the boundary (a_k'(0) = P_k: the same stiffness where an adversary
-pins the vehicle) and steeper inside, where a straight pass at constant velocity otherwise
-reads as an approach (docs/design.md, "How close a pilot may pass"). With
-``nu0' = 2 d.v``, ``nu0'' = 2|v|^2 + 2 d.a`` (relative motion, as above, under margins):
-
-    psi1' = nu0'' + a0'(nu0) nu0'
-    Lf psi2 = 6 v.a + a0''(nu0) nu0'^2 + a0'(nu0) nu0'' + a1'(psi1) psi1'
-    Lg psi2 = Lg nu2                                   (the input enters only through 2 d.a')
-
-which is the linear chain's Lf nu2 for ``a_k = P_k psi``. No longer affine in the points, the
-shaped chain is computed point by point from ``|d|^2, d.v, d.a`` (about twice the cost).
-
 ``|d|^2, d.v, d.a`` are affine in ``[xi; |xi|^2; 1]`` (prepared once per obstacle set), so
 one (3 x 5) @ (5 x N) product gives them for every obstacle at once; the rest is elementwise.
 """
@@ -327,11 +309,7 @@ def _prepare(
     K = np.array(((-2.0 * xr0, -2.0 * xr1, -2.0 * xr2, 1.0, nu0_c), k_nu1, k_nu2))
     np.matmul(K, obs.augmented_rows, out=chains)
     lf_extra = None
-    if params.shaped:
-        lf_extra = _shape_chain(chains, obs, ws, (xr0, xr1, xr2), (v0, v1, v2), (a0, a1, a2),
-                                (xx, xv, xa), (vv, va), params)  # fmt: skip
-        k_lf = (0.0, 0.0, 0.0, 0.0, 0.0)  # all of Lf psi2 is in lf_extra, point by point
-    elif params.delta_v > 0.0 or params.delta_a > 0.0:
+    if params.delta_v > 0.0 or params.delta_a > 0.0:
         lf_extra = _add_margins(chains, obs, ws, (xr0, xr1, xr2), (v0, v1, v2), (a0, a1, a2),
                                 (xx, xv, xa), params)  # fmt: skip
     return _Chain(chains, lf_extra, k_lf, (xr0, xr1, xr2), R, float(T), params)
@@ -530,59 +508,6 @@ def _add_margins(
     return lf
 
 
-def class_k(psi: np.ndarray, slope: float, knee: float | None):
-    """``(a, a', a'')`` of ``a(psi) = slope psi (1 + (psi / knee)^2)`` (module docstring, "A
-    shaped chain"); the paper's ``slope psi`` when ``knee`` is None."""
-    if knee is None:
-        return slope * psi, np.full_like(psi, slope), np.zeros_like(psi)
-    q = psi / knee
-    return slope * psi * (1.0 + q * q), slope * (1.0 + 3.0 * q * q), 6.0 * slope * q / knee
-
-
-def _shape_chain(
-    chains: np.ndarray,
-    obs: ObstacleSet,
-    ws: CBFWorkspace,
-    xr: Vec3f,
-    v: Vec3f,
-    a: Vec3f,
-    dots: Vec3f,
-    globals_: tuple[float, float],
-    params: CBFParams,
-) -> np.ndarray:
-    """The shaped chain (module docstring) into ``chains`` rows 1 and 2 (psi1, psi2 / gamma),
-    margins included; returns each obstacle's Lf psi2. Row 0 (nu0) is the linear chain's."""
-    (xr0, xr1, xr2), (v0, v1, v2), (a0, a1, a2), (xx, xv, xa) = xr, v, a, dots
-    vv, va = globals_
-    dv_m, da_m = params.delta_v, params.delta_a
-    base = ws.margin_buffers(obs.count)[0]
-    K = np.array(
-        (
-            (-2.0 * xr0, -2.0 * xr1, -2.0 * xr2, 1.0, xx),
-            (-v0, -v1, -v2, 0.0, xv),
-            (-a0, -a1, -a2, 0.0, xa),
-        )
-    )
-    np.matmul(K, obs.augmented_rows, out=base)
-    dd, dv, da = base  # |d|^2, d.v, d.a per obstacle
-    if dv_m > 0.0 or da_m > 0.0:  # the relative motion of obstacles approaching along d
-        r = np.maximum(np.sqrt(dd), 1e-9)
-        vv_i = vv - 2.0 * dv_m * dv / r + dv_m * dv_m
-        va_i = va - (da_m * dv + dv_m * da) / r + dv_m * da_m
-        dv, da = dv - dv_m * r, da - da_m * r
-    else:
-        vv_i, va_i = vv, va
-    nu0 = dd - params.eps * params.eps
-    nu0_d, nu0_dd = 2.0 * dv, 2.0 * vv_i + 2.0 * da
-    k0, k0_d, k0_dd = class_k(nu0, -params.p0, params.knee0)
-    psi1 = nu0_d + k0
-    psi1_d = nu0_dd + k0_d * nu0_d
-    k1, k1_d, _ = class_k(psi1, -params.p1, params.knee1)
-    chains[1] = psi1
-    chains[2] = (psi1_d + k1) / params.gamma
-    return 6.0 * va_i + k0_dd * nu0_d * nu0_d + k0_d * nu0_dd + k1_d * psi1_d
-
-
 @dataclass(frozen=True)
 class NuChain:
     """Per-obstacle chain (13)-(14) and the Lie derivatives of nu2, computed directly."""
@@ -621,17 +546,9 @@ def nu_chain(
     vv = np.einsum("ij,ij->i", v_rel, v_rel)
     va = np.einsum("ij,ij->i", v_rel, a_rel)
     nu0 = dd - params.eps**2
-    if params.shaped:  # module docstring, "A shaped chain"
-        k0, k0_d, k0_dd = class_k(nu0, -p0, params.knee0)
-        nu1 = 2.0 * dv + k0
-        nu1_d = 2.0 * vv + 2.0 * da + k0_d * 2.0 * dv
-        k1, k1_d, _ = class_k(nu1, -p1, params.knee1)
-        nu2 = nu1_d + k1
-        lf_nu2 = 6.0 * va + k0_dd * 4.0 * dv * dv + k0_d * (2.0 * vv + 2.0 * da) + k1_d * nu1_d
-    else:
-        nu1 = 2.0 * dv - p0 * nu0
-        nu2 = 2.0 * vv + 2.0 * da - 2.0 * p0 * dv - p1 * nu1
-        lf_nu2 = 6.0 * va - 2.0 * p0 * (vv + da) - p1 * (2.0 * vv + 2.0 * da - 2.0 * p0 * dv)
+    nu1 = 2.0 * dv - p0 * nu0
+    nu2 = 2.0 * vv + 2.0 * da - 2.0 * p0 * dv - p1 * nu1
+    lf_nu2 = 6.0 * va - 2.0 * p0 * (vv + da) - p1 * (2.0 * vv + 2.0 * da - 2.0 * p0 * dv)
     body = d @ R  # rows: (R^T d_i)^T
     scale = 2.0 / m
     lg = np.column_stack(

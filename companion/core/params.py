@@ -63,9 +63,6 @@ class CBFParams:
     the paper's static obstacles.
     sectors: 1 (the paper's single h1) or 6 (one composite per face of the NED cube around
     the vehicle, each a row of the QP: ``core/cbf.py``, ``sector_cbfs``).
-    knee0 [m^2], knee1 [m^2/s] > 0, or None (the paper's linear chain): the chain's class-K
-    functions ``a_k(psi) = P_k psi (1 + (psi / knee_k)^2)`` (``core/cbf.py``, "A shaped
-    chain"): the paper's slope at the boundary, steeper inside.
     """
 
     mass: float = 2.58
@@ -78,12 +75,6 @@ class CBFParams:
     delta_v: float = 0.0
     delta_a: float = 0.0
     sectors: int = 1
-    knee0: float | None = None
-    knee1: float | None = None
-
-    @property
-    def shaped(self) -> bool:
-        return self.knee0 is not None or self.knee1 is not None
 
     def __post_init__(self) -> None:
         _positive("mass", self.mass)
@@ -95,9 +86,6 @@ class CBFParams:
         _positive("kappa", self.kappa)
         _non_negative("delta_v", self.delta_v)
         _non_negative("delta_a", self.delta_a)
-        for name in ("knee0", "knee1"):
-            if getattr(self, name) is not None:
-                _positive(name, getattr(self, name))
         if self.sectors not in (1, 6) or isinstance(self.sectors, bool):
             raise ParameterError("sectors", self.sectors, "must be 1 (the paper's h1) or 6")
 
