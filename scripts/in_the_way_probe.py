@@ -22,7 +22,7 @@ from pathlib import Path
 
 from px4_hold_probe import parse_variant
 
-from companion.commands.campaign import _path_worlds, _with_path
+from companion.commands.campaign import _path_worlds
 from companion.sim.campaign import (
     _fast_run,
     dask_executor,
@@ -30,6 +30,7 @@ from companion.sim.campaign import (
     summarise_paths,
     twin_of,
 )
+from companion.sim.planner import path_scenario
 from companion.sim.scenario import load_scenario
 
 
@@ -45,7 +46,7 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     if args.scenario:
-        worlds = [_with_path(load_scenario(args.scenario), args.clearance_m, args.speed_m_s)]
+        worlds = [path_scenario(load_scenario(args.scenario), args.clearance_m, args.speed_m_s)]
     else:
         worlds = _path_worlds(args.seed, args.worlds, args.clearance_m, args.speed_m_s)
     variants = [parse_variant(v) for v in args.variants]

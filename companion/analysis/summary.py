@@ -110,8 +110,8 @@ def summarize_log(control: list[dict], since_s: float = -math.inf) -> dict:
         "speed_share": speed_share(ticks),
         "compute_us": _percentiles(np.array([m.get("compute_us", 0.0) for m in ticks])),
         "relaxed_ticks": sum(1 for m in ticks if m.get("relaxed")),
-        # A collision row given up (a sector's, or the barrier whole): what the derivation
-        # says need not happen outside the singular set (docs/design.md, "Input bounds").
+        # A collision row given up (a sector's, or the barrier whole; docs/design.md, "The QP
+        # and what happens when it cannot be solved").
         "collision_relaxed_ticks": sum(
             1 for m in ticks if any(r.startswith("collision_barrier") for r in m.get("relaxed", ()))
         ),

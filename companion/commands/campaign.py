@@ -76,27 +76,19 @@ def _scenarios(args: argparse.Namespace):
     else:
         scenarios = [load_scenario(name) for name in args.scenarios]
         if path is not None:
-            scenarios = [_with_path(s, *path) for s in scenarios]
+            from ..sim.planner import path_scenario
+
+            scenarios = [path_scenario(s, *path) for s in scenarios]
     if args.lidar is not None:
         lidar = LidarSpec.parse(args.lidar)
         scenarios = [s.with_changes(lidar=lidar) for s in scenarios]
     return scenarios
 
 
-def _with_path(scenario, clearance_m: float, speed_m_s: float):
-    from ..sim.planner import NoPathError, path_scenario
-    from ..sim.scenario import ScenarioError
-
-    try:
-        return path_scenario(scenario, clearance_m, speed_m_s)
-    except NoPathError as exc:
-        raise ScenarioError(f"{scenario.name}: no path at {clearance_m} m: {exc}") from None
-
-
 def _path_worlds(seed: int, runs: int, clearance_m: float, speed_m_s: float) -> list:
     """``runs`` generated worlds that have a path of the clearance, in seed order (a world
     without one, a 2.2 m corridor at 1.5 m, is passed over; at most 20 x ``runs`` tried)."""
-    from ..sim.planner import NoPathError, path_scenario
+    from ..sim.planner import path_scenario
     from ..sim.scenario import ScenarioError
     from ..sim.worlds import generate_world, world_seeds
 
@@ -104,7 +96,7 @@ def _path_worlds(seed: int, runs: int, clearance_m: float, speed_m_s: float) -> 
     for world_seed in world_seeds(seed, 20 * runs):
         try:
             found.append(path_scenario(generate_world(world_seed), clearance_m, speed_m_s))
-        except (NoPathError, ScenarioError):
+        except ScenarioError:  # no path (NoPathError), or no clear start
             continue
         if len(found) == runs:
             return found

@@ -72,12 +72,9 @@ def run(args: argparse.Namespace) -> int:
             scenario = load_scenario(args.scenario)
         lidar = None if args.lidar is None else LidarSpec.parse(args.lidar)
         if (path := path_of(args)) is not None:
-            from ..sim.planner import NoPathError, path_scenario
+            from ..sim.planner import path_scenario
 
-            try:
-                scenario = path_scenario(scenario, *path)
-            except NoPathError as exc:
-                return _error(f"{scenario.name}: no path at {path[0]} m: {exc}")
+            scenario = path_scenario(scenario, *path)
     except (ScenarioError, ValueError) as exc:
         return _error(str(exc))
     if args.duration_s is not None:

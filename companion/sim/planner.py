@@ -30,7 +30,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from .scenario import OperatorSpec, Scenario
+from .path_follower import PathFollower
+from .scenario import OperatorSpec, Scenario, ScenarioError
 from .scene import Plane, Scene
 
 # A point this much inside the clearance still keeps it: Open3D's distances are float32 and a
@@ -39,7 +40,7 @@ CLEARANCE_TOLERANCE_M = 0.01
 SEGMENT_STEP_M = 0.05
 
 
-class NoPathError(ValueError):
+class NoPathError(ScenarioError):
     """No path of the asked clearance from the start (or no altitude that keeps it)."""
 
 
@@ -194,12 +195,14 @@ def path_scenario(
     """``scenario`` flown by a path operator instead of its own: a path planned at
     ``clearance_m`` from its start (moved as :func:`plan_path` says), at up to ``speed_m_s``,
     with time for it (twice the path's planned time and 10 s; the run ends at the goal) and
-    the app's teleop speed cap raised to it. The scene, wind and vehicle are the scenario's."""
-    from .path_follower import PathFollower
-
+    the app's teleop speed cap raised to it. The scene, wind and vehicle are the scenario's.
+    Raises :class:`NoPathError` (a :class:`ScenarioError`) naming the scenario."""
     scene = Scene(scenario.scene, threads=1)
-    path = plan_path(scene, scenario.start.north_east_m, scenario.altitude_m, clearance_m,
-                     max_length_m)  # fmt: skip
+    try:
+        path = plan_path(scene, scenario.start.north_east_m, scenario.altitude_m, clearance_m,
+                         max_length_m)  # fmt: skip
+    except NoPathError as exc:
+        raise NoPathError(f"{scenario.name}: no path at {clearance_m:g} m: {exc}") from None
     planned_s = PathFollower(path.waypoints_ned, speed_m_s).planned_time_s
     operator = OperatorSpec(
         type="path",
