@@ -23,13 +23,8 @@ from pathlib import Path
 from px4_hold_probe import parse_variant
 
 from companion.commands.campaign import _path_worlds
-from companion.sim.campaign import (
-    _fast_run,
-    dask_executor,
-    format_path_table,
-    summarise_paths,
-    twin_of,
-)
+from companion.sim.campaign import _fast_run, dask_executor, twin_of
+from companion.sim.path_table import format_path_table, summarise_paths
 from companion.sim.planner import path_scenario
 from companion.sim.scenario import load_scenario
 

@@ -108,12 +108,12 @@ def run(args: argparse.Namespace) -> int:
 
     from ..sim.campaign import (
         Randomisation,
-        format_path_table,
         format_table,
         format_throughput,
         format_worst,
         run_campaign,
     )
+    from ..sim.path_table import format_path_table
     from ..sim.scenario import ScenarioError
 
     if bool(args.scenarios) == (args.worlds is not None):

@@ -11,9 +11,9 @@ import sys
 import numpy as np
 import pytest
 
-from companion.sim.campaign import summarise_paths
 from companion.sim.operators import ScriptedOperator
 from companion.sim.path_follower import PathFollower
+from companion.sim.path_table import summarise_paths
 from companion.sim.planner import NoPathError, path_scenario, plan_path
 from companion.sim.scenario import OperatorSpec, load_scenario, seen_from_start
 from companion.sim.scene import Scene
