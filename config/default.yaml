@@ -27,6 +27,11 @@ cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   # drifts 0.3-0.5 m/s from the truth (docs/px4.md, "Two profiles").
   obstacle_speed_margin_m_s: 0.0
   obstacle_accel_margin_m_s2: 0.0
+  # ... and at the model's acceleration error measured in flight over this window, its peak
+  # held with model_error_hold_s (core/model_error.py; docs/design.md, "One robust barrier");
+  # null: not measured
+  model_error_window_s: 0.5
+  model_error_hold_s: 1.0
   sectors: 6             # one composite per face of the cube around the vehicle, each a row
                          # of the QP (docs/design.md, "Sectors"); 1: the paper's single h1
 

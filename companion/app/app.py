@@ -17,6 +17,7 @@ import time
 from ..config import CoreParams, is_simulator
 from ..core.actuation_delay import CommandsInFlight
 from ..core.disturbance import HorizontalDisturbance
+from ..core.model_error import AccelerationErrorBound
 from ..core.filter import SafetyFilter
 from ..core.thrust import ThrustInterface
 from ..core.velocity_reference import VelocityReference
@@ -115,6 +116,11 @@ class CompanionApp:
             s.px4.velocity_consistency_time_constant_s,
         )  # fmt: skip
         self.disturbance = HorizontalDisturbance()
+        cbf_settings = s.cbf
+        self.measure_model_error = cbf_settings.model_error_window_s is not None
+        self.model_error = AccelerationErrorBound(
+            cbf_settings.model_error_window_s or 0.5, cbf_settings.model_error_hold_s
+        )
         self.in_flight = CommandsInFlight(s.px4.actuation_lag_s, s.px4.rate_lag_s)
         self.last_tick_end = time.monotonic()
         self.watchdog = LoopWatchdog(

@@ -18,7 +18,7 @@ import numpy as np
 from ..core.controller import reference_control
 from ..core.filter import COLLISION
 from ..core.frames import yaw_of
-from ..core.model import VehicleState
+from ..core.model import VehicleState, acceleration_ned
 from ..core.standby import standby_setpoint
 from ..flightlog.records import ThrustRecord, control_record, obstacles_record
 from . import state_machine as sm
@@ -46,6 +46,7 @@ class TickPass:
     u_sent: np.ndarray | None = None
     throttle_integrated: float = 0.0  # the thrust interface's throttle, before the guard
     throttle_sent: float = 0.0
+    accel_margin_m_s2: float = 0.0  # the barrier's delta_a this tick
 
 
 class CommandFlow:
@@ -59,6 +60,7 @@ class CommandFlow:
         cbf, R = a.params.cbf, p.tracked.R_body_to_ned
         a.thrust.reset(cbf.mass * cbf.g / max(float(R[2, 2]), 0.5))
         a.disturbance.reset()
+        a.model_error.reset()
         if a.reference.anchor_ned is None or a.state != sm.State.YIELDED:
             a.reference.reset(p.tracked.position_ned, yaw_of(R), None)
         a.in_flight.clear()
@@ -93,10 +95,12 @@ class CommandFlow:
         u_ref = reference_control(
             p.state, p.ref, a.params.controller, cbf.mass, cbf.g, disturbance
         ).u_ref
-        # Right after a hand-over the hover throttle is still being learnt: the barrier
-        # allows the thrust error that may remain (docs/design.md, "A vehicle the app does
-        # not know").
-        margin = a.thrust.acceleration_error_bound_m_s2(a.settings.px4.hover_throttle_uncertainty)
+        # The barrier's delta_a (docs/design.md, "One robust barrier"): the model's
+        # acceleration error measured over the last window, and right after a hand-over,
+        # before a window is full, the error the hover throttle being learnt may still have.
+        learning = a.thrust.acceleration_error_bound_m_s2(a.settings.px4.hover_throttle_uncertainty)
+        measured = a.model_error.bound_m_s2 if a.measure_model_error else 0.0
+        margin = p.accel_margin_m_s2 = max(learning, measured)
         variance = None if p.odo is None else p.odo.position_variance_ned_m2
         eps_margin_m = a.obstacles.eps_margin_m(variance)
         p.result = a.filter.step(
@@ -149,6 +153,8 @@ class CommandFlow:
             a.in_flight.sent(p.u_sent, p.now)
         if p.in_control and t.new_sample:
             received_s = p.odo.received_s
+            a_model = acceleration_ned(R, p.thrust_n, cbf.mass, cbf.g) + a.disturbance.estimate_ned
+            a.model_error.update(received_s, t.velocity_ned, a_model)
             a.disturbance.update(received_s, t.velocity_ned, R, p.thrust_n, cbf.mass, cbf.g)
             a.hover.from_own_throttle(received_s, t, p.throttle_integrated)
         if a.flight_log is not None:
@@ -168,7 +174,7 @@ class CommandFlow:
         a.flight_log.put("/control", p.now, control_record(
             p.now, a.state.value, p.tracked, p.ref, p.command, p.result, p.dt, thrust,
             a.disturbance.estimate_ned, a.odometry.velocity.bias_ned,
-            a.obstacles.margin_m,
+            a.obstacles.margin_m, p.accel_margin_m_s2,
         ))  # fmt: skip
         if p.now - self._last_obstacle_log >= 1.0 / a.settings.flight_log.obstacle_rate_hz:
             self._last_obstacle_log = p.now

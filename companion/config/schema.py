@@ -53,6 +53,11 @@ class CBFSection(_Section):
     # to approach, from estimator drift and model error. 0 and 0: the paper's static chain.
     obstacle_speed_margin_m_s: Num = CBFParams.delta_v
     obstacle_accel_margin_m_s2: Num = CBFParams.delta_a
+    # The model's acceleration error measured in flight over this window (core/model_error.py)
+    # is the robust chain's delta_a (docs/design.md, "One robust barrier"); null: not measured.
+    model_error_window_s: Annotated[Num, Field(ge=0.1, le=5.0)] | None = 0.5
+    # ... its peak held, decaying with this time constant
+    model_error_hold_s: Annotated[Num, Field(gt=0.0, le=30.0)] = 1.0
     # One composite per face of the NED cube around the vehicle, each a row of the QP
     # (core/cbf.py, sector_cbfs): h1's gradient cancelled in a window (docs/design.md, "Sectors").
     # 1 is the paper's single h1.

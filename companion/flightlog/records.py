@@ -43,6 +43,8 @@ SCHEMAS: dict[str, dict] = {
             "h2": _NUM,
             "nu0_min": _NUM,
             "eps_margin_m": _NUM,
+            # the robust chain's delta_a this tick (core/model_error.py, core/thrust.py)
+            "accel_margin_m_s2": _NUM,
             "nu1_min": _NUM,
             "nu2_min": _NUM,
             "active": {"type": "array", "items": {"type": "string"}},
@@ -107,6 +109,7 @@ def control_record(
     disturbance_ned_m_s2: np.ndarray,
     velocity_bias_ned_m_s: np.ndarray,
     eps_margin_m: float,
+    accel_margin_m_s2: float = 0.0,
 ) -> dict:
     """One ``/control`` record: ``odo`` the tracked state (app/odometry_timing.py), ``ref``
     the controller's reference, ``command`` the operator's (or None), ``result`` the filter's."""
@@ -136,6 +139,7 @@ def control_record(
         "h2": result.h2,
         "nu0_min": result.nu0_min,
         "eps_margin_m": eps_margin_m,
+        "accel_margin_m_s2": accel_margin_m_s2,
         "nu1_min": result.nu1_min,
         "nu2_min": result.nu2_min,
         "active": list(result.active),
