@@ -17,8 +17,8 @@ import time
 from ..config import CoreParams, is_simulator
 from ..core.actuation_delay import CommandsInFlight
 from ..core.disturbance import HorizontalDisturbance
-from ..core.model_error import AccelerationErrorBound
 from ..core.filter import SafetyFilter
+from ..core.model_error import AccelerationErrorBound
 from ..core.thrust import ThrustInterface
 from ..core.velocity_reference import VelocityReference
 from ..edges.operator import OperatorChannel

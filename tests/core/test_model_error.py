@@ -83,7 +83,7 @@ def test_a_gap_restarts_the_window_and_bad_samples_are_ignored() -> None:
 
 
 def test_invalid_settings_are_refused() -> None:
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="must all be > 0"):
         AccelerationErrorBound(window_s=0.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="must all be > 0"):
         AccelerationErrorBound(hold_s=-1.0)
