@@ -87,6 +87,8 @@ px4:
   takeoff_altitude_m: 1.3         # auto engage: PX4 takes off, the app climbs the rest in Offboard
   hover_throttle: 0.5             # PX4 normalised thrust that holds the vehicle's weight
   hover_throttle_from_px4: true   # start from PX4's MPC_THR_HOVER instead, when PX4 gives it
+  rate_limits_from_px4: true      # the QP's rate bounds from PX4's MC_*RATE_MAX (unless
+                                  # filter.rate_limit_rad_s gives them; docs/design.md, "Input bounds")
   adapt_hover_throttle: true      # refine it online from the measured vertical acceleration
   hover_throttle_uncertainty: 0.2 # how far that start may be off (relative): learnt fast after
                                   # the hand-over, the barrier allowing g x this, decaying

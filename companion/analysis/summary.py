@@ -5,6 +5,7 @@ the true distance to the scene)."""
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 import numpy as np
 
@@ -114,5 +115,13 @@ def summarize_log(control: list[dict], since_s: float = -math.inf) -> dict:
         # and what happens when it cannot be solved").
         "collision_relaxed_ticks": sum(
             1 for m in ticks if any(r.startswith("collision_barrier") for r in m.get("relaxed", ()))
+        ),
+        # Ticks on which each row or group was given up, by its name (core/filter.py).
+        "relaxed_ticks_by_row": dict(
+            sorted(Counter(r for m in ticks for r in m.get("relaxed", ())).items())
+        ),
+        # The robust chain's delta_a as flown (docs/design.md, "One robust barrier").
+        "accel_margin_m_s2": _percentiles(
+            np.array([m.get("accel_margin_m_s2") or 0.0 for m in ticks])
         ),
     }

@@ -9,6 +9,7 @@ import contextlib
 import logging
 
 from .estimator_setup import PARAMETERS, estimator_setup_problem
+from .input_bounds import RATE_LIMIT_PARAMETERS, apply_px4_rate_limits
 from .simulation import reports_simulation
 
 log = logging.getLogger("companion.app")
@@ -41,6 +42,11 @@ async def connect_px4(app) -> bool:
     log.info("event=connected odometry_rate_hz=%g", px4.odometry_rate_hz)
     if px4.hover_throttle_from_px4:
         await _hover_throttle_from_px4(app)
+    if px4.rate_limits_from_px4:
+        values = {}
+        for name in RATE_LIMIT_PARAMETERS:
+            values[name] = await asyncio.to_thread(app.link.read_param_float, name)
+        apply_px4_rate_limits(app, values)
     await _check_estimator_setup(app)
     return not app.stop_event.is_set()
 

@@ -131,6 +131,10 @@ class Px4Section(_Section):
     takeoff_altitude_m: Annotated[Num, Field(gt=0.0, le=100.0)] = 1.3
     hover_throttle: Annotated[Num, Field(gt=0.0, lt=1.0)] = 0.5
     hover_throttle_from_px4: StrictBool = True  # start from PX4's MPC_THR_HOVER when it has one
+    # The QP's body-rate bounds from PX4's MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX
+    # unless filter.rate_limit_rad_s sets them (app/input_bounds.py; docs/design.md, "Input
+    # bounds that keep feasibility").
+    rate_limits_from_px4: StrictBool = True
     adapt_hover_throttle: StrictBool = True
     # How far the starting hover throttle may be off the vehicle flown (relative): right
     # after the hand-over it is learnt fast, and the barrier allows g times this error,

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..app.app import CompanionApp
+from ..app.input_bounds import apply_px4_rate_limits
 from ..app.state_machine import State
 from ..app.teleop_input import to_ned
 from ..config import parse_settings
@@ -36,6 +37,7 @@ from ..perception.settings import perception_settings
 from .autopilot_control import hold_position
 from .estimator_error import EstimatorDrift, EstimatorDriftConfig
 from .lidar import SimulatedLidar, lidar_model_of
+from .mock_px4 import PX4_DEFAULT_RATE_MAX_DEG_S
 from .operators import GOAL_HOLD_S, ScriptedOperator
 from .scenario import SIMULATED_APP_BASE, Scenario, app_config
 from .scene import Scene
@@ -232,6 +234,8 @@ async def _run(scenario, out_dir, filter_enabled, takeoff_timeout_s) -> dict:
     app.blocking = _inline
     app.open_edges()  # the flight log; the teleop source is the operator channel
     app.state = State.WAITING_ODOMETRY  # connected: the link is in-process
+    if params.settings.px4.rate_limits_from_px4:  # what connecting to PX4 reads
+        apply_px4_rate_limits(app, PX4_DEFAULT_RATE_MAX_DEG_S)
     scene = Scene(scenario.scene, threads=1)
     lidar = SimulatedLidar(scene, lidar_model_of(scenario.lidar), seed=scenario.seed)
     worker = build_worker(

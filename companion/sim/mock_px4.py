@@ -75,6 +75,10 @@ from .scene import yaw_matrix
 from .vehicle import VehicleConfig, VehiclePhysics, quat_to_rot, rot_to_quat
 from .vision_estimator import EKF2_DEFAULTS, EKF2_EXTERNAL, VisionEstimator
 
+# PX4's default rate limits [deg/s], as PX4 SITL reports them (`param show MC_ROLLRATE_MAX`).
+PX4_DEFAULT_RATE_MAX_DEG_S = {"MC_ROLLRATE_MAX": 220.0, "MC_PITCHRATE_MAX": 220.0,
+                              "MC_YAWRATE_MAX": 200.0}  # fmt: skip
+
 # PX4 custom modes: custom_mode = main << 16 | sub << 24.
 MAIN_MANUAL, MAIN_POSCTL, MAIN_AUTO, MAIN_OFFBOARD = 1, 3, 4, 6
 SUB_READY, SUB_TAKEOFF, SUB_LOITER, SUB_LAND = 1, 2, 3, 6
@@ -177,6 +181,7 @@ class MockPX4:
             # PX4's belief, not the truth (``vehicle.hover_throttle``): its default.
             "MPC_THR_HOVER": 0.5,
             "NAV_MC_ALT_RAD": config.takeoff_acceptance_m,
+            **PX4_DEFAULT_RATE_MAX_DEG_S,
             **(EKF2_EXTERNAL if config.estimator == "external" else EKF2_DEFAULTS),
             "EKF2_EV_DELAY": config.ev_delay_s * 1e3,
         }
