@@ -11,10 +11,9 @@ vehicle:
 
 cbf:                     # composite collision CBF h1, eqs. (13)-(16)
   eps_m: 0.5             # safety radius around every obstacle point (epsilon)
-  p0: -3.0               # poles of the exponential CBF chain (14), must be < 0
-  p1: -1.5               # the paper's -2 flew a 3 m/s climb into a canopy (docs/design.md,
-                         # "Gains for 3 m/s")
-  alpha1: 1.0            # class-K gain of condition (16)
+  p0: -4.0               # poles of the exponential CBF chain (14), must be < 0; with alpha1
+  p1: -3.0               # a pass is left alone from c_pass = 0.94 m at 1.5 m/s, 1.68 m at 3
+  alpha1: 3.0            # (docs/design.md, "How close a pilot may pass"); class-K gain of (16)
   alpha1_recovery: 5.0   # its slope while h1 < 0, after the map changed under the vehicle
                          # (docs/design.md, "Recovery"); null: alpha1, the paper's
   recovery_below_h1: -0.5  # ... on the part of h1 below this (<= 0)

@@ -55,8 +55,8 @@ def test_every_core_parameter_comes_from_one_yaml_key():
 def test_where_the_product_keeps_the_papers_value_it_reads_it_from_the_core():
     s = Settings()
     paper = {
-        "vehicle.mass_kg": CBFParams.mass, "cbf.eps_m": CBFParams.eps, "cbf.p0": CBFParams.p0,
-        "cbf.gamma": CBFParams.gamma, "cbf.alpha1": FilterParams.alpha1,
+        "vehicle.mass_kg": CBFParams.mass, "cbf.eps_m": CBFParams.eps,
+        "cbf.gamma": CBFParams.gamma,
         "thrust_barrier.alpha2": FilterParams.alpha2,
         "thrust_barrier.eps_T_n": FilterParams.eps_T_n,
     }  # fmt: skip
@@ -65,3 +65,4 @@ def test_where_the_product_keeps_the_papers_value_it_reads_it_from_the_core():
         assert getattr(getattr(s, section), key) == value, path
     # The product's departures from Table II, each set once in the schema with its reason.
     assert (s.cbf.p1, s.cbf.kappa, s.cbf.sectors) != (CBFParams.p1, CBFParams.kappa, 1)
+    assert (s.cbf.p0, s.cbf.alpha1) != (CBFParams.p0, FilterParams.alpha1)

@@ -34,11 +34,15 @@ class CBFSection(_Section):
 
     # Up to 5 m: beyond it no room or corridor is flyable, and it is surely a typo.
     eps_m: Annotated[Num, Field(gt=0.0, le=5.0)] = CBFParams.eps
-    p0: Num = CBFParams.p0
-    # The paper's -2 let an adversary climbing at 3 m/s through a canopy seen only at the
-    # blind cone's edge (the forest), and only there; -1.5 brakes 0.9 m earlier at 3 m/s.
-    p1: Num = -1.5
-    alpha1: Num = FilterParams.alpha1
+    # The chain's poles (P0, P1, alpha1) = (4, 3, 3), not the paper's (3, 2, 1): a straight
+    # pass is left alone beyond c_pass(v) = sqrt(eps^2 + v^2 sum 1/P^2), 1.94 m at 1.5 m/s
+    # with (3, 1.5, 1) and 0.94 m with these, so a pilot 1 m from a wall is not braked for it
+    # (docs/design.md, "How close a pilot may pass"). Faster poles hold the boundary tighter:
+    # what the model gets wrong then shows in full, which the measured delta_a pays for
+    # (model_error_window_s; docs/design.md, "One robust barrier").
+    p0: Num = -4.0
+    p1: Num = -3.0
+    alpha1: Num = 3.0
     # Beyond the paper (core/filter.py, "Recovery"): the class-K slope of (16) while h1 < 0,
     # after the map has changed under the vehicle (a wire seen late). null: alpha1, the paper.
     alpha1_recovery: Num | None = 5.0
