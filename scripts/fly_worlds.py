@@ -50,7 +50,9 @@ def main() -> None:
                 "speed_share": s["speed_share"],
                 "collision_relaxed_ticks": s.get("collision_relaxed_ticks"),
             })  # fmt: skip
-    print("| world | kind | verdict | min distance | min nu0 | speed flown | collision rows given up |")
+    header = ("world", "kind", "verdict", "min distance", "min nu0", "speed flown",
+              "collision rows given up")  # fmt: skip
+    print("| " + " | ".join(header) + " |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         share = "n/a" if r["speed_share"] is None else f"{100 * r['speed_share']:.0f}%"
