@@ -455,13 +455,7 @@ class SafetyFilter:
             yield (relaxed + authority if COLLISION in relaxed else relaxed), ()
 
     def _class_k(self, h1: float) -> float:
-        """(16)'s class-K function of ``h1`` (module docstring, "Recovery"): ``alpha1 h1``,
-        and below ``recovery_below_h1`` the steeper ``alpha1_recovery`` on the excess."""
-        fp = self.params
-        value = fp.alpha1 * h1
-        if fp.alpha1_recovery is not None and h1 < fp.recovery_below_h1:
-            value += (fp.alpha1_recovery - fp.alpha1) * (h1 - fp.recovery_below_h1)
-        return value
+        return class_k(self.params, h1)
 
     def _collision_is_singular(self, u_ref: np.ndarray, lower: Bounds) -> bool:
         """True on (or numerically at) the singular set of Prop. 1 in some row: Lg h1 ~ 0
@@ -552,6 +546,15 @@ class SafetyFilter:
 
 
 Bounds = list[float]
+
+
+def class_k(params: FilterParams, h1: float) -> float:
+    """(16)'s class-K function of ``h1`` (module docstring, "Recovery"): ``alpha1 h1``, and
+    below ``recovery_below_h1`` the steeper ``alpha1_recovery`` on the excess."""
+    value = params.alpha1 * h1
+    if params.alpha1_recovery is not None and h1 < params.recovery_below_h1:
+        value += (params.alpha1_recovery - params.alpha1) * (h1 - params.recovery_below_h1)
+    return value
 
 
 def _max_violation(u: np.ndarray, A_rows: np.ndarray, lo: Bounds, hi: Bounds) -> float:

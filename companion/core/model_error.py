@@ -85,3 +85,31 @@ class AccelerationErrorBound:
             held = max(held, float(np.linalg.norm(self.mean_error_ned_m_s2)))
         self.bound_m_s2 = min(held, self.max_m_s2)
         return self.bound_m_s2
+
+
+def settled_distance_m(
+    error_m_s2: float,
+    offset: float,
+    poles: tuple[float, float],
+    class_k,
+    eps_m: float,
+) -> float:
+    """Where a vehicle pushed at a surface comes to rest, by the chain (docs/design.md, "One
+    robust barrier"): ``error_m_s2`` is the model's acceleration error away from the surface
+    that the barrier does not cover (the error made less ``delta_a``; 0 when the bound covers
+    it), ``offset`` the composite's soft-min offset ``nu2 - h1`` as flown, ``poles`` (P0, P1)
+    and ``class_k`` (16)'s function of h1.
+
+    At rest ``nu1 = P0 nu0`` and ``nu2 = 2 r e + P0 P1 nu0``, so ``h1 = nu2 - offset``; the
+    top condition, met with equality, is off by the error's share of Lf nu2,
+    ``2 (P0 + P1) r e``: the vehicle settles where ``class_k(h1) = -2 (P0 + P1) r e``.
+    """
+    from scipy.optimize import brentq
+
+    p0, p1 = poles
+
+    def residual(r: float) -> float:
+        h1 = 2.0 * r * error_m_s2 + p0 * p1 * (r * r - eps_m**2) - offset
+        return class_k(h1) + 2.0 * (p0 + p1) * r * error_m_s2
+
+    return float(brentq(residual, 1e-3, 50.0))
