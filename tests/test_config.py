@@ -14,21 +14,23 @@ from companion.core.params import CBFParams, ControllerGains, FilterParams
 
 def test_default_file_is_table_ii_and_the_paper_vehicle():
     params = load_settings(DEFAULT_CONFIG_PATH)
-    # Table II but p1 -1.5 (the paper's -2), kappa 100 (the paper's 20) and a row per sector
-    # (the paper's one h1): docs/design.md, "Gains for 3 m/s", "One kappa" and "Sectors".
-    assert params.cbf == CBFParams(2.58, 9.81, 0.5, -3.0, -1.5, 40.0, 100.0, sectors=6)
+    # Table II but the poles (4, 3, 3) (the paper's (3, 2, 1)), kappa 100 (the paper's 20) and
+    # a row per sector (the paper's one h1): docs/design.md, "How close a pilot may pass",
+    # "One kappa" and "Sectors".
+    assert params.cbf == CBFParams(2.58, 9.81, 0.5, -4.0, -3.0, 40.0, 100.0, sectors=6)
     f = params.filter
-    assert (f.alpha1, f.alpha2, f.eps_T_n) == (1.0, 5.0, 7.5)
+    assert (f.alpha1, f.alpha2, f.eps_T_n) == (3.0, 5.0, 7.5)
     assert params.control_period_s == pytest.approx(0.01)
 
 
 def test_default_file_agrees_with_code_defaults():
     """The YAML and the dataclass defaults must not drift apart."""
     params = load_settings(DEFAULT_CONFIG_PATH)
-    assert params.cbf == replace(CBFParams(), p1=-1.5, kappa=100.0, sectors=6)
+    assert params.cbf == replace(CBFParams(), p0=-4.0, p1=-3.0, kappa=100.0, sectors=6)
     # The app smooths the QP's answer by default; the library's default is the paper's (23).
     assert params.filter == replace(
         FilterParams(),
+        alpha1=3.0,
         smoothing=4.0,
         max_rate_rad_s=8.0,
         alpha1_recovery=5.0,
