@@ -1,4 +1,4 @@
-"""The safety filter as a library, on one state: a vehicle at 2 m/s towards a wall 3 m ahead.
+"""The safety filter as a library, on one state: a vehicle at 2 m/s towards a wall 2 m ahead.
 
     python examples/filter_one_state.py
 
@@ -31,9 +31,9 @@ def filter_once(cbf: CBFParams, filter_params: FilterParams, gains: ControllerGa
     v = np.array([2.0, 0.0, 0.0])  # NED velocity [m/s], north towards the wall
     R = np.eye(3)  # body FRD -> NED: level, facing north
     T = cbf.mass * cbf.g  # thrust [N] along -body z: a hover
-    # A wall 3 m north, 0.2 m voxels: what perception hands the filter.
+    # A wall 2 m north, 0.2 m voxels: what perception hands the filter.
     ys, zs = np.meshgrid(np.arange(-2.0, 2.01, 0.2), np.arange(-2.5, 0.01, 0.2))
-    wall = np.column_stack([np.full(ys.size, 3.0), ys.ravel(), zs.ravel()])
+    wall = np.column_stack([np.full(ys.size, 2.0), ys.ravel(), zs.ravel()])
 
     value = composite_cbf(x, v, R, T, wall, cbf)
     state = VehicleState.create(x, v, R, T)

@@ -35,7 +35,7 @@ def test_the_filter_example_brakes_before_the_wall():
         (product.cbf, product.filter, product.controller),
     ):
         value, result = example.filter_once(*params)
-        assert value.h < 0.0  # 2 m/s at a wall 3 m ahead is too fast for either
+        assert value.h < 0.0  # 2 m/s at a wall 2 m ahead is too fast for either
         assert result.active
         assert all(name.startswith("collision") for name in result.active)
         assert result.u_safe[1] > 0.1  # pitch up (FRD): the thrust tilts back, braking
