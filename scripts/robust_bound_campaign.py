@@ -58,6 +58,7 @@ def main() -> None:
     core = parse_settings({})
     poles = (-core.cbf.p0, -core.cbf.p1)
     k = functools.partial(class_k, core.filter)
+    lag = core.settings.px4.actuation_lag_s
     rng = np.random.default_rng(args.seed)
     draws = [randomise(base, rng, Randomisation()) for _ in range(args.runs)]
     variants = {
@@ -80,7 +81,7 @@ def main() -> None:
         # The robust chain takes every obstacle as accelerating towards the vehicle at
         # delta_a: what is left uncovered of an error believed away is e - delta_a.
         uncovered = error - view["delta_a"]
-        derived = settled_distance_m(uncovered, view["offset"], poles, k, EPS_M)
+        derived = settled_distance_m(uncovered, uncovered * lag, view["offset"], poles, k, EPS_M)
         rows.append({"variant": name, "draw": i, "error_m_s2": error, **view,
                      "derived_m": derived, "truth_min_m": summary["min_distance_m"]})  # fmt: skip
     print("| variant | draw | e (m/s^2) | delta_a flown | derived | app's view | truth's closest |")

@@ -103,8 +103,18 @@ class CommandFlow:
         margin = p.accel_margin_m_s2 = max(learning, measured)
         variance = None if p.odo is None else p.odo.position_variance_ned_m2
         eps_margin_m = a.obstacles.eps_margin_m(variance)
+        # The state was predicted over the actuation lag on the model's acceleration: its
+        # velocity is off by up to delta_a times the lag.
+        speed_margin = margin * a.settings.px4.actuation_lag_s
         p.result = a.filter.step(
-            p.state, u_ref, a.obstacles.latest(), p.dt, margin, disturbance, eps_margin_m
+            p.state,
+            u_ref,
+            a.obstacles.latest(),
+            p.dt,
+            margin,
+            disturbance,
+            eps_margin_m,
+            speed_margin,
         )
         a.last_result = p.result
         if p.result.active:

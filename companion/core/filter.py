@@ -237,6 +237,7 @@ class SafetyFilter:
         accel_margin_m_s2: float = 0.0,
         disturbance_ned_m_s2: np.ndarray | None = None,
         eps_margin_m: float = 0.0,
+        speed_margin_m_s: float = 0.0,
     ) -> FilterResult:
         """Filter ``u_ref`` for ``state`` among ``obstacles``; ``dt_s`` is the control period.
 
@@ -248,7 +249,11 @@ class SafetyFilter:
         drag), added to the barrier's model (``core/cbf.py``, "A known disturbance").
         ``eps_margin_m``: how far the vehicle's position relative to ``obstacles`` may be off
         this tick (obstacles given in the autopilot's frame are as far off as its position
-        estimate, ``app/obstacle_source.py``): the barrier keeps ``eps + eps_margin_m``."""
+        estimate, ``app/obstacle_source.py``): the barrier keeps ``eps + eps_margin_m``.
+        ``speed_margin_m_s``: this tick's bound on the state's velocity error (e.g. a state
+        predicted over the actuation lag with an acceleration off by up to delta_a is off by
+        delta_a times the lag); every obstacle is taken as approaching at the larger of it
+        and ``CBFParams.delta_v``."""
         t_start = self._timer()
         x, v, R, T = state.position_ned, state.velocity_ned, state.R_body_to_ned, state.thrust_n
         validate_state(x, v, R, T)
@@ -262,6 +267,8 @@ class SafetyFilter:
         cbf_params = self.cbf_params
         if accel_margin_m_s2 > cbf_params.delta_a:
             cbf_params = dataclasses.replace(cbf_params, delta_a=float(accel_margin_m_s2))
+        if speed_margin_m_s > cbf_params.delta_v:
+            cbf_params = dataclasses.replace(cbf_params, delta_v=float(speed_margin_m_s))
         if eps_margin_m > 0.0:
             if not math.isfinite(eps_margin_m):
                 raise InvalidInputError(f"eps_margin_m must be finite, got {eps_margin_m!r}")

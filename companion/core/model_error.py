@@ -88,28 +88,36 @@ class AccelerationErrorBound:
 
 
 def settled_distance_m(
-    error_m_s2: float,
+    accel_error_m_s2: float,
+    speed_error_m_s: float,
     offset: float,
     poles: tuple[float, float],
     class_k,
     eps_m: float,
 ) -> float:
     """Where a vehicle pushed at a surface comes to rest, by the chain (docs/design.md, "One
-    robust barrier"): ``error_m_s2`` is the model's acceleration error away from the surface
-    that the barrier does not cover (the error made less ``delta_a``; 0 when the bound covers
-    it), ``offset`` the composite's soft-min offset ``nu2 - h1`` as flown, ``poles`` (P0, P1)
-    and ``class_k`` (16)'s function of h1.
+    robust barrier"). The errors are what the barrier does not cover, away from the surface:
+    ``accel_error_m_s2`` the model's acceleration error less ``delta_a``, ``speed_error_m_s``
+    the velocity the prediction over the actuation lag gets from it less ``delta_v`` (the
+    lag times the uncovered acceleration error); ``offset`` is the composite's soft-min offset
+    ``nu2 - h1`` as flown, ``poles`` (P0, P1) and ``class_k`` (16)'s function of h1.
 
-    At rest ``nu1 = P0 nu0`` and ``nu2 = 2 r e + P0 P1 nu0``, so ``h1 = nu2 - offset``; the
-    top condition, met with equality, is off by the error's share of Lf nu2,
-    ``2 (P0 + P1) r e``: the vehicle settles where ``class_k(h1) = -2 (P0 + P1) r e``.
+    At rest the chain sees ``d = r n``, ``v = s n``, ``a = e n`` (n away from the surface):
+    ``nu1 = 2 r s + P0 nu0``, ``nu2 = 2 s^2 + 2 r e + 2 P0 r s + P1 nu1``, ``h1 = nu2 - offset``,
+    and since nothing moves, the QP's row met with equality is ``class_k(h1) = -Lf nu2`` with
+    ``Lf nu2 = 6 s e + 2 P0 (s^2 + r e) + P1 (2 s^2 + 2 r e + 2 P0 r s)`` (14), eq. (16) at rest.
     """
     from scipy.optimize import brentq
 
     p0, p1 = poles
+    e, s = accel_error_m_s2, speed_error_m_s
 
     def residual(r: float) -> float:
-        h1 = 2.0 * r * error_m_s2 + p0 * p1 * (r * r - eps_m**2) - offset
-        return class_k(h1) + 2.0 * (p0 + p1) * r * error_m_s2
+        nu0 = r * r - eps_m**2
+        nu1 = 2.0 * r * s + p0 * nu0
+        nu2 = 2.0 * s * s + 2.0 * r * e + 2.0 * p0 * r * s + p1 * nu1
+        lf = 6.0 * s * e + 2.0 * p0 * (s * s + r * e) + p1 * (2.0 * s * s + 2.0 * r * e
+                                                               + 2.0 * p0 * r * s)  # fmt: skip
+        return class_k(nu2 - offset) + lf
 
     return float(brentq(residual, 1e-3, 50.0))

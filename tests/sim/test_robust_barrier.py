@@ -51,16 +51,15 @@ def test_inside_the_measured_bound_eps_holds_and_outside_it_degrades_as_derived(
     assert flown_out["delta_a"] == 0.0
     # Inside: the robust terms cancel the error at rest, h1 -> 0.
     assert inside["min_distance_m"] >= EPS_M
+    lag = core.settings.px4.actuation_lag_s
+    uncovered = error - flown_in["delta_a"]
     expected_in = settled_distance_m(
-        error - flown_in["delta_a"], flown_in["offset"], poles, k, EPS_M
+        uncovered, uncovered * lag, flown_in["offset"], poles, k, EPS_M
     )
-    # Outside: inside eps, by what the derivation says. Both settle 2-3 cm nearer than
-    # derived (the chain at rest is not all that acts: the prediction over the actuation lag,
-    # the QP's smoothing); what the bound buys, the difference, is derived to a centimetre.
-    expected_out = settled_distance_m(error, flown_out["offset"], poles, k, EPS_M)
+    # Outside: inside eps, by what the derivation says (the error, and the velocity the
+    # prediction over the actuation lag makes of it).
+    expected_out = settled_distance_m(error, error * lag, flown_out["offset"], poles, k, EPS_M)
     assert expected_out < EPS_M - 0.05
     assert outside["min_distance_m"] < EPS_M - 0.05
-    assert flown_in["r"] == pytest.approx(expected_in, abs=0.04)
-    assert flown_out["r"] == pytest.approx(expected_out, abs=0.04)
-    degradation = flown_in["r"] - flown_out["r"]
-    assert degradation == pytest.approx(expected_in - expected_out, abs=0.02)
+    assert flown_in["r"] == pytest.approx(expected_in, abs=0.02)
+    assert flown_out["r"] == pytest.approx(expected_out, abs=0.02)
