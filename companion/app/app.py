@@ -116,10 +116,9 @@ class CompanionApp:
             s.px4.velocity_consistency_time_constant_s,
         )  # fmt: skip
         self.disturbance = HorizontalDisturbance()
-        cbf_settings = s.cbf
-        self.measure_model_error = cbf_settings.model_error_window_s is not None
-        self.model_error = AccelerationErrorBound(
-            cbf_settings.model_error_window_s or 0.5, cbf_settings.model_error_hold_s
+        window_s = s.cbf.model_error_window_s  # None: the error is not measured
+        self.model_error = (
+            None if window_s is None else AccelerationErrorBound(window_s, s.cbf.model_error_hold_s)
         )
         self.in_flight = CommandsInFlight(s.px4.actuation_lag_s, s.px4.rate_lag_s)
         self.last_tick_end = time.monotonic()

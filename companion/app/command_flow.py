@@ -60,7 +60,8 @@ class CommandFlow:
         cbf, R = a.params.cbf, p.tracked.R_body_to_ned
         a.thrust.reset(cbf.mass * cbf.g / max(float(R[2, 2]), 0.5))
         a.disturbance.reset()
-        a.model_error.reset()
+        if a.model_error is not None:
+            a.model_error.reset()
         if a.reference.anchor_ned is None or a.state != sm.State.YIELDED:
             a.reference.reset(p.tracked.position_ned, yaw_of(R), None)
         a.in_flight.clear()
@@ -99,7 +100,7 @@ class CommandFlow:
         # acceleration error measured over the last window, and right after a hand-over,
         # before a window is full, the error the hover throttle being learnt may still have.
         learning = a.thrust.acceleration_error_bound_m_s2(a.settings.px4.hover_throttle_uncertainty)
-        measured = a.model_error.bound_m_s2 if a.measure_model_error else 0.0
+        measured = 0.0 if a.model_error is None else a.model_error.bound_m_s2
         margin = p.accel_margin_m_s2 = max(learning, measured)
         variance = None if p.odo is None else p.odo.position_variance_ned_m2
         eps_margin_m = a.obstacles.eps_margin_m(variance)
@@ -163,8 +164,10 @@ class CommandFlow:
             a.in_flight.sent(p.u_sent, p.now)
         if p.in_control and t.new_sample:
             received_s = p.odo.received_s
-            a_model = acceleration_ned(R, p.thrust_n, cbf.mass, cbf.g) + a.disturbance.estimate_ned
-            a.model_error.update(received_s, t.velocity_ned, a_model)
+            if a.model_error is not None:
+                a_model = acceleration_ned(R, p.thrust_n, cbf.mass, cbf.g)
+                a_model += a.disturbance.estimate_ned  # (9b) as the barrier has it
+                a.model_error.update(received_s, t.velocity_ned, a_model)
             a.disturbance.update(received_s, t.velocity_ned, R, p.thrust_n, cbf.mass, cbf.g)
             a.hover.from_own_throttle(received_s, t, p.throttle_integrated)
         if a.flight_log is not None:

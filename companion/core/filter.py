@@ -265,14 +265,19 @@ class SafetyFilter:
 
         fp = self.params
         cbf_params = self.cbf_params
+        # This tick's margins, in one copy of the parameters (it validates them; a tick pays
+        # for it once, not per margin).
+        margins: dict[str, float] = {}
         if accel_margin_m_s2 > cbf_params.delta_a:
-            cbf_params = dataclasses.replace(cbf_params, delta_a=float(accel_margin_m_s2))
+            margins["delta_a"] = float(accel_margin_m_s2)
         if speed_margin_m_s > cbf_params.delta_v:
-            cbf_params = dataclasses.replace(cbf_params, delta_v=float(speed_margin_m_s))
+            margins["delta_v"] = float(speed_margin_m_s)
         if eps_margin_m > 0.0:
             if not math.isfinite(eps_margin_m):
                 raise InvalidInputError(f"eps_margin_m must be finite, got {eps_margin_m!r}")
-            cbf_params = dataclasses.replace(cbf_params, eps=cbf_params.eps + eps_margin_m)
+            margins["eps"] = cbf_params.eps + eps_margin_m
+        if margins:
+            cbf_params = dataclasses.replace(cbf_params, **margins)
         self._last_barrier_inputs = (x, v, R, T, obstacles, cbf_params, disturbance_ned_m_s2)
         if cbf_params.sectors == 1:
             value = composite_cbf(
